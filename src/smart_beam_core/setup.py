@@ -1,0 +1,31 @@
+"""ament_python package of the ROS-free core (also installable with plain pip)."""
+
+from glob import glob
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+package_name = "smart_beam_core"
+here = Path(__file__).resolve().parent
+# The workspace's config/ is shared by every package; install a copy for non-source installs.
+config_files = [str(p.relative_to(here, walk_up=True)) if hasattr(Path, "walk_up") else str(p)
+                for p in sorted((here.parent.parent / "config").glob("*.yaml"))
+                if p.name in ("beam.yaml", "controller.yaml")]
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", config_files),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="smart_beam developers",
+    maintainer_email="smart-beam@example.org",
+    description="FEM smart beam, balanced truncation and sliding mode control (ROS-free core)",
+    license="Apache-2.0",
+    entry_points={"console_scripts": ["smart-beam = smart_beam_core.cli:main"]},
+)

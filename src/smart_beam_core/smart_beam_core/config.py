@@ -1,0 +1,478 @@
+"""Typed, validated, immutable configuration of the beam model and of the controller.
+
+Both files are plain YAML (see ``config/beam.yaml`` and ``config/controller.yaml``). Every
+value is checked when it is loaded; a bad one raises :class:`ConfigError` whose message names
+the key, the value found and what is allowed, so that a CLI or a node can print it as one line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, of the wrong type or out of its allowed range."""
+
+
+# --------------------------------------------------------------------------------------------
+# Field readers: each takes the mapping, the key and the dotted path used in messages.
+
+
+def _section(data: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
+    path = f"{where}{key}"
+    if key not in data:
+        raise ConfigError(f"{path}: missing (a mapping is required)")
+    value = data[key]
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{path}: expected a mapping, got {value!r}")
+    return value
+
+
+def _number(value: Any, path: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        # PyYAML reads "1e-3" (no dot) as a string; accept numeric strings, refuse the rest.
+        if isinstance(value, str):
+            try:
+                return float(value)
+            except ValueError:
+                pass
+        raise ConfigError(f"{path}: expected a number, got {value!r}")
+    return float(value)
+
+
+def _real(
+    data: Mapping[str, Any],
+    key: str,
+    where: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    hi_open: bool = False,
+    unit: str = "",
+    default: float | None = None,
+) -> float:
+    """Read a finite real number within [lo, hi] (open ends where asked)."""
+    path = f"{where}{key}"
+    if key not in data:
+        if default is not None:
+            return float(default)
+        raise ConfigError(f"{path}: missing (a number{_range_text(lo, hi, lo_open, hi_open, unit)} is required)")
+    value = _number(data[key], path)
+    bad = not math.isfinite(value)
+    if lo is not None:
+        bad |= value <= lo if lo_open else value < lo
+    if hi is not None:
+        bad |= value >= hi if hi_open else value > hi
+    if bad:
+        raise ConfigError(
+            f"{path}: {data[key]!r} is out of range; allowed{_range_text(lo, hi, lo_open, hi_open, unit)}"
+        )
+    return value
+
+
+def _range_text(lo, hi, lo_open, hi_open, unit) -> str:
+    u = f" {unit}" if unit else ""
+    if lo is not None and hi is not None:
+        return f" {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{u}"
+    if lo is not None:
+        return f" {'>' if lo_open else '>='} {lo:g}{u}"
+    if hi is not None:
+        return f" {'<' if hi_open else '<='} {hi:g}{u}"
+    return f" finite{u}"
+
+
+def _integer(data, key, where, *, lo: int, hi: int | None = None, default: int | None = None) -> int:
+    path = f"{where}{key}"
+    if key not in data:
+        if default is not None:
+            return default
+        raise ConfigError(f"{path}: missing (an integer >= {lo} is required)")
+    value = data[key]
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{path}: expected an integer, got {value!r}")
+    if value < lo or (hi is not None and value > hi):
+        allowed = f"[{lo}, {hi}]" if hi is not None else f">= {lo}"
+        raise ConfigError(f"{path}: {value!r} is out of range; allowed {allowed}")
+    return value
+
+
+def _choice(data, key, where, choices: tuple[str, ...], default: str | None = None) -> str:
+    path = f"{where}{key}"
+    if key not in data:
+        if default is not None:
+            return default
+        raise ConfigError(f"{path}: missing (one of {', '.join(choices)} is required)")
+    value = data[key]
+    if value not in choices:
+        raise ConfigError(f"{path}: {value!r} is not allowed; allowed: {', '.join(choices)}")
+    return value
+
+
+def _vector(data, key, where, *, length: int | None = None) -> tuple[float, ...] | None:
+    path = f"{where}{key}"
+    if key not in data or data[key] is None:
+        return None
+    value = data[key]
+    if not isinstance(value, (list, tuple)) or not value:
+        raise ConfigError(f"{path}: expected a non-empty list of numbers, got {value!r}")
+    numbers = tuple(_number(v, f"{path}[{i}]") for i, v in enumerate(value))
+    if not all(math.isfinite(v) for v in numbers):
+        raise ConfigError(f"{path}: {value!r} has a non-finite entry")
+    if length is not None and len(numbers) != length:
+        raise ConfigError(f"{path}: {value!r} has {len(numbers)} entries; {length} are required")
+    return numbers
+
+
+def _reject_unknown(data: Mapping[str, Any], allowed: set[str], where: str) -> None:
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ConfigError(
+            f"{where}{unknown[0]}: unknown key; allowed keys: {', '.join(sorted(allowed))}"
+        )
+
+
+def _read_yaml(path: str | os.PathLike) -> Mapping[str, Any]:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: the top level must be a mapping, got {type(data).__name__}")
+    return data
+
+
+# --------------------------------------------------------------------------------------------
+# Model configuration
+
+
+@dataclass(frozen=True)
+class BeamConfig:
+    """The host beam: length, width, thickness (m), Young's modulus (Pa), density (kg/m^3)."""
+
+    length: float
+    width: float
+    thickness: float
+    youngs_modulus: float
+    density: float
+
+
+@dataclass(frozen=True)
+class PiezoConfig:
+    """The collocated piezo sensor/actuator pair bonded on both faces of the beam.
+
+    Attributes
+    ----------
+    position : float
+        Distance of the patch's clamp-side edge from the clamp, m.
+    length, thickness : float
+        Patch length and the thickness of each of the two layers, m.
+    youngs_modulus : float
+        Pa.
+    density : float
+        kg/m^3.
+    d31 : float
+        Actuator strain constant, m/V.
+    e31 : float
+        Sensor constant, V m/N.
+    conditioning_gain : float
+        Dimensionless gain G_c of the sensor's signal conditioning.
+    actuator_pattern : str
+        ``force`` (eq. 35 as printed, h ~ [-1 0 1 0]) or ``moment`` (h ~ [0 -1 0 1]).
+    """
+
+    position: float
+    length: float
+    thickness: float
+    youngs_modulus: float
+    density: float
+    d31: float
+    e31: float
+    conditioning_gain: float
+    actuator_pattern: str
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Everything that defines the finite element beam model."""
+
+    beam: BeamConfig
+    piezo: PiezoConfig
+    elements: int
+    alpha: float
+    beta: float
+    initial_tip_displacement: float
+
+    @property
+    def element_length(self) -> float:
+        """Length of one (equal) finite element, m."""
+        return self.beam.length / self.elements
+
+    def patch_elements(self) -> range:
+        """Indices (0 = at the clamp) of the elements the patch covers."""
+        first = round(self.piezo.position / self.element_length)
+        count = round(self.piezo.length / self.element_length)
+        return range(first, first + count)
+
+    def replace(self, **changes: Any) -> "ModelConfig":
+        """Return a validated copy with top-level fields replaced."""
+        new = dataclasses.replace(self, **changes)
+        _check_model(new)
+        return new
+
+
+_MODEL_KEYS = {"beam", "piezo", "mesh", "damping", "initial_tip_displacement"}
+
+
+def model_config_from_dict(data: Mapping[str, Any], where: str = "") -> ModelConfig:
+    """Build a :class:`ModelConfig` from a mapping (the parsed ``beam.yaml``)."""
+    _reject_unknown(data, _MODEL_KEYS, where)
+    b = _section(data, "beam", where)
+    bw = f"{where}beam."
+    _reject_unknown(b, {f.name for f in dataclasses.fields(BeamConfig)}, bw)
+    beam = BeamConfig(
+        length=_real(b, "length", bw, lo=0, lo_open=True, unit="m"),
+        width=_real(b, "width", bw, lo=0, lo_open=True, unit="m"),
+        thickness=_real(b, "thickness", bw, lo=0, lo_open=True, unit="m"),
+        youngs_modulus=_real(b, "youngs_modulus", bw, lo=0, lo_open=True, unit="Pa"),
+        density=_real(b, "density", bw, lo=0, lo_open=True, unit="kg/m^3"),
+    )
+    p = _section(data, "piezo", where)
+    pw = f"{where}piezo."
+    _reject_unknown(p, {f.name for f in dataclasses.fields(PiezoConfig)}, pw)
+    piezo = PiezoConfig(
+        position=_real(p, "position", pw, lo=0, unit="m"),
+        length=_real(p, "length", pw, lo=0, lo_open=True, unit="m"),
+        thickness=_real(p, "thickness", pw, lo=0, lo_open=True, unit="m"),
+        youngs_modulus=_real(p, "youngs_modulus", pw, lo=0, lo_open=True, unit="Pa"),
+        density=_real(p, "density", pw, lo=0, lo_open=True, unit="kg/m^3"),
+        d31=_real(p, "d31", pw, lo=0, lo_open=True, unit="m/V"),
+        e31=_real(p, "e31", pw, lo=0, lo_open=True, unit="V m/N"),
+        conditioning_gain=_real(p, "conditioning_gain", pw, lo=0, lo_open=True),
+        actuator_pattern=_choice(p, "actuator_pattern", pw, ("force", "moment"), default="force"),
+    )
+    m = _section(data, "mesh", where)
+    _reject_unknown(m, {"elements"}, f"{where}mesh.")
+    elements = _integer(m, "elements", f"{where}mesh.", lo=1, hi=200)
+    d = _section(data, "damping", where)
+    _reject_unknown(d, {"alpha", "beta"}, f"{where}damping.")
+    alpha = _real(d, "alpha", f"{where}damping.", lo=0, unit="1/s")
+    beta = _real(d, "beta", f"{where}damping.", lo=0, unit="s")
+    w0 = _real(data, "initial_tip_displacement", where, lo=-0.1, hi=0.1, unit="m")
+    cfg = ModelConfig(beam, piezo, elements, alpha, beta, w0)
+    _check_model(cfg, where)
+    return cfg
+
+
+def _check_model(cfg: ModelConfig, where: str = "") -> None:
+    """Cross-field rules: the patch lies on the beam and covers whole elements."""
+    L, pos, lp = cfg.beam.length, cfg.piezo.position, cfg.piezo.length
+    tol = 1e-9 * L
+    if pos + lp > L + tol:
+        raise ConfigError(
+            f"{where}piezo.position + {where}piezo.length: {pos:g} + {lp:g} m = {pos + lp:g} m "
+            f"lies beyond the beam; allowed <= beam.length = {L:g} m"
+        )
+    le = cfg.element_length
+    for key, x in (("position", pos), ("position + length", pos + lp)):
+        n = x / le
+        if abs(n - round(n)) * le > tol:
+            raise ConfigError(
+                f"{where}piezo.{key} = {x:g} m does not fall on a node of the mesh "
+                f"({where}mesh.elements = {cfg.elements}, nodes every {le:g} m); "
+                "the patch must cover whole elements"
+            )
+
+
+def load_model_config(path: str | os.PathLike) -> ModelConfig:
+    """Load and validate a beam model file such as ``config/beam.yaml``.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the key, the value and what is allowed.
+    """
+    try:
+        return model_config_from_dict(_read_yaml(path))
+    except ConfigError as exc:
+        raise ConfigError(f"{Path(path).name}: {exc}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# Controller configuration
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """Steady-state Kalman filter on a balanced model of ``order`` states.
+
+    ``process_noise`` (V^2) is the variance of a fictitious disturbance entering like the
+    actuator voltage; ``measurement_noise`` (V^2) that of the sensor voltage.
+    """
+
+    order: int = 12
+    process_noise: float = 1e5
+    measurement_noise: float = 1e-4
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The sliding mode controller and its state source.
+
+    Attributes
+    ----------
+    reduced_order : int
+        Balanced states of the model the SMC is designed on.
+    G : tuple of float or None
+        Sliding-surface row, ``reduced_order - 1`` entries (balanced sign convention: B_r < 0).
+    sliding_poles : tuple of float or None
+        Poles (1/s) of the sliding motion to place when ``G`` is not given.
+    switching : str
+        ``sign`` or ``atan``.
+    atan_gain : float
+        Slope of the (2/pi) atan smoothing, 1/(unit of s).
+    gain_k, voltage_limit : float
+        Switching gain and actuator saturation, V.
+    period : float
+        Zero-order-hold control period, s.
+    feedback : str
+        ``observer`` (sensor voltage only) or ``state`` (the paper's full state).
+    observer : ObserverConfig
+    """
+
+    reduced_order: int = 3
+    G: tuple[float, ...] | None = (4.5552, -2.5701)
+    sliding_poles: tuple[float, ...] | None = None
+    switching: str = "atan"
+    atan_gain: float = 10.0
+    gain_k: float = 200.0
+    voltage_limit: float = 200.0
+    period: float = 0.0025
+    feedback: str = "observer"
+    observer: ObserverConfig = ObserverConfig()
+
+    def replace(self, **changes: Any) -> "ControllerConfig":
+        """Return a validated copy with fields replaced (``observer_order=...`` etc. also work)."""
+        obs = {k[len("observer_"):]: changes.pop(k) for k in list(changes) if k.startswith("observer_")}
+        if obs:
+            changes["observer"] = dataclasses.replace(self.observer, **obs)
+        return controller_config_from_dict(_controller_to_dict(dataclasses.replace(self, **changes)))
+
+    def check_model_order(self, n_states: int) -> None:
+        """Check the reduced and observer orders against the full model's ``n_states``."""
+        if not self.reduced_order < n_states:
+            raise ConfigError(
+                f"reduced_order: {self.reduced_order} is out of range; allowed [2, {n_states - 1}] "
+                f"(below the model order {n_states})"
+            )
+        if not self.reduced_order <= self.observer.order <= n_states:
+            raise ConfigError(
+                f"observer.order: {self.observer.order} is out of range; allowed "
+                f"[reduced_order = {self.reduced_order}, model order = {n_states}]"
+            )
+
+
+def _controller_to_dict(cfg: ControllerConfig) -> dict[str, Any]:
+    d = dataclasses.asdict(cfg)
+    d["G"] = list(cfg.G) if cfg.G is not None else None
+    d["sliding_poles"] = list(cfg.sliding_poles) if cfg.sliding_poles is not None else None
+    return d
+
+
+_CONTROLLER_KEYS = {f.name for f in dataclasses.fields(ControllerConfig)}
+
+
+def controller_config_from_dict(data: Mapping[str, Any], where: str = "") -> ControllerConfig:
+    """Build a :class:`ControllerConfig` from a mapping (the parsed ``controller.yaml``)."""
+    _reject_unknown(data, _CONTROLLER_KEYS, where)
+    r = _integer(data, "reduced_order", where, lo=2, hi=100)
+    G = _vector(data, "G", where, length=r - 1)
+    poles = _vector(data, "sliding_poles", where, length=r - 1)
+    if G is None and poles is None:
+        raise ConfigError(f"{where}G: missing; give G ({r - 1} numbers) or sliding_poles")
+    if G is not None and poles is not None:
+        raise ConfigError(f"{where}sliding_poles: given together with G; give only one of them")
+    if poles is not None and any(p >= 0 for p in poles):
+        raise ConfigError(f"{where}sliding_poles: {list(poles)!r} must all be < 0 1/s")
+    obs_data = data.get("observer", {}) or {}
+    if not isinstance(obs_data, Mapping):
+        raise ConfigError(f"{where}observer: expected a mapping, got {obs_data!r}")
+    ow = f"{where}observer."
+    _reject_unknown(obs_data, {"order", "process_noise", "measurement_noise"}, ow)
+    defaults = ObserverConfig()
+    observer = ObserverConfig(
+        order=_integer(obs_data, "order", ow, lo=r, hi=1000, default=defaults.order),
+        process_noise=_real(obs_data, "process_noise", ow, lo=0, lo_open=True, unit="V^2",
+                            default=defaults.process_noise),
+        measurement_noise=_real(obs_data, "measurement_noise", ow, lo=0, lo_open=True, unit="V^2",
+                                default=defaults.measurement_noise),
+    )
+    return ControllerConfig(
+        reduced_order=r,
+        G=G,
+        sliding_poles=poles,
+        switching=_choice(data, "switching", where, ("sign", "atan")),
+        atan_gain=_real(data, "atan_gain", where, lo=0, lo_open=True, unit="1/(unit of s)", default=10.0),
+        gain_k=_real(data, "gain_k", where, lo=0, unit="V"),
+        voltage_limit=_real(data, "voltage_limit", where, lo=0, lo_open=True, unit="V"),
+        period=_real(data, "period", where, lo=0, hi=1.0, lo_open=True, unit="s"),
+        feedback=_choice(data, "feedback", where, ("observer", "state"), default="observer"),
+        observer=observer,
+    )
+
+
+def load_controller_config(path: str | os.PathLike) -> ControllerConfig:
+    """Load and validate a controller file such as ``config/controller.yaml``.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the key, the value and what is allowed.
+    """
+    try:
+        return controller_config_from_dict(_read_yaml(path))
+    except ConfigError as exc:
+        raise ConfigError(f"{Path(path).name}: {exc}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# Where the default files are
+
+
+def default_config_dir() -> Path:
+    """The directory holding ``beam.yaml`` and ``controller.yaml``.
+
+    ``$SMART_BEAM_CONFIG_DIR`` if set; else the workspace's ``config/`` found above this
+    package (source tree, editable or symlink install); else the installed share directory.
+    """
+    env = os.environ.get("SMART_BEAM_CONFIG_DIR")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / "config" / "beam.yaml").is_file() and (parent / "src").is_dir():
+            return parent / "config"
+    import sys
+
+    for prefix in (sys.prefix, *os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        candidate = Path(prefix) / "share" / "smart_beam_core" / "config"
+        if (candidate / "beam.yaml").is_file():
+            return candidate
+    raise ConfigError("config directory: not found; set SMART_BEAM_CONFIG_DIR")
+
+
+def default_config_path(name: str) -> Path:
+    """Path of a default config file, e.g. ``default_config_path('beam.yaml')``."""
+    return default_config_dir() / name

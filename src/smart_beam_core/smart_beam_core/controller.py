@@ -1,0 +1,125 @@
+"""The controller the node wraps: state source (observer or full state) plus the SMC law."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import ControllerConfig
+from .model import BeamModel
+from .observer import KalmanObserver
+from .reduction import BalancedTruncation, reduce_model
+from .smc import SlidingModeDesign, SlidingModeLaw, SwitchingLaw, design_smc
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One control update: ``voltage`` (V, saturated), ``sliding_variable`` s, ``saturated``."""
+
+    voltage: float
+    sliding_variable: float
+    saturated: bool
+
+
+@dataclass(frozen=True)
+class ControllerDesign:
+    """Everything designed offline from a model and a controller configuration."""
+
+    config: ControllerConfig
+    reduced: BalancedTruncation
+    smc: SlidingModeDesign
+    observer_model: BalancedTruncation | None
+
+
+def design_controller(model: BeamModel, cfg: ControllerConfig) -> ControllerDesign:
+    """Reduce the model, design the SMC (and the observer's model) for ``cfg``.
+
+    Raises
+    ------
+    ConfigError
+        If the orders do not fit the model.
+    """
+    cfg.check_model_order(model.n_states)
+    observer_model = reduce_model(model, cfg.observer.order) if cfg.feedback == "observer" else None
+    reduced = (
+        _leading(observer_model, cfg.reduced_order)
+        if observer_model is not None
+        else reduce_model(model, cfg.reduced_order)
+    )
+    G = None if cfg.G is None else np.asarray(cfg.G)
+    poles = None if cfg.sliding_poles is None else np.asarray(cfg.sliding_poles)
+    smc = design_smc(model.A, model.B, reduced, G=G, sliding_poles=poles)
+    return ControllerDesign(cfg, reduced, smc, observer_model)
+
+
+def _leading(bt: BalancedTruncation, r: int) -> BalancedTruncation:
+    """The first ``r`` states of a balanced truncation: the r-state truncation itself."""
+    return BalancedTruncation(bt.A[:r, :r], bt.B[:r], bt.C[:, :r], bt.T[:r], bt.Ti[:, :r], bt.hsv)
+
+
+class SmcController:
+    """Sliding mode controller with a zero-order hold, called once per control period.
+
+    Parameters
+    ----------
+    design : ControllerDesign
+    """
+
+    def __init__(self, design: ControllerDesign):
+        cfg = design.config
+        self.design = design
+        self.period = cfg.period
+        self.feedback = cfg.feedback
+        self.law = SlidingModeLaw(design.smc, cfg.gain_k, cfg.voltage_limit,
+                                  SwitchingLaw(cfg.switching, cfg.atan_gain))
+        self.observer = (
+            KalmanObserver(design.observer_model, cfg.period, cfg.observer.process_noise,
+                           cfg.observer.measurement_noise)
+            if design.observer_model is not None
+            else None
+        )
+        self._T = design.reduced.T
+        self._r = design.reduced.order
+
+    def reset(self) -> None:
+        """Re-initialise the observer (after a restart of the plant or of this controller)."""
+        if self.observer is not None:
+            self.observer.reset()
+
+    def update(self, sensor_voltage: float | None = None, state: np.ndarray | None = None) -> ControlOutput:
+        """Compute the voltage to hold over the next period.
+
+        Parameters
+        ----------
+        sensor_voltage : float
+            The sample y[k], V (observer feedback).
+        state : ndarray
+            The full plant state x[k] (state feedback).
+
+        Raises
+        ------
+        ValueError
+            If the input this feedback needs is missing or not finite (the observer is untouched).
+        """
+        if self.observer is not None:
+            if sensor_voltage is None or not math.isfinite(sensor_voltage):
+                raise ValueError(f"sensor_voltage: {sensor_voltage!r} V; a finite value is required")
+            x_r = self.observer.correct(float(sensor_voltage))[: self._r]
+        else:
+            if state is None:
+                raise ValueError("state: required for state feedback")
+            state = np.asarray(state, dtype=float)
+            if state.shape != (self._T.shape[1],) or not np.all(np.isfinite(state)):
+                raise ValueError(f"state: {self._T.shape[1]} finite values are required")
+            x_r = self._T @ state
+        u, s, saturated = self.law(x_r)
+        if self.observer is not None:
+            self.observer.predict(u)
+        return ControlOutput(u, s, saturated)
+
+
+def build_controller(model: BeamModel, cfg: ControllerConfig) -> SmcController:
+    """Design and build the controller for ``model`` (~0.1 s)."""
+    return SmcController(design_controller(model, cfg))

@@ -1,0 +1,51 @@
+"""Exact zero-order-hold discretisation: the integrator of the plant and of the observer.
+
+With the input held over a step of ``dt`` seconds, ``x[k+1] = Phi x[k] + Gamma u[k]`` is the
+exact solution of ``dx/dt = A x + B u``, whatever the stiffness (the beam's eigenvalues reach
+-9.7e4 1/s, where explicit steppers need tiny steps and implicit ones are slow).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``Phi = e^{A dt}`` and ``Gamma = int_0^dt e^{A t} dt B`` from one augmented exponential.
+
+    Parameters
+    ----------
+    A : ndarray, (n, n)
+    B : ndarray, (n, m)
+    dt : float
+        Step, s (> 0).
+    """
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"dt: {dt!r} s; allowed > 0")
+    n, m = B.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = A * dt
+    aug[:n, n:] = B * dt
+    E = scipy.linalg.expm(aug)
+    return E[:n, :n], E[:n, n:]
+
+
+class ZohCache:
+    """``zoh(A, B, dt)`` memoised per step size, for plants stepped at a few distinct dt."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, max_entries: int = 64):
+        self.A, self.B = A, B
+        self.max_entries = max_entries
+        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def __call__(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        entry = self._cache.get(dt)
+        if entry is None:
+            if len(self._cache) >= self.max_entries:
+                # Variable steps would otherwise grow the cache without bound.
+                self._cache.pop(next(iter(self._cache)))
+            entry = self._cache[dt] = zoh(self.A, self.B, dt)
+        return entry

@@ -1,0 +1,199 @@
+"""The offline experiment: release from the configured tip deflection, open or closed loop."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .config import ControllerConfig
+from .controller import build_controller
+from .model import BeamModel
+from .plant import BeamPlant
+
+CSV_COLUMNS = ("t_s", "tip_displacement_m", "sensor_voltage_V", "actuator_voltage_V", "sliding_variable")
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one run, sampled at every plant step including t = 0.
+
+    ``actuator_voltage`` and ``sliding_variable`` at a sample hold the value in force from that
+    instant on (the command computed at the last control instant at or before it); at the
+    final sample they repeat the last value.
+
+    Attributes
+    ----------
+    t : ndarray
+        s.
+    tip : ndarray
+        Tip displacement, m.
+    sensor_voltage, actuator_voltage : ndarray
+        V.
+    sliding_variable : ndarray
+        s (NaN in open loop).
+    t_control, u_control, s_control, saturated : ndarray
+        One entry per control update: its time (s), voltage (V), s, and whether it saturated.
+    """
+
+    t: np.ndarray
+    tip: np.ndarray
+    sensor_voltage: np.ndarray
+    actuator_voltage: np.ndarray
+    sliding_variable: np.ndarray
+    t_control: np.ndarray
+    u_control: np.ndarray
+    s_control: np.ndarray
+    saturated: np.ndarray
+    voltage_limit: float
+
+    def summary(self) -> dict:
+        """The experiment's figures of merit, see :func:`summarize`."""
+        return summarize(self.t, self.tip, self.t_control, self.u_control,
+                         voltage_limit=self.voltage_limit, saturated=self.saturated)
+
+
+def simulate(
+    model: BeamModel,
+    cfg: ControllerConfig,
+    duration: float = 5.0,
+    open_loop: bool = False,
+    plant_dt: float | None = None,
+    plant: BeamPlant | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationResult:
+    """Run the release experiment.
+
+    At each control instant t_k the controller gets y[k] (or x[k]); its voltage is held over
+    the period while the plant takes ``round(period / plant_dt)`` exact steps. This is the
+    loop the ROS lock-step mode runs, message for message.
+
+    Parameters
+    ----------
+    model : BeamModel
+        The design model (and the plant's, unless ``plant`` is given).
+    cfg : ControllerConfig
+    duration : float
+        Simulated time, s.
+    open_loop : bool
+        Hold 0 V throughout.
+    plant_dt : float, optional
+        Plant step, s; must divide the control period. Default: the control period.
+    plant : BeamPlant, optional
+        A plant of its own (model mismatch, sensor noise).
+    progress : callable, optional
+        Called with the fraction done, about every 5 %.
+    """
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration: {duration!r} s; allowed > 0")
+    period = cfg.period
+    plant_dt = period if plant_dt is None else plant_dt
+    n_sub = round(period / plant_dt)
+    if n_sub < 1 or abs(n_sub * plant_dt - period) > 1e-9 * period:
+        raise ValueError(f"plant_dt: {plant_dt!r} s must divide the control period {period!r} s")
+    n_periods = math.ceil(duration / period - 1e-9)
+    plant = plant if plant is not None else BeamPlant(model)
+    controller = None if open_loop else build_controller(model, cfg)
+    state_feedback = cfg.feedback == "state"
+
+    n = n_periods * n_sub + 1
+    t, tip, y, u_s, s_s = (np.empty(n) for _ in range(5))
+    t_c, u_c, s_c = (np.empty(n_periods) for _ in range(3))
+    sat = np.zeros(n_periods, dtype=bool)
+    t[0], tip[0], y[0] = plant.t, plant.tip_displacement, plant.sensor_voltage
+    i = 0
+    report_every = max(1, n_periods // 20)
+    for k in range(n_periods):
+        yk = y[i]
+        if controller is None:
+            u, s, saturated = 0.0, math.nan, False
+        else:
+            out = controller.update(state=plant.x) if state_feedback else controller.update(sensor_voltage=yk)
+            u, s, saturated = out.voltage, out.sliding_variable, out.saturated
+        t_c[k], u_c[k], s_c[k], sat[k] = t[i], u, s, saturated
+        for _ in range(n_sub):
+            u_s[i], s_s[i] = u, s
+            plant.step(u, plant_dt)
+            i += 1
+            t[i], tip[i], y[i] = plant.t, plant.tip_displacement, plant.sensor_voltage
+        if progress is not None and (k + 1) % report_every == 0:
+            progress((k + 1) / n_periods)
+    u_s[-1], s_s[-1] = u_s[-2] if n > 1 else 0.0, s_s[-2] if n > 1 else math.nan
+    return SimulationResult(t, tip, y, u_s, s_s, t_c, u_c, s_c, sat, cfg.voltage_limit)
+
+
+def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    return (t >= lo - 1e-12) & (t <= hi + 1e-12)
+
+
+def summarize(
+    t: np.ndarray,
+    tip: np.ndarray,
+    t_u: np.ndarray,
+    u: np.ndarray,
+    s: np.ndarray | None = None,
+    voltage_limit: float = 200.0,
+    saturated: np.ndarray | None = None,
+) -> dict:
+    """Figures of merit of a release run.
+
+    Parameters
+    ----------
+    t, tip : ndarray
+        Tip displacement samples (s, m).
+    t_u, u : ndarray
+        Actuator voltage commands (s, V), one per control update.
+    s : ndarray, optional
+        Unused; accepted so callers can pass every series.
+    voltage_limit : float
+        V; a command counts as saturated when ``|u| >= voltage_limit`` (unless ``saturated``).
+    saturated : ndarray of bool, optional
+        Per-command saturation flags, when the controller reported them.
+
+    Returns
+    -------
+    dict
+        ``tip_peak_2p4_2p6_mm`` (peak |tip| over 2.4-2.6 s, mm; None if not covered),
+        ``settling_time_0p2mm_s`` (last time |tip| >= 0.2 mm, s; 0 if never),
+        ``u_rms_4_5_V`` (rms voltage over 4-5 s, V; None if not covered),
+        ``saturation_fraction`` (of the commands), ``duration_s``.
+    """
+    t, tip = np.asarray(t, float), np.asarray(tip, float)
+    t_u, u = np.asarray(t_u, float), np.asarray(u, float)
+    w = _window(t, 2.4, 2.6)
+    peak = float(np.max(np.abs(tip[w])) * 1e3) if t.size and t[-1] >= 2.6 - 1e-9 else None
+    above = np.nonzero(np.abs(tip) >= 2e-4)[0]
+    settling = float(t[above[-1]]) if above.size else 0.0
+    wu = _window(t_u, 4.0, 5.0) & (t_u < 5.0 - 1e-12)
+    rms = float(np.sqrt(np.mean(u[wu] ** 2))) if wu.any() and t[-1] >= 5.0 - 1e-9 else None
+    if u.size == 0:
+        frac = 0.0
+    elif saturated is not None:
+        frac = float(np.mean(np.asarray(saturated, bool)))
+    else:
+        frac = float(np.mean(np.abs(u) >= voltage_limit * (1 - 1e-12)))
+    return {
+        "tip_peak_2p4_2p6_mm": peak,
+        "settling_time_0p2mm_s": settling,
+        "u_rms_4_5_V": rms,
+        "saturation_fraction": frac,
+        "duration_s": float(t[-1]) if t.size else 0.0,
+    }
+
+
+def write_csv(path: str | os.PathLike, result: SimulationResult) -> Path:
+    """Write the time series to ``path`` (columns :data:`CSV_COLUMNS`, SI units)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(CSV_COLUMNS)
+        for row in zip(result.t, result.tip, result.sensor_voltage, result.actuator_voltage,
+                       result.sliding_variable):
+            w.writerow([repr(float(v)) for v in row])
+    return path
