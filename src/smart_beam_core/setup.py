@@ -1,6 +1,6 @@
 """ament_python package of the ROS-free core (also installable with plain pip)."""
 
-from glob import glob
+import os
 from pathlib import Path
 
 from setuptools import find_packages, setup
@@ -8,9 +8,9 @@ from setuptools import find_packages, setup
 package_name = "smart_beam_core"
 here = Path(__file__).resolve().parent
 # The workspace's config/ is shared by every package; install a copy for non-source installs.
-config_files = [str(p.relative_to(here, walk_up=True)) if hasattr(Path, "walk_up") else str(p)
-                for p in sorted((here.parent.parent / "config").glob("*.yaml"))
-                if p.name in ("beam.yaml", "controller.yaml")]
+config_files = [os.path.relpath(here.parent.parent / "config" / name, here)
+                for name in ("beam.yaml", "controller.yaml")
+                if (here.parent.parent / "config" / name).is_file()]
 
 setup(
     name=package_name,

@@ -1,0 +1,153 @@
+"""``smart-beam``: design report, offline experiment, benchmark, and the ROS 2 bringup."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from .config import ConfigError, default_config_path, load_controller_config, load_model_config
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{text!r} s; allowed > 0")
+    return v
+
+
+def _load(args):
+    model_cfg = load_model_config(args.beam or default_config_path("beam.yaml"))
+    ctrl_cfg = load_controller_config(args.controller or default_config_path("controller.yaml"))
+    return model_cfg, ctrl_cfg
+
+
+def cmd_design(args) -> int:
+    from .controller import design_controller
+    from .model import build_beam_model
+    from .report import design_report, format_report
+
+    model_cfg, ctrl_cfg = _load(args)
+    model = build_beam_model(model_cfg)
+    design = design_controller(model, ctrl_cfg.replace(feedback="state"))
+    print(json.dumps(design_report(model, design)) if args.json else format_report(model, design))
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from .experiment import simulate, write_csv
+    from .model import build_beam_model
+
+    model_cfg, ctrl_cfg = _load(args)
+    changes = {k: v for k, v in (("feedback", args.feedback), ("switching", args.switching),
+                                 ("period", args.period)) if v is not None}
+    ctrl_cfg = ctrl_cfg.replace(**changes)
+    model = build_beam_model(model_cfg)
+    plant_dt = 0.0005 if abs(round(ctrl_cfg.period / 0.0005) * 0.0005 - ctrl_cfg.period) < 1e-12 else ctrl_cfg.period
+    n_steps = args.duration / plant_dt
+    show = n_steps > 2e5 and not args.quiet
+
+    def progress(frac):
+        print(f"\r  simulating {args.duration:g} s: {frac * 100:3.0f} %", end="", file=sys.stderr, flush=True)
+
+    result = simulate(model, ctrl_cfg, args.duration, open_loop=args.open_loop, plant_dt=plant_dt,
+                      progress=progress if show else None)
+    if show:
+        print(file=sys.stderr)
+    reference = None if args.open_loop else simulate(model, ctrl_cfg, args.duration, open_loop=True,
+                                                     plant_dt=plant_dt)
+    summary = result.summary()
+    out = Path(args.out)
+    files = [write_csv(out / ("open_loop.csv" if args.open_loop else "closed_loop.csv"), result)]
+    if reference is not None:
+        files.append(write_csv(out / "open_loop.csv", reference))
+    if not args.no_figures:
+        from .controller import design_controller
+        from .figures import bode_full_vs_reduced, experiment_figures
+
+        design = design_controller(model, ctrl_cfg)
+        files.append(bode_full_vs_reduced(model, design.reduced, out / "bode.png"))
+        files += experiment_figures(None if args.open_loop else result,
+                                    result if args.open_loop else reference, out)
+    summary.update({"feedback": None if args.open_loop else ctrl_cfg.feedback,
+                    "switching": None if args.open_loop else ctrl_cfg.switching,
+                    "period_s": ctrl_cfg.period, "open_loop": args.open_loop,
+                    "files": [str(f) for f in files]})
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        mode = "open loop" if args.open_loop else f"SMC, {ctrl_cfg.feedback} feedback, {ctrl_cfg.switching}"
+        print(f"release from {model_cfg.initial_tip_displacement * 1e3:g} mm, {mode}, "
+              f"{ctrl_cfg.period * 1e3:g} ms hold, {args.duration:g} s")
+        for key in ("tip_peak_2p4_2p6_mm", "settling_time_0p2mm_s", "u_rms_4_5_V", "saturation_fraction"):
+            v = summary[key]
+            print(f"  {key:24s} {'n/a' if v is None else f'{v:.4g}'}")
+        print(f"  wrote {len(files)} files to {out}/")
+    return 0
+
+
+def cmd_bench(argv) -> int:
+    from .bench import main
+
+    return main(argv)
+
+
+def cmd_run(argv) -> int:
+    try:
+        from smart_beam.bringup import main
+    except ImportError as exc:
+        print(f"smart-beam run: the ROS 2 package smart_beam is not importable ({exc})", file=sys.stderr)
+        return 2
+    return main(argv)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="smart-beam", description="Piezoelectric smart beam with sliding mode control.")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    def files(p):
+        p.add_argument("--beam", help="beam model YAML (default: config/beam.yaml)")
+        p.add_argument("--controller", help="controller YAML (default: config/controller.yaml)")
+
+    d = sub.add_parser("design", help="the paper's Tables 2-4 beside the model's values")
+    files(d)
+    d.add_argument("--json", action="store_true", help="print one JSON object")
+    s = sub.add_parser("simulate", help="offline release experiment, CSV and figures")
+    files(s)
+    s.add_argument("--feedback", choices=("state", "observer"))
+    s.add_argument("--switching", choices=("sign", "atan"))
+    s.add_argument("--period", type=_positive_seconds, help="control period, s")
+    s.add_argument("--duration", type=_positive_seconds, default=5.0, help="beam time, s (default 5)")
+    s.add_argument("--open-loop", action="store_true", help="no control (0 V)")
+    s.add_argument("--out", default="out/simulate", help="output directory (default out/simulate)")
+    s.add_argument("--no-figures", action="store_true", help="CSV only")
+    s.add_argument("--quiet", action="store_true", help="no progress line")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    sub.add_parser("bench", help="exact discretisation vs solve_ivp benchmark", add_help=False)
+    sub.add_parser("run", help="the closed-loop experiment over ROS 2 (plant, controller, logger)", add_help=False)
+    return ap
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``smart-beam`` console script."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # bench and run parse their own options.
+    if argv and argv[0] == "bench":
+        return cmd_bench(argv[1:])
+    if argv and argv[0] == "run":
+        return cmd_run(argv[1:])
+    args = build_parser().parse_args(argv)
+    try:
+        return {"design": cmd_design, "simulate": cmd_simulate}[args.command](args)
+    except ConfigError as exc:
+        print(f"smart-beam {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
