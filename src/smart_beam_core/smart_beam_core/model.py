@@ -40,6 +40,32 @@ def hermite_stiffness(flexural_rigidity: float, le: float) -> np.ndarray:
     )
 
 
+def assemble_cantilever(le: float, EI, rhoA) -> tuple[np.ndarray, np.ndarray]:
+    """Global mass and stiffness of a chain of equal elements clamped at node 0.
+
+    Parameters
+    ----------
+    le : float
+        Element length, m.
+    EI, rhoA : sequence of float
+        Flexural rigidity (N m^2) and mass per length (kg/m) of each element, from the clamp.
+
+    Returns
+    -------
+    M, K : ndarray, (2 n, 2 n)
+        With the clamped DOFs (w0, th0) removed; DOFs ordered w1, th1, ..., wn, thn.
+    """
+    n_el = len(EI)
+    ndof = 2 * (n_el + 1)
+    M = np.zeros((ndof, ndof))
+    K = np.zeros((ndof, ndof))
+    for e in range(n_el):
+        dofs = slice(2 * e, 2 * e + 4)
+        M[dofs, dofs] += hermite_mass(rhoA[e], le)
+        K[dofs, dofs] += hermite_stiffness(EI[e], le)
+    return M[2:, 2:], K[2:, 2:]
+
+
 @dataclass(frozen=True)
 class SectionProperties:
     """Flexural rigidity EI (N m^2) and mass per length rhoA (kg/m) of the two kinds of element."""
@@ -179,18 +205,12 @@ def build_beam_model(
     if not (damping_scale >= 0 and np.isfinite(damping_scale)):
         raise ValueError(f"damping_scale: {damping_scale!r}; allowed >= 0")
     n_el = cfg.elements
-    le = cfg.element_length
     sec = section_properties(cfg)
     smart = set(cfg.patch_elements())
-    ndof_all = 2 * (n_el + 1)
-    M = np.zeros((ndof_all, ndof_all))
-    K = np.zeros((ndof_all, ndof_all))
-    for e in range(n_el):
-        EI, rhoA = (sec.smart_EI, sec.smart_rhoA) if e in smart else (sec.plain_EI, sec.plain_rhoA)
-        dofs = slice(2 * e, 2 * e + 4)
-        M[dofs, dofs] += hermite_mass(rhoA, le)
-        K[dofs, dofs] += hermite_stiffness(EI, le)
-    M, K = M[2:, 2:], K[2:, 2:] * stiffness_scale  # clamp: w0 = th0 = 0
+    EI = [sec.smart_EI if e in smart else sec.plain_EI for e in range(n_el)]
+    rhoA = [sec.smart_rhoA if e in smart else sec.plain_rhoA for e in range(n_el)]
+    M, K = assemble_cantilever(cfg.element_length, EI, rhoA)
+    K = K * stiffness_scale
     D = damping_scale * (cfg.alpha * M + cfg.beta * K)
     ndof = M.shape[0]
 

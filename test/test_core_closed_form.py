@@ -1,0 +1,143 @@
+"""Closed-form truths: cantilever frequencies, gramian identities, S(A+BH) = 0, exact steps."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+from scipy.integrate import solve_ivp
+
+from smart_beam_core.discretize import zoh
+from smart_beam_core.model import assemble_cantilever
+from smart_beam_core.plant import BeamPlant
+from smart_beam_core.reduction import balanced_truncation, gramians, reduce_model
+from smart_beam_core.smc import design_smc
+
+BETA_L = np.array([1.875104069, 4.694091133, 7.854757438])  # roots of cos(bL) cosh(bL) = -1
+
+
+def uniform_cantilever_frequencies(n_el, L=0.276, EI=193.06e9 * 0.033 * 1e-3**3 / 12, rhoA=8030 * 0.033e-3):
+    M, K = assemble_cantilever(L / n_el, [EI] * n_el, [rhoA] * n_el)
+    w = np.sqrt(scipy.linalg.eigh(K, M, eigvals_only=True))
+    exact = BETA_L**2 * np.sqrt(EI / (rhoA * L**4))
+    return w[:3], exact
+
+
+def test_uniform_beam_matches_euler_bernoulli_frequencies():
+    w, exact = uniform_cantilever_frequencies(6)
+    # Hermite elements converge as h^4 in w^2; 6 elements give modes 1-3 to 7e-6, 2.5e-4, 1.8e-3.
+    assert np.all(np.abs(w - exact) / exact < [1e-5, 5e-4, 3e-3])
+
+
+def test_uniform_beam_converges_from_above_as_the_mesh_is_refined():
+    errors = []
+    for n in (2, 4, 8, 16):
+        w, exact = uniform_cantilever_frequencies(n)
+        errors.append((w - exact) / exact)
+    errors = np.array(errors)
+    assert np.all(errors > -1e-12)  # consistent mass: Rayleigh-Ritz upper bounds
+    # Once in the asymptotic range the error shrinks by about 2^4 per halving (h^4).
+    ratios = errors[1:-1, 1:] / errors[2:, 1:]
+    assert np.all((ratios > 12) & (ratios < 20))
+    assert errors[-1].max() < 1e-4  # 16 elements: mode 3 to 4e-5
+
+
+def test_gramians_solve_their_lyapunov_equations(model):
+    m = model.modal_realization()
+    Wc, Wo = gramians(m.A, m.B, m.C)
+    scale_c = np.linalg.norm(m.A) * np.linalg.norm(Wc)
+    scale_o = np.linalg.norm(m.A) * np.linalg.norm(Wo)
+    assert np.linalg.norm(m.A @ Wc + Wc @ m.A.T + m.B @ m.B.T) < 1e-12 * scale_c
+    assert np.linalg.norm(m.A.T @ Wo + Wo @ m.A + m.C.T @ m.C) < 1e-12 * scale_o
+    # Gramians are coordinate-free objects: map them to the physical state and back.
+    Wc_phys = m.to_physical @ Wc @ m.to_physical.T
+    resid = model.A @ Wc_phys + Wc_phys @ model.A.T + model.B @ model.B.T
+    assert np.linalg.norm(resid) < 1e-8 * np.linalg.norm(model.A) * np.linalg.norm(Wc_phys)
+
+
+def test_balanced_gramians_are_equal_and_diagonal(model):
+    m = model.modal_realization()
+    r = 12
+    bt = balanced_truncation(m.A, m.B, m.C, r)
+    Wc, Wo = gramians(m.A, m.B, m.C)
+    # The kept coordinates' gramians are the leading block of the balanced ones: Sigma_r.
+    Wc_b = bt.T @ Wc @ bt.T.T
+    Wo_b = bt.Ti.T @ Wo @ bt.Ti
+    sigma = np.diag(bt.hsv[:r])
+    assert np.abs(Wc_b - sigma).max() < 1e-9 * bt.hsv[0]
+    assert np.abs(Wo_b - sigma).max() < 1e-9 * bt.hsv[0]
+    np.testing.assert_allclose(bt.T @ bt.Ti, np.eye(r), atol=1e-9)
+
+
+def test_reduced_model_keeps_the_dominant_response(model):
+    bt = reduce_model(model, 12)
+    # The first resonance, where the response peaks, survives the truncation.
+    s = 1j * 2 * np.pi * model.natural_frequencies_hz()[0]
+    g_full = (model.C @ np.linalg.solve(s * np.eye(24) - model.A, model.B)).item()
+    g_red = (bt.C @ np.linalg.solve(s * np.eye(12) - bt.A, bt.B)).item()
+    assert abs(g_red - g_full) < 0.05 * abs(g_full)  # measured 2.3 %
+    # Balanced truncation's bound: ||G - G_r||_inf <= 2 sum of the discarded sigmas.
+    ws = np.logspace(0, 5, 400)
+    err = max(abs((model.C @ np.linalg.solve(1j * w * np.eye(24) - model.A, model.B)).item()
+                  - (bt.C @ np.linalg.solve(1j * w * np.eye(12) - bt.A, bt.B)).item()) for w in ws)
+    assert err <= 2 * bt.hsv[12:].sum() * (1 + 1e-6)
+
+
+def test_sliding_surface_is_invariant_under_equivalent_control(model):
+    reduced = reduce_model(model, 3)
+    d = design_smc(model.A, model.B, reduced, G=np.array([4.5552, -2.5701]))
+    residual = d.S @ (model.A + model.B @ d.H[None, :])
+    assert np.abs(residual).max() < 1e-12 * np.abs(d.S @ model.A).max()
+    assert d.S @ model.B.ravel() == pytest.approx(d.B12, rel=1e-9)
+
+
+def test_placed_sliding_poles_are_where_asked(model):
+    reduced = reduce_model(model, 3)
+    d = design_smc(model.A, model.B, reduced, sliding_poles=np.array([-30.0, -60.0]))
+    np.testing.assert_allclose(np.sort(d.sliding_eigenvalues.real), [-60.0, -30.0], rtol=1e-8)
+    np.testing.assert_allclose(d.sliding_eigenvalues.imag, 0, atol=1e-8)
+
+
+def test_one_exact_step_is_the_matrix_exponential(model):
+    dt = 5e-4
+    Phi, Gamma = zoh(model.A, model.B, dt)
+    E = scipy.linalg.expm(model.A * dt)
+    assert np.linalg.norm(Phi - E) <= 1e-12 * np.linalg.norm(E)
+    # Exactness of the input term: two half steps compose into one full step.
+    Phi_h, Gamma_h = zoh(model.A, model.B, dt / 2)
+    assert np.linalg.norm(Phi_h @ Phi_h - Phi) <= 1e-12 * np.linalg.norm(Phi)
+    assert np.linalg.norm(Phi_h @ Gamma_h + Gamma_h - Gamma) <= 1e-12 * np.linalg.norm(Gamma)
+    plant = BeamPlant(model)
+    u = 37.0
+    plant.step(u, dt)
+    expected = E @ model.x0 + Gamma[:, 0] * u
+    # Round-off of a matrix product is relative to the matrix and vector norms, not the result.
+    bound = 1e-12 * (np.linalg.norm(E) * np.linalg.norm(model.x0) + np.linalg.norm(Gamma) * abs(u))
+    assert np.linalg.norm(plant.x - expected) <= bound
+
+
+def test_free_and_forced_response_match_a_stiff_reference_integrator(model):
+    dt, n = 5e-4, 100  # 50 ms: several periods of mode 1 and thousands of the fast modes
+    plant = BeamPlant(model)
+    u_of = lambda t: 50.0 * np.sign(np.sin(2 * np.pi * 20 * (np.floor(t / dt) * dt + dt / 2)))
+    tips = []
+    for k in range(n):
+        plant.step(float(u_of(k * dt)), dt)
+        tips.append(plant.tip_displacement)
+    b = model.B.ravel()
+    x = model.x0.copy()
+    ref = []
+    for k in range(n):
+        u = float(u_of(k * dt))
+        sol = solve_ivp(lambda t, x: model.A @ x + b * u, (k * dt, (k + 1) * dt), x, method="Radau",
+                        jac=model.A, rtol=1e-10, atol=1e-14)
+        x = sol.y[:, -1]
+        ref.append(model.tip_row @ x)
+    np.testing.assert_allclose(tips, ref, rtol=0, atol=1e-8 * 0.015)
+
+
+def test_plant_rejects_non_finite_voltage_and_keeps_its_state(model):
+    plant = BeamPlant(model)
+    x = plant.x
+    for bad in (float("nan"), float("inf"), -float("inf")):
+        with pytest.raises(ValueError, match="not finite"):
+            plant.step(bad, 5e-4)
+    assert np.array_equal(plant.x, x) and plant.t == 0.0
