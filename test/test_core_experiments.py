@@ -1,0 +1,93 @@
+"""The release experiment of the paper: 15 mm, 2.5 ms hold, k = 200 V, +-200 V."""
+
+import numpy as np
+import pytest
+
+from smart_beam_core.experiment import simulate, summarize
+from smart_beam_core.plant import BeamPlant
+
+
+@pytest.fixture(scope="module")
+def runs(model, ctrl_cfg):
+    cases = {
+        "open": (ctrl_cfg, True),
+        "state_sign": (ctrl_cfg.replace(feedback="state", switching="sign"), False),
+        "state_atan": (ctrl_cfg.replace(feedback="state", switching="atan"), False),
+        "observer_atan": (ctrl_cfg.replace(feedback="observer", switching="atan"), False),
+    }
+    return {k: simulate(model, cfg, 5.0, open_loop=ol, plant_dt=5e-4) for k, (cfg, ol) in cases.items()}
+
+
+def test_the_experiment_is_the_papers(ctrl_cfg, model):
+    assert ctrl_cfg.period == 0.0025 and ctrl_cfg.gain_k == 200 and ctrl_cfg.voltage_limit == 200
+    assert model.tip_row @ model.x0 == pytest.approx(0.015, rel=1e-12)
+    assert np.all(model.x0[model.n_states // 2:] == 0)  # released from rest
+
+
+def test_open_loop_tip_is_about_3p5_mm_at_2p5_s(runs):
+    assert 3.3 <= runs["open"].summary()["tip_peak_2p4_2p6_mm"] <= 3.7
+
+
+@pytest.mark.parametrize("case", ["state_sign", "state_atan"])
+def test_state_feedback_smc_suppresses_to_0p25_mm(runs, case):
+    assert runs[case].summary()["tip_peak_2p4_2p6_mm"] <= 0.25
+
+
+def test_atan_smoothing_removes_chattering_while_sign_keeps_switching(runs):
+    t_u = runs["state_atan"].t_control
+    late = (t_u >= 4.0) & (t_u < 5.0)
+    assert np.max(np.abs(runs["state_atan"].u_control[late])) < 1.0
+    u_sign = runs["state_sign"].u_control[late]
+    # sign: full-amplitude commands of both signs, switching many times a second.
+    assert np.max(u_sign) > 100 and np.min(u_sign) < -100
+    assert np.count_nonzero(np.diff(np.sign(u_sign))) > 50
+
+
+def test_observer_smc_from_the_sensor_voltage_alone_suppresses_to_0p25_mm(runs):
+    assert runs["observer_atan"].summary()["tip_peak_2p4_2p6_mm"] <= 0.25
+
+
+def test_three_state_observer_is_not_enough(model, ctrl_cfg):
+    # PAPER_NOTES: the 3-state cut keeps half of the mode-4 pair; a filter on it fails.
+    r = simulate(model, ctrl_cfg.replace(observer_order=3), 5.0)
+    assert r.summary()["tip_peak_2p4_2p6_mm"] > 1.0
+
+
+def test_voltage_never_exceeds_the_actuator_limit(runs):
+    for k in ("state_sign", "state_atan", "observer_atan"):
+        assert np.max(np.abs(runs[k].u_control)) <= 200.0
+
+
+def test_series_are_sampled_at_every_plant_step_from_t0(runs):
+    r = runs["state_atan"]
+    assert r.t[0] == 0 and r.tip[0] == pytest.approx(0.015)
+    np.testing.assert_allclose(np.diff(r.t), 5e-4, rtol=1e-9)
+    assert r.t.size == 10001 and r.t_control.size == 2000
+
+
+def test_summary_definitions():
+    t = np.linspace(0, 5, 5001)
+    tip = 1e-3 * np.exp(-t)  # 1 mm decaying: above 0.2 mm until ln(5) s
+    t_u = np.arange(0, 5, 0.0025)
+    u = np.where(t_u >= 4, 3.0, 200.0)
+    s = summarize(t, tip, t_u, u, voltage_limit=200.0)
+    assert s["tip_peak_2p4_2p6_mm"] == pytest.approx(np.exp(-2.4))
+    assert s["settling_time_0p2mm_s"] == pytest.approx(np.log(5), abs=1e-3)
+    assert s["u_rms_4_5_V"] == pytest.approx(3.0)
+    assert s["saturation_fraction"] == pytest.approx(0.8)
+
+
+def test_summary_of_a_short_run_says_what_it_cannot_know():
+    t = np.linspace(0, 1, 101)
+    s = summarize(t, np.zeros_like(t), t, np.zeros_like(t))
+    assert s["tip_peak_2p4_2p6_mm"] is None and s["u_rms_4_5_V"] is None
+
+
+def test_model_mismatch_and_noise_keep_the_loop_bounded(model, ctrl_cfg):
+    from smart_beam_core.model import build_beam_model
+
+    stiff = build_beam_model(model.config, stiffness_scale=1.05)
+    plant = BeamPlant(stiff, sensor_noise_std=0.01 * 2.5, seed=1)
+    r = simulate(model, ctrl_cfg, 5.0, plant=plant)
+    late = r.t >= 4.0
+    assert np.max(np.abs(r.tip[late])) < 1e-3  # bounded, well below the release
