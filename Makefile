@@ -1,0 +1,43 @@
+# smart_beam: one venv (.venv) with ROS 2 Jazzy from PyPI wheels and both packages installed
+# in develop mode. `make run` is the main job, `make test` the test suite (CI runs it).
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.smart_beam-installed
+OUT    ?= out/run
+
+.PHONY: setup run simulate test bench bench-ros build clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt src/smart_beam_core/setup.py src/smart_beam/setup.py
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	$(PY) -m pip install --disable-pip-version-check -q --no-build-isolation --no-deps \
+		-e src/smart_beam_core -e src/smart_beam
+	touch $@
+
+# The closed-loop experiment over ROS 2 beside the open loop (plant, controller, logger nodes).
+run: setup
+	$(VENV)/bin/smart-beam run --out $(OUT)
+	$(VENV)/bin/smart-beam run --open-loop --out $(OUT)/open_loop
+
+# The same experiment offline (no ROS), with the paper's figures.
+simulate: setup
+	$(VENV)/bin/smart-beam simulate --out out/simulate
+
+test: setup
+	$(PY) -m pytest test
+
+bench: setup
+	$(VENV)/bin/smart-beam bench
+
+bench-ros: setup
+	$(PY) -m smart_beam.bench_ros
+
+# colcon build of the workspace, as on a full ROS 2 install (ament_python layout in install/).
+build: setup
+	. $(VENV)/bin/activate && colcon build --symlink-install --base-paths src
+
+clean:
+	rm -rf build install log out
