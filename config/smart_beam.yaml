@@ -1,0 +1,36 @@
+# ROS 2 parameters of the smart_beam nodes (namespace /smart_beam by default).
+# Pass with: --ros-args --params-file config/smart_beam.yaml
+# Config paths: "" = the core's default file in this config/ directory; relative paths are
+# tried against the working directory, then against this config/ directory.
+/**:
+  ros__parameters:
+    use_sim_time: true
+    beam_config: beam.yaml              # smart_beam_core beam model file
+    controller_config: controller.yaml  # smart_beam_core controller file (period s, limit V)
+    mode: realtime                      # realtime | lockstep
+    plant_step: 0.0005                  # s, plant integration step (logger: expected tip step)
+
+/**/plant:
+  ros__parameters:
+    real_time_factor: 1.0     # sim s per wall s (realtime mode)
+    watchdog_periods: 4.0     # control periods without a command before 0 V and WARN
+    sensor_noise_std: 0.0     # V, white noise on the published sensor voltage
+    noise_seed: 0
+    stiffness_scale: 1.0      # plant-only model mismatch factors
+    damping_scale: 1.0
+    publish_state: false      # true for state feedback
+    duration: 0.0             # s of sim time, then exit; 0 = run until stopped
+    wait_for_controller: true # false = open loop
+    wait_for_logger: true
+    start_timeout: 60.0       # s wall
+    lockstep_timeout: 5.0     # s wall
+
+/**/controller:
+  ros__parameters:
+    feedback: ""              # "" = as in controller.yaml; observer | state
+
+/**/logger:
+  ros__parameters:
+    output_dir: out/ros_log
+    flush_period: 0.5         # s wall
+    write_figures: true

@@ -1,0 +1,231 @@
+"""Controller node: the core's sliding mode controller (with its observer) over ROS 2.
+
+The design (balanced reduction, SMC gains, Kalman observer) is
+:func:`smart_beam_core.controller.build_controller`; this node feeds it samples and
+publishes its output.
+
+Topics (relative to the namespace)
+----------------------------------
+subscribes ``sensor_voltage`` (Float64, V; observer feedback) or ``state``
+(Float64MultiArray; state feedback); publishes ``actuator_voltage`` (Float64, V, already
+saturated to the voltage limit), ``sliding_variable`` (Float64, s) and ``/diagnostics``.
+
+Modes
+-----
+realtime
+    A timer on sim time (``use_sim_time``: it follows ``/clock``) fires every control
+    period (2.5 ms) and updates the controller with the latest sample: a zero-order hold.
+lockstep
+    Every sample received is answered with exactly one command; the plant waits for it.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+from rclpy.clock import JumpThreshold
+from rclpy.duration import Duration
+from rclpy.node import Node
+from std_msgs.msg import Float64, Float64MultiArray
+
+from . import diagnostics as diag
+from .interfaces import (ACTUATOR_VOLTAGE, CONTROLLER_NODE, SENSOR_VOLTAGE, SLIDING_VARIABLE,
+                         STATE, data_qos)
+from .params import (ParamSpec, declare_all, existing_file_or_empty, install_runtime_validation,
+                     one_of, resolve_config_path)
+from .runner import run_node
+
+PARAMS = [
+    ParamSpec('beam_config', '', 'beam model file of smart_beam_core (YAML) the controller is '
+              "designed on (the nominal model); \"\" = the repository's config/beam.yaml",
+              existing_file_or_empty),
+    ParamSpec('controller_config', '', 'controller file of smart_beam_core (YAML): period '
+              '(s), voltage limit (V), gains; "" = config/controller.yaml',
+              existing_file_or_empty),
+    ParamSpec('feedback', '', 'observer (estimate from the sensor voltage, V) or state (the '
+              '24 states from the plant); "" = as in the controller file',
+              one_of('', 'observer', 'state')),
+    ParamSpec('mode', 'realtime', 'realtime (sim-time timer, zero-order hold) or lockstep '
+              '(one answer per sample)', one_of('realtime', 'lockstep')),
+]
+
+# Depth of the sample subscription: only the newest sample matters, so a short queue
+# spares a catch-up burst of stale samples after a stall.
+SAMPLE_DEPTH = 10
+
+
+class ControllerNode(Node):
+    """ROS wrapper of the core's controller (see the module docstring)."""
+
+    def __init__(self, context=None, cli_args=None) -> None:
+        super().__init__(CONTROLLER_NODE, context=context, cli_args=cli_args)
+        from smart_beam_core.config import load_controller_config, load_model_config
+        from smart_beam_core.controller import build_controller
+        from smart_beam_core.model import build_beam_model
+
+        p = declare_all(self, PARAMS)
+        self.p = p
+        model_cfg = load_model_config(resolve_config_path(p['beam_config'], 'beam.yaml'))
+        cfg = load_controller_config(resolve_config_path(p['controller_config'], 'controller.yaml'))
+        if p['feedback']:
+            cfg = cfg.replace(feedback=p['feedback'])
+        self.cfg = cfg
+        self.feedback = cfg.feedback
+        self.period = float(cfg.period)
+        t0 = time.monotonic()
+        self.model = build_beam_model(model_cfg)
+        self.ctrl = build_controller(self.model, cfg)
+        self.design_time_s = time.monotonic() - t0
+        self.lockstep = p['mode'] == 'lockstep'
+        install_runtime_validation(self, PARAMS, lambda changed: None)
+
+        out_qos = data_qos()
+        self.pub_u = self.create_publisher(Float64, ACTUATOR_VOLTAGE, out_qos)
+        self.pub_s = self.create_publisher(Float64, SLIDING_VARIABLE, out_qos)
+        in_qos = data_qos(SAMPLE_DEPTH)
+        if self.feedback == 'state':
+            self.sub = self.create_subscription(Float64MultiArray, STATE, self._on_state, in_qos)
+        else:
+            self.sub = self.create_subscription(Float64, SENSOR_VOLTAGE, self._on_sensor, in_qos)
+
+        self.latest = None          # newest sample (float V, or state ndarray)
+        self.fresh = False          # a sample arrived since the last update
+        self.samples = diag.RateMeter()
+        self.updates = diag.RateMeter()
+        self.rejected_samples = 0
+        self.saturated = 0
+        self.deadline_misses = 0
+        self.stale_updates = 0
+        self.restarts = 0
+        self.last_tick_ns = None
+        self.last_out = None
+        self.compute = diag.LatencyHistogram()
+        self.last_sample_wall = None
+
+        if not self.lockstep:
+            self.timer = self.create_timer(self.period, self._on_timer)
+        # A backward jump of sim time means the plant restarted: start the observer afresh.
+        self._jump = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
+                          on_clock_change=False),
+            post_callback=self._on_time_jump)
+        self.diag = diag.DiagnosticsPublisher(self, self._collect)
+        self.get_logger().info(
+            f'{p["mode"]} controller ready: {self.feedback} feedback, period {self.period} s, '
+            f'design {self.design_time_s:.3f} s')
+
+    # ------------------------------------------------------------------ samples
+    def _accept(self, value) -> bool:
+        self.samples.tick()
+        self.last_sample_wall = time.monotonic()
+        self.latest = value
+        self.fresh = True
+        return True
+
+    def _on_sensor(self, msg: Float64) -> None:
+        if not math.isfinite(msg.data):
+            self.rejected_samples += 1
+            self._answer_rejected()
+            return
+        self._accept(float(msg.data))
+        if self.lockstep:
+            self._update()
+
+    def _on_state(self, msg: Float64MultiArray) -> None:
+        x = np.asarray(msg.data, dtype=float)
+        if x.shape != (self.model.n_states,) or not np.all(np.isfinite(x)):
+            self.rejected_samples += 1
+            self._answer_rejected()
+            return
+        self._accept(x)
+        if self.lockstep:
+            self._update()
+
+    def _answer_rejected(self) -> None:
+        # In lockstep the plant waits for one answer per sample: hold the last command.
+        if self.lockstep:
+            v = self.last_out.voltage if self.last_out is not None else 0.0
+            self.pub_u.publish(Float64(data=float(v)))
+
+    # ------------------------------------------------------------------ control
+    def _on_timer(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if self.last_tick_ns is not None:
+            gap = (now_ns - self.last_tick_ns) * 1e-9
+            missed = int(round(gap / self.period)) - 1
+            if missed > 0:
+                self.deadline_misses += missed
+        self.last_tick_ns = now_ns
+        if self.latest is None:
+            return
+        if not self.fresh:
+            self.stale_updates += 1
+        self._update()
+
+    def _update(self) -> None:
+        t0 = time.perf_counter()
+        if self.feedback == 'state':
+            out = self.ctrl.update(state=self.latest)
+        else:
+            out = self.ctrl.update(sensor_voltage=self.latest)
+        self.compute.add(time.perf_counter() - t0)
+        self.fresh = False
+        self.last_out = out
+        self.updates.tick()
+        if out.saturated:
+            self.saturated += 1
+        self.pub_u.publish(Float64(data=float(out.voltage)))
+        self.pub_s.publish(Float64(data=float(out.sliding_variable)))
+
+    def _on_time_jump(self, jump) -> None:
+        if jump.delta.nanoseconds < 0:
+            self.restarts += 1
+            self.ctrl.reset()
+            self.latest = None
+            self.last_tick_ns = None
+            self.get_logger().warn('sim time jumped back (plant restart): controller reset')
+
+    # ------------------------------------------------------------------ diagnostics
+    def _collect(self):
+        silent = (self.last_sample_wall is not None
+                  and time.monotonic() - self.last_sample_wall > 1.0)
+        if silent:
+            level, message = diag.WARN, 'no samples for more than 1 s'
+        elif self.latest is None:
+            level, message = diag.OK, 'waiting for samples'
+        else:
+            level, message = diag.OK, 'running'
+        n = self.updates.total
+        return level, message, {
+            'mode': self.p['mode'],
+            'feedback': self.feedback,
+            'period_s': self.period,
+            'sim_time_s': self.get_clock().now().nanoseconds * 1e-9,
+            'samples': self.samples.total,
+            'sample_rate_hz': self.samples.roll(),
+            'updates': n,
+            'update_rate_hz': self.updates.roll(),
+            'deadline_misses': self.deadline_misses,
+            'stale_updates': self.stale_updates,
+            'rejected_samples': self.rejected_samples,
+            'saturated': self.saturated,
+            'saturation_fraction': self.saturated / n if n else 0.0,
+            'last_voltage_V': self.last_out.voltage if self.last_out is not None else 0.0,
+            'last_sliding_variable': (self.last_out.sliding_variable
+                                      if self.last_out is not None else 0.0),
+            'compute_p50_ms': self.compute.percentile(50) * 1e3,
+            'compute_p99_ms': self.compute.percentile(99) * 1e3,
+            'restarts': self.restarts,
+            'design_time_s': self.design_time_s,
+        }
+
+
+def main(argv=None) -> int:
+    """Run the controller node (``ros2 run smart_beam controller``); return the exit code."""
+    sys.exit(run_node(lambda ctx: ControllerNode(context=ctx), CONTROLLER_NODE, argv))
+
+
+if __name__ == '__main__':
+    main()

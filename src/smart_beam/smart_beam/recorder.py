@@ -1,0 +1,239 @@
+"""Writers for the logger: a long-format CSV and a rosbag2-style MCAP bag.
+
+Neither writer needs a running ROS graph: the bag writer takes messages already
+serialised to CDR (``rclpy.serialization.serialize_message``, implemented in C, far
+cheaper than encoding in Python), so this module is testable on its own.
+
+CSV layout
+    ``stamp_s,wall_s,topic,value``, one row per message; ``stamp_s`` is sim time (s),
+    ``wall_s`` the logger's wall receive time (s since the epoch), ``value`` the number in
+    SI units (tip deflection in m, voltages in V, s dimensionless), written with
+    ``repr`` so that each float reads back bit for bit.
+Bag layout
+    A directory with ``<name>_0.mcap`` (profile ``ros2``, ``ros2msg`` schemas, CDR
+    payloads, log time = sim time in ns) and a rosbag2 ``metadata.yaml`` (version 9),
+    rewritten at every flush so that a bag cut short still names its messages.
+"""
+from __future__ import annotations
+
+import csv
+import os
+import pathlib
+import time
+from typing import Dict, List, Optional
+
+import yaml
+from mcap.writer import CompressionType, Writer as McapWriter
+
+CSV_HEADER = ['stamp_s', 'wall_s', 'topic', 'value']
+
+_SEP = '=' * 80 + '\n'
+_TIME = 'int32 sec\nuint32 nanosec\n'
+_HEADER = 'builtin_interfaces/Time stamp\nstring frame_id\n'
+
+#: ros2msg definitions (with their dependencies, in the concatenated form of rosbag2).
+MSG_DEFINITIONS: Dict[str, str] = {
+    'std_msgs/msg/Float64': 'float64 data\n',
+    'geometry_msgs/msg/PointStamped': (
+        'std_msgs/Header header\ngeometry_msgs/Point point\n'
+        + _SEP + 'MSG: std_msgs/Header\n' + _HEADER
+        + _SEP + 'MSG: builtin_interfaces/Time\n' + _TIME
+        + _SEP + 'MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n'),
+    'rosgraph_msgs/msg/Clock': (
+        'builtin_interfaces/Time clock\n' + _SEP + 'MSG: builtin_interfaces/Time\n' + _TIME),
+}
+
+
+class CsvLog:
+    """Append-only CSV of ``(stamp_s, wall_s, topic, value)`` rows.
+
+    Parameters
+    ----------
+    path : path-like
+        File to create (truncated if it exists).
+    """
+
+    def __init__(self, path) -> None:
+        self.path = pathlib.Path(path)
+        # A large buffer: rows are flushed by :meth:`flush` on the logger's schedule.
+        self._f = open(self.path, 'w', buffering=1 << 20, encoding='ascii', newline='')
+        self._f.write(','.join(CSV_HEADER) + '\n')
+        self.rows = 0
+
+    def write(self, stamp_s: float, wall_s: float, topic: str, value: float) -> None:
+        """Append one row."""
+        self._f.write(f'{stamp_s!r},{wall_s!r},{topic},{value!r}\n')
+        self.rows += 1
+
+    def flush(self) -> None:
+        """Hand the buffered rows to the OS (they survive a killed process)."""
+        self._f.flush()
+
+    def close(self) -> None:
+        """Flush and close; idempotent."""
+        if not self._f.closed:
+            self._f.flush()
+            os.fsync(self._f.fileno())
+            self._f.close()
+
+
+def read_csv(path) -> Dict[str, Dict[str, List[float]]]:
+    """Read a logger CSV into ``{topic: {'t': [...], 'wall': [...], 'value': [...]}}``.
+
+    A last line cut short by a killed process is skipped.
+    """
+    out: Dict[str, Dict[str, List[float]]] = {}
+    with open(path, newline='', encoding='ascii') as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header != CSV_HEADER:
+            raise ValueError(f'{path}: unexpected CSV header {header!r}')
+        for row in reader:
+            if len(row) != 4:
+                continue
+            try:
+                t, w, v = float(row[0]), float(row[1]), float(row[3])
+            except ValueError:
+                continue
+            d = out.setdefault(row[2], {'t': [], 'wall': [], 'value': []})
+            d['t'].append(t)
+            d['wall'].append(w)
+            d['value'].append(v)
+    return out
+
+
+class BagWriter:
+    """rosbag2-style MCAP bag: ``<dir>/<name>_0.mcap`` plus ``<dir>/metadata.yaml``.
+
+    Parameters
+    ----------
+    directory : path-like
+        Bag directory to create.
+    chunk_size : int
+        Bytes per MCAP chunk before it is compressed and written; :meth:`flush` also
+        ends the current chunk.
+    """
+
+    def __init__(self, directory, chunk_size: int = 256 * 1024) -> None:
+        self.dir = pathlib.Path(directory)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.file_name = f'{self.dir.name}_0.mcap'
+        self._stream = open(self.dir / self.file_name, 'wb')
+        self._w = McapWriter(self._stream, chunk_size=chunk_size,
+                             compression=CompressionType.LZ4)
+        self._w.start(profile='ros2', library='smart_beam')
+        self._schemas: Dict[str, int] = {}
+        self._channels: Dict[str, int] = {}
+        self._topics: Dict[str, Dict[str, object]] = {}
+        self.count = 0
+        self.t_min: Optional[int] = None
+        self.t_max: Optional[int] = None
+        self._closed = False
+        self.write_metadata()
+
+    def add_topic(self, topic: str, msg_type: str) -> None:
+        """Register ``topic`` with the ROS type ``msg_type`` (e.g. ``std_msgs/msg/Float64``)."""
+        if msg_type not in self._schemas:
+            self._schemas[msg_type] = self._w.register_schema(
+                msg_type, 'ros2msg', MSG_DEFINITIONS[msg_type].encode())
+        self._channels[topic] = self._w.register_channel(
+            topic, 'cdr', self._schemas[msg_type], {'offered_qos_profiles': ''})
+        self._topics[topic] = {'type': msg_type, 'count': 0}
+
+    def write(self, topic: str, cdr: bytes, t_ns: int) -> None:
+        """Write one serialised message with log time ``t_ns`` (sim time, ns)."""
+        self._w.add_message(self._channels[topic], log_time=t_ns, data=cdr,
+                            publish_time=t_ns, sequence=self._topics[topic]['count'])
+        self._topics[topic]['count'] += 1
+        self.count += 1
+        if self.t_min is None or t_ns < self.t_min:
+            self.t_min = t_ns
+        if self.t_max is None or t_ns > self.t_max:
+            self.t_max = t_ns
+
+    def flush(self) -> None:
+        """End the current chunk, write it and the metadata (no fsync)."""
+        self._w.flush()
+        self.write_metadata()
+
+    def close(self) -> None:
+        """Write the MCAP summary and footer and the final metadata; idempotent."""
+        if self._closed:
+            return
+        self._w.finish()
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
+        self._stream.close()
+        self._closed = True
+        self.write_metadata()
+
+    def write_metadata(self) -> None:
+        """(Re)write ``metadata.yaml`` atomically with the current counts."""
+        t0 = self.t_min or 0
+        dur = (self.t_max - t0) if self.t_max is not None else 0
+        info = {
+            'version': 9,
+            'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': dur},
+            'starting_time': {'nanoseconds_since_epoch': t0},
+            'message_count': self.count,
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': name, 'type': d['type'],
+                                    'serialization_format': 'cdr',
+                                    'offered_qos_profiles': [],
+                                    'type_description_hash': ''},
+                 'message_count': d['count']}
+                for name, d in self._topics.items()],
+            'compression_format': '',
+            'compression_mode': '',
+            'relative_file_paths': [self.file_name],
+            'files': [{'path': self.file_name,
+                       'starting_time': {'nanoseconds_since_epoch': t0},
+                       'duration': {'nanoseconds': dur},
+                       'message_count': self.count}],
+            'custom_data': {'writer': 'smart_beam.logger', 'closed': str(self._closed).lower()},
+            'ros_distro': 'jazzy',
+        }
+        text = yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False)
+        tmp = self.dir / 'metadata.yaml.tmp'
+        tmp.write_text(text)
+        os.replace(tmp, self.dir / 'metadata.yaml')
+
+
+class GapCounter:
+    """Count gaps in a sample series stamped with sim time.
+
+    A gap is a step between consecutive stamps longer than ``1.5 * expected_step_s``;
+    ``missing`` counts the samples such gaps imply. A step back by more than half a step
+    is a restart of the source (sim time jumped back), reported by :meth:`add`.
+    """
+
+    def __init__(self, expected_step_s: float) -> None:
+        self.step = expected_step_s
+        self.last: Optional[float] = None
+        self.gaps = 0
+        self.missing = 0
+        self.count = 0
+
+    def add(self, t_s: float) -> bool:
+        """Record one stamp (s); return True when it is a restart (time went back)."""
+        last = self.last
+        self.count += 1
+        self.last = t_s
+        if last is None:
+            return False
+        dt = t_s - last
+        if dt < -0.5 * self.step:
+            return True
+        if dt > 1.5 * self.step:
+            self.gaps += 1
+            self.missing += max(int(round(dt / self.step)) - 1, 1)
+        return False
+
+
+def wall_time() -> float:
+    """Wall clock, s since the epoch (the CSV's ``wall_s``)."""
+    return time.time()
+
+
+__all__ = ['BagWriter', 'CsvLog', 'GapCounter', 'MSG_DEFINITIONS', 'read_csv']

@@ -1,0 +1,282 @@
+"""A small process supervisor for the nodes (ros2 launch is not available here).
+
+Each node runs as ``sys.executable -m smart_beam.<node>_node --ros-args ...`` in its own
+session (so a signal to the supervisor's terminal does not reach it twice), with its
+output in a log file. :meth:`NodeProcess.stop` sends SIGINT, escalates to SIGKILL after a
+timeout, and always waits, so no zombie or orphan outlives a run.
+
+The ROS environment of a run: ``ROS_DOMAIN_ID`` (see :func:`allocate_domain_id`),
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (nothing leaves the machine) and
+``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (a killed participant then leaves no shared-memory
+files behind).
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import IO, Dict, List, Optional, Sequence
+
+import yaml
+
+from .interfaces import NAMESPACE
+
+NODE_MODULES = {
+    'plant': 'smart_beam.plant_node',
+    'controller': 'smart_beam.controller_node',
+    'logger': 'smart_beam.logger_node',
+}
+DOMAIN_MIN, DOMAIN_MAX = 0, 101
+_LOCK_DIR = pathlib.Path(tempfile.gettempdir()) / 'smart_beam_domain_locks'
+
+
+def ros_env(domain_id: int, base: Optional[Dict[str, str]] = None) -> Dict[str, str]:
+    """Return an environment for nodes on ``domain_id``, restricted to this machine."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated, and it would override the range
+    env['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+class DomainLease:
+    """An exclusive claim on a ROS domain id among smart_beam runs on this machine.
+
+    A lock file per id, held with ``flock`` for the lease's lifetime; the kernel drops it
+    when the process dies, so a crashed run never keeps an id.
+    """
+
+    def __init__(self, domain_id: int, fd: Optional[int]) -> None:
+        self.domain_id = domain_id
+        self._fd = fd
+
+    def release(self) -> None:
+        """Give the id back."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> 'DomainLease':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _try_lock(domain_id: int) -> Optional[int]:
+    _LOCK_DIR.mkdir(exist_ok=True)
+    fd = os.open(_LOCK_DIR / f'{domain_id}.lock', os.O_CREAT | os.O_RDWR, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return fd
+    except OSError:
+        os.close(fd)
+        return None
+
+
+def allocate_domain_id(preferred: Optional[int] = None, lo: int = 1,
+                       hi: int = DOMAIN_MAX) -> DomainLease:
+    """Lease a domain id: ``preferred`` if given (shared if another run holds it), else a free one.
+
+    Parameters
+    ----------
+    preferred : int, optional
+        An explicit id (``--domain-id`` or ``$ROS_DOMAIN_ID``); used even when it is busy.
+    lo, hi : int
+        Inclusive search range for a free id.
+    """
+    if preferred is not None:
+        if not DOMAIN_MIN <= preferred <= DOMAIN_MAX:
+            raise ValueError(f'domain id {preferred}: allowed {DOMAIN_MIN}-{DOMAIN_MAX}')
+        return DomainLease(preferred, _try_lock(preferred))
+    span = hi - lo + 1
+    start = os.getpid() % span  # spreads concurrent runs over the range
+    for i in range(span):
+        d = lo + (start + i) % span
+        fd = _try_lock(d)
+        if fd is not None:
+            return DomainLease(d, fd)
+    raise RuntimeError(f'no free ROS domain id in {lo}-{hi}')
+
+
+def write_override_file(path: os.PathLike, node: str, overrides: Dict[str, object]) -> str:
+    """Write ``overrides`` as a ROS parameter file for ``node``; return its path.
+
+    rcl gives a node-specific section of a parameter file precedence over ``-p`` on the
+    command line, so overrides of such parameters go in a second file, which wins over
+    the first because it comes later.
+    """
+    text = yaml.safe_dump({f'/**/{node}': {'ros__parameters': dict(overrides)}},
+                          default_flow_style=False)
+    pathlib.Path(path).write_text(text)
+    return str(path)
+
+
+def node_command(node: str, params_file: Optional[str] = None,
+                 overrides: Optional[Dict[str, object]] = None,
+                 namespace: str = NAMESPACE, use_sim_time: bool = True,
+                 override_file: Optional[os.PathLike] = None) -> List[str]:
+    """Return the command line of one node.
+
+    Parameters
+    ----------
+    node : str
+        ``plant``, ``controller`` or ``logger``.
+    params_file : str, optional
+        ROS parameter file (``config/smart_beam.yaml``).
+    overrides : dict, optional
+        Parameters that win over the file: written to ``override_file`` (passed as a
+        second ``--params-file``) when given, else passed as ``-p name:=value``.
+    """
+    overrides = dict(overrides or {})
+    overrides['use_sim_time'] = use_sim_time
+    cmd = [sys.executable, '-m', NODE_MODULES[node], '--ros-args', '-r', f'__ns:={namespace}']
+    if params_file:
+        cmd += ['--params-file', str(params_file)]
+    if override_file is not None:
+        cmd += ['--params-file', write_override_file(override_file, node, overrides)]
+        return cmd
+    for name, value in overrides.items():
+        if isinstance(value, bool):
+            value = 'true' if value else 'false'
+        elif isinstance(value, str) and value == '':
+            value = '""'
+        cmd += ['-p', f'{name}:={value}']
+    return cmd
+
+
+class NodeProcess:
+    """One node process; its stdout and stderr go to ``log_path``."""
+
+    def __init__(self, name: str, cmd: Sequence[str], env: Dict[str, str],
+                 log_path: Optional[os.PathLike] = None, cwd: Optional[str] = None) -> None:
+        self.name = name
+        self.cmd = list(cmd)
+        self.log_path = pathlib.Path(log_path) if log_path else None
+        self._log: Optional[IO] = open(self.log_path, 'wb') if self.log_path else None
+        out = self._log if self._log is not None else subprocess.DEVNULL
+        self.popen = subprocess.Popen(self.cmd, env=env, cwd=cwd, stdout=out,
+                                      stderr=subprocess.STDOUT, start_new_session=True)
+        self.pid = self.popen.pid
+
+    @property
+    def returncode(self) -> Optional[int]:
+        """Exit status, or None while running."""
+        return self.popen.poll()
+
+    def running(self) -> bool:
+        """True while the process runs."""
+        return self.popen.poll() is None
+
+    def wait(self, timeout: Optional[float] = None) -> Optional[int]:
+        """Wait up to ``timeout`` s; return the exit status or None if still running."""
+        try:
+            return self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def send_signal(self, signum: int) -> None:
+        """Send ``signum`` if the process still runs."""
+        if self.popen.poll() is None:
+            try:
+                self.popen.send_signal(signum)
+            except ProcessLookupError:
+                pass
+
+    def kill(self) -> int:
+        """SIGKILL and wait."""
+        self.send_signal(signal.SIGKILL)
+        return self.popen.wait()
+
+    def stop(self, timeout: float = 10.0, signum: int = signal.SIGINT) -> int:
+        """Ask the node to stop (SIGINT), SIGKILL it after ``timeout`` s, wait; return the status."""
+        self.send_signal(signum)
+        code = self.wait(timeout)
+        if code is None:
+            code = self.kill()
+        self.close_log()
+        return code
+
+    def close_log(self) -> None:
+        """Close the log file handle (the process keeps its own until it exits)."""
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+
+    def output(self) -> str:
+        """Return the log written so far (empty without a log file)."""
+        if self.log_path is None or not self.log_path.exists():
+            return ''
+        return self.log_path.read_text(errors='replace')
+
+
+class Supervisor:
+    """Start nodes, watch them, and stop them all (last started first).
+
+    Use as a context manager so that an exception or Ctrl-C still stops every node.
+    """
+
+    def __init__(self, domain_id: int, log_dir: os.PathLike, params_file: Optional[str] = None,
+                 namespace: str = NAMESPACE, cwd: Optional[str] = None) -> None:
+        self.domain_id = domain_id
+        self.env = ros_env(domain_id)
+        self.log_dir = pathlib.Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.params_file = params_file
+        self.namespace = namespace
+        self.cwd = cwd
+        self.procs: Dict[str, NodeProcess] = {}
+
+    def start(self, node: str, overrides: Optional[Dict[str, object]] = None,
+              name: Optional[str] = None) -> NodeProcess:
+        """Start ``node`` (plant, controller, logger) with parameter overrides."""
+        name = name or node
+        cmd = node_command(node, self.params_file, overrides, self.namespace,
+                           override_file=self.log_dir / f'{name}.params.yaml')
+        proc = NodeProcess(name, cmd, self.env, self.log_dir / f'{name}.log', cwd=self.cwd)
+        self.procs[name] = proc
+        return proc
+
+    def stop(self, name: str, timeout: float = 10.0, signum: int = signal.SIGINT) -> int:
+        """Stop one node; return its exit status."""
+        return self.procs[name].stop(timeout, signum)
+
+    def stop_all(self, timeout: float = 10.0) -> Dict[str, int]:
+        """Stop every node, in reverse start order; return their exit statuses."""
+        codes = {}
+        for name in reversed(list(self.procs)):
+            codes[name] = self.procs[name].stop(timeout)
+        return codes
+
+    def failed(self) -> Dict[str, int]:
+        """Nodes that exited with a non-zero status so far."""
+        return {n: p.returncode for n, p in self.procs.items()
+                if p.returncode not in (None, 0)}
+
+    def __enter__(self) -> 'Supervisor':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop_all()
+
+
+def wait_until(predicate, timeout: float, interval: float = 0.05) -> bool:
+    """Poll ``predicate()`` until it is true or ``timeout`` s pass; return its last value."""
+    end = time.monotonic() + timeout
+    while True:
+        if predicate():
+            return True
+        if time.monotonic() >= end:
+            return False
+        time.sleep(interval)
+
+
+__all__ = ['DomainLease', 'NodeProcess', 'Supervisor', 'allocate_domain_id', 'node_command',
+           'ros_env', 'wait_until']

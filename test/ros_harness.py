@@ -1,0 +1,163 @@
+"""Helpers of the ROS integration tests (test_ros_*.py): domains, nodes, a probe node.
+
+No launch_testing: nodes are subprocesses started by :class:`smart_beam.supervisor.Supervisor`
+on a ROS domain leased for the test; the test observes and injects through a
+:class:`Probe`, an rclpy node in its own ``rclpy.Context`` so nothing leaks between tests.
+Assertions are of the form "n messages within a (generous) timeout": this VM stalls.
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+import time
+from typing import Callable, Dict, List, Optional
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+PARAMS_FILE = REPO / 'config' / 'smart_beam.yaml'
+NS = '/smart_beam'
+
+
+def _ros_imports():
+    import rclpy  # noqa: F401  (import errors become a clear skip below)
+    from smart_beam import supervisor  # noqa: F401
+
+
+try:
+    _ros_imports()
+    ROS_AVAILABLE = True
+except ImportError as exc:  # pragma: no cover - depends on the environment
+    ROS_AVAILABLE = False
+    ROS_IMPORT_ERROR = str(exc)
+
+requires_ros = pytest.mark.skipif(not ROS_AVAILABLE, reason='rclpy or smart_beam not importable')
+
+
+class Probe:
+    """A test-side rclpy node on ``domain_id``, in its own context.
+
+    Parameters
+    ----------
+    domain_id : int
+        ROS domain of the nodes under test.
+    name : str
+        Node name (not one of plant, controller, logger: the plant waits for those).
+    """
+
+    def __init__(self, domain_id: int, name: str = 'probe') -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        from smart_beam.supervisor import ros_env
+        env = ros_env(domain_id)
+        for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTDDS_BUILTIN_TRANSPORTS'):
+            os.environ[key] = env[key]
+        os.environ.pop('ROS_LOCALHOST_ONLY', None)
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node(name, namespace=NS, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received: Dict[str, List] = {}
+        self._subs = []
+
+    def subscribe(self, topic: str, msg_type, depth: int = 10000) -> List:
+        """Collect every message on ``topic``; return the (live) list of (wall_s, msg)."""
+        from smart_beam.interfaces import data_qos
+        store = self.received.setdefault(topic, [])
+        self._subs.append(self.node.create_subscription(
+            msg_type, topic, lambda m: store.append((time.monotonic(), m)), data_qos(depth)))
+        return store
+
+    def publisher(self, topic: str, msg_type):
+        """Return a reliable publisher on ``topic``."""
+        from smart_beam.interfaces import data_qos
+        return self.node.create_publisher(msg_type, topic, data_qos())
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        """Spin until ``predicate()`` holds or ``timeout`` wall seconds pass; return it."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return predicate()
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin for ``seconds`` of wall time."""
+        self.spin_until(lambda: False, seconds)
+
+    def diagnostics(self) -> List:
+        """Start collecting ``/diagnostics``; return the live list of (wall_s, status)."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from smart_beam.interfaces import diagnostics_qos
+        store: List = []
+
+        def on_array(msg):
+            for st in msg.status:
+                store.append((time.monotonic(), st))
+        self._subs.append(self.node.create_subscription(
+            DiagnosticArray, '/diagnostics', on_array, diagnostics_qos()))
+        return store
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        import rclpy
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def latest_status(store: List, node: str, after: float = 0.0):
+    """Return the newest diagnostic status of ``node`` received after ``after`` (wall), or None."""
+    name = f'smart_beam/{node}'
+    for wall, st in reversed(store):
+        if st.name == name and wall >= after:
+            return st
+    return None
+
+
+def values(status) -> Dict[str, str]:
+    """Key/value pairs of a DiagnosticStatus as a dict."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+@pytest.fixture
+def domain_id():
+    """A ROS domain leased for one test (flock-based, shared with smart-beam run)."""
+    if not ROS_AVAILABLE:
+        pytest.skip('rclpy or smart_beam not importable')
+    from smart_beam.supervisor import allocate_domain_id
+    lease = allocate_domain_id(lo=20, hi=101)
+    yield lease.domain_id
+    lease.release()
+
+
+@pytest.fixture
+def supervisor(domain_id, tmp_path):
+    """A :class:`Supervisor` on the test's domain; every node is stopped at the end."""
+    from smart_beam.supervisor import Supervisor
+    sup = Supervisor(domain_id, tmp_path / 'logs', str(PARAMS_FILE), cwd=str(tmp_path))
+    yield sup
+    sup.stop_all()
+
+
+@pytest.fixture
+def probe(domain_id):
+    """A :class:`Probe` on the test's domain."""
+    p = Probe(domain_id)
+    yield p
+    p.close()
+
+
+def node_logs(sup) -> str:
+    """All node logs of a supervisor, for assertion messages."""
+    return '\n'.join(f'--- {n} (status {p.returncode})\n{p.output()[-3000:]}'
+                     for n, p in sup.procs.items())
+
+
+def wait_process(proc, timeout: float) -> Optional[int]:
+    """Wait up to ``timeout`` s for a node process to exit; return its status or None."""
+    return proc.wait(timeout)
