@@ -12,7 +12,7 @@ def _compare(model, plant_model, cfg, steps=400):
     ctl = build_controller(model, cfg)
     M = closed_loop_matrix(plant_model, ctl)
     n = plant_model.n_states
-    x0 = plant_model.x0 * 1e-6  # 15 nm: atan and saturation stay linear
+    x0 = plant_model.x0 * 1e-9  # 15 pm: atan(10 s) stays linear to 1e-12 (cubic term)
     z = np.concatenate([x0, np.zeros(M.shape[0] - n)])
     plant = BeamPlant(plant_model, x0=x0)
     lin, sim = [], []
