@@ -154,6 +154,14 @@ def _read_yaml(path: str | os.PathLike) -> Mapping[str, Any]:
     return data
 
 
+def _load(path: str | os.PathLike, from_dict):
+    """Read a YAML file and build a config from it; messages start with the file's name."""
+    try:
+        return from_dict(_read_yaml(path))
+    except ConfigError as exc:
+        raise ConfigError(f"{Path(path).name}: {exc}") from None
+
+
 # --------------------------------------------------------------------------------------------
 # Model configuration
 
@@ -304,10 +312,7 @@ def load_model_config(path: str | os.PathLike) -> ModelConfig:
     ConfigError
         Naming the file, the key, the value and what is allowed.
     """
-    try:
-        return model_config_from_dict(_read_yaml(path))
-    except ConfigError as exc:
-        raise ConfigError(f"{Path(path).name}: {exc}") from None
+    return _load(path, model_config_from_dict)
 
 
 # --------------------------------------------------------------------------------------------
@@ -441,10 +446,7 @@ def load_controller_config(path: str | os.PathLike) -> ControllerConfig:
     ConfigError
         Naming the file, the key, the value and what is allowed.
     """
-    try:
-        return controller_config_from_dict(_read_yaml(path))
-    except ConfigError as exc:
-        raise ConfigError(f"{Path(path).name}: {exc}") from None
+    return _load(path, controller_config_from_dict)
 
 
 # --------------------------------------------------------------------------------------------
