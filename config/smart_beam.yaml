@@ -13,6 +13,7 @@
 /**/plant:
   ros__parameters:
     real_time_factor: 1.0     # sim s per wall s (realtime mode)
+    tick_period: 0.0          # s wall between realtime ticks; 0 = the control period
     watchdog_periods: 4.0     # control periods without a command before 0 V and WARN
     sensor_noise_std: 0.0     # V, white noise on the published sensor voltage
     noise_seed: 0

@@ -13,11 +13,11 @@ with ``publish_state``), ``/clock`` and ``/diagnostics``; subscribes ``actuator_
 Modes
 -----
 realtime
-    A steady-clock timer ticks every ``plant_step / real_time_factor`` wall seconds; each
+    A steady-clock timer ticks every control period (``tick_period``) of wall time; each
     tick advances by the whole number of plant steps that brings sim time to
     ``(wall - wall_start) * real_time_factor``, so a stall of the VM is caught up instead
     of turning into drift. ``tip_displacement`` and ``sensor_voltage`` go out at every
-    plant step, ``/clock`` once per tick.
+    plant step, ``/clock`` at every control instant (every 2.5 ms of sim time).
 lockstep
     The plant publishes the sample of control instant ``t_k`` (``/clock``, ``state`` if
     enabled, then ``sensor_voltage``), waits for the next ``actuator_voltage`` message
@@ -62,6 +62,9 @@ PARAMS = [
               'must divide the control period', in_range(1e-6, 0.1)),
     ParamSpec('real_time_factor', 1.0, 'realtime mode: sim seconds per wall second, '
               'dimensionless', in_range(0.01, 100.0)),
+    ParamSpec('tick_period', 0.0, 'realtime mode: wall time between ticks, s; each tick '
+              'advances to the wall clock in whole plant steps; 0 = the control period / '
+              'real_time_factor', in_range(0.0, 1.0)),
     ParamSpec('watchdog_periods', 4.0, 'control periods of sim time without a valid command '
               'after which the plant applies 0 V and reports WARN, dimensionless',
               in_range(1.0, 1e6), read_only=False),
@@ -154,6 +157,7 @@ class PlantNode(Node):
         self.ticks = diag.RateMeter()
         self.step_meter = diag.RateMeter()
         self.overruns = 0
+        self.steps_per_tick = 1
         self.max_lag_s = 0.0
         self.wall_start = None
         self.wall_end = None
@@ -238,8 +242,9 @@ class PlantNode(Node):
                                                 self._lockstep_timer, clock=self._steady)
         else:
             self._publish_sample()
-            self.tick_timer = self.create_timer(self.dt / self.p['real_time_factor'],
-                                                self._realtime_tick, clock=self._steady)
+            tick = self.p['tick_period'] or self.period / self.p['real_time_factor']
+            self.steps_per_tick = max(1, int(round(tick * self.p['real_time_factor'] / self.dt)))
+            self.tick_timer = self.create_timer(tick, self._realtime_tick, clock=self._steady)
 
     # ------------------------------------------------------------------ publishing
     def _stamp(self, msg_header) -> None:
@@ -330,17 +335,20 @@ class PlantNode(Node):
             n = min(n, self.n_periods * self.n_sub - self.steps)
         if n <= 0:
             return
-        if n > 1:
+        if n > self.steps_per_tick:
+            # The tick came at least one plant step late: caught up, and counted.
             self.overruns += 1
-            self.max_lag_s = max(self.max_lag_s, (n - 1) * self.dt)
+            self.max_lag_s = max(self.max_lag_s, (n - self.steps_per_tick) * self.dt)
         for _ in range(n):
             self._step()
             self._publish_tip()
             self._publish_sensor()
             self._publish_state()
             if self.steps % self.n_sub == 0:
+                # /clock advances in control periods: every node follows it (each message
+                # costs a callback in each), and the controller's timer needs no finer one.
+                self._publish_clock()
                 self._mark_control_instant()
-        self._publish_clock()
         self.drift_s = self.plant.t - (time.monotonic() - self.wall_start) * self.p['real_time_factor']
         self.max_abs_drift_s = max(self.max_abs_drift_s, abs(self.drift_s))
         if self.n_periods and self.steps >= self.n_periods * self.n_sub:

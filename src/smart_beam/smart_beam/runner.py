@@ -7,6 +7,7 @@ one line naming the problem and exit 2, without a traceback.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from typing import Callable, List, Optional
@@ -33,6 +34,24 @@ def _config_errors():
     except ImportError:  # the core is missing: the import error itself will be reported
         pass
     return tuple(errors)
+
+
+def make_executor(context, kind: Optional[str] = None):
+    """Return the executor of a node process.
+
+    ``kind`` (default ``$SMART_BEAM_EXECUTOR``, else ``events``): ``events`` is rclpy's
+    EventsExecutor, whose per-callback overhead (about 13 us here) is a tenth of the
+    SingleThreadedExecutor's, which matters at the plant's 4-5 k messages/s; ``single``
+    is the SingleThreadedExecutor. The EventsExecutor busy-loops without a timeout, so
+    :func:`run_node` always spins it with one.
+    """
+    kind = kind or os.environ.get('SMART_BEAM_EXECUTOR', 'events')
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == 'single':
+        return SingleThreadedExecutor(context=context)
+    raise StartupError(f"SMART_BEAM_EXECUTOR={kind!r}: must be 'events' or 'single'")
 
 
 def run_node(make_node: Callable[[rclpy.context.Context], object], name: str,
@@ -73,7 +92,7 @@ def run_node(make_node: Callable[[rclpy.context.Context], object], name: str,
         except _config_errors() as exc:
             print(f'{name}: error: {exc}', file=sys.stderr)
             return EXIT_BAD_CONFIG
-        executor = SingleThreadedExecutor(context=context)
+        executor = make_executor(context)
         executor.add_node(node)
         try:
             while stop['signal'] is None and context.ok() and not getattr(node, 'wants_exit', False):
