@@ -14,7 +14,7 @@
   ros__parameters:
     real_time_factor: 1.0     # sim s per wall s (realtime mode)
     tick_period: 0.0          # s wall between realtime ticks; 0 = the control period
-    watchdog_periods: 4.0     # control periods without a command before 0 V and WARN
+    watchdog_periods: 8.0     # control periods without a command before 0 V and WARN
     sensor_noise_std: 0.0     # V, white noise on the published sensor voltage
     noise_seed: 0
     stiffness_scale: 1.0      # plant-only model mismatch factors
@@ -34,4 +34,5 @@
   ros__parameters:
     output_dir: out/ros_log
     flush_period: 0.5         # s wall
+    drain_timeout: 5.0        # s wall, longest drain of queued messages at shutdown
     write_figures: true

@@ -52,6 +52,9 @@ PARAMS = [
     ParamSpec('controller_config', '', 'controller file of smart_beam_core, for the voltage '
               'limit (V) used by the saturation fraction; "" = config/controller.yaml',
               existing_file_or_empty),
+    ParamSpec('drain_timeout', 5.0, 'on SIGINT/SIGTERM, the longest wall time spent taking '
+              'the messages still queued before closing, s (draining also ends after '
+              '0.3 s without a message)', in_range(0.0, 600.0)),
     ParamSpec('write_figures', True, 'write tip.png, voltage.png and sliding.png at the end, bool'),
 ]
 
@@ -59,8 +62,7 @@ PARAMS = [
 # lock-step run); the reader cache holds the backlog instead of dropping it.
 LOG_DEPTH = 200_000
 # Draining stops after this much wall time without a message.
-DRAIN_IDLE_S = 0.5
-DRAIN_MAX_S = 60.0
+DRAIN_IDLE_S = 0.3
 
 
 class Segment:
@@ -173,7 +175,7 @@ class LoggerNode(Node):
     # ------------------------------------------------------------------ shutdown
     def drain(self, executor) -> None:
         """Take every message still queued (the tail of the run) before closing."""
-        t_end = time.monotonic() + DRAIN_MAX_S
+        t_end = time.monotonic() + self.p['drain_timeout']
         self.last_msg_wall = time.monotonic()
         while time.monotonic() < t_end and time.monotonic() - self.last_msg_wall < DRAIN_IDLE_S:
             executor.spin_once(timeout_sec=0.05)

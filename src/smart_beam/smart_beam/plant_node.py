@@ -65,7 +65,7 @@ PARAMS = [
     ParamSpec('tick_period', 0.0, 'realtime mode: wall time between ticks, s; each tick '
               'advances to the wall clock in whole plant steps; 0 = the control period / '
               'real_time_factor', in_range(0.0, 1.0)),
-    ParamSpec('watchdog_periods', 4.0, 'control periods of sim time without a valid command '
+    ParamSpec('watchdog_periods', 8.0, 'control periods of sim time without a valid command '
               'after which the plant applies 0 V and reports WARN, dimensionless',
               in_range(1.0, 1e6), read_only=False),
     ParamSpec('sensor_noise_std', 0.0, 'standard deviation of white noise added to the '
@@ -307,9 +307,9 @@ class PlantNode(Node):
             self._advance_period()
 
     def _check_watchdog(self) -> None:
-        if not self.p['wait_for_controller'] and self.last_cmd_sim_t is None:
-            return  # open loop: nobody is expected to command
-        since = self.plant.t - (self.last_cmd_sim_t if self.last_cmd_sim_t is not None else 0.0)
+        if self.last_cmd_sim_t is None:
+            return  # no command yet: the plant holds its initial 0 V anyway
+        since = self.plant.t - self.last_cmd_sim_t
         if since > self.watchdog_s and not self.watchdog_tripped:
             self.watchdog_tripped = True
             self.watchdog_trips += 1

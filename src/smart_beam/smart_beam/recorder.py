@@ -231,9 +231,46 @@ class GapCounter:
         return False
 
 
+def sim_wall_drift(t_sim, t_wall, window_s: float = 0.5, real_time_factor: float = 1.0):
+    """Drift of sim time against wall time over a logged run, robust to receive delays.
+
+    Each sample's offset ``sim - rtf * (wall - wall_0)`` is its true offset minus the
+    delay with which the logger received it; the delay is never negative, so the largest
+    offset within a window is the least delayed one. The drift is the change of that
+    envelope between the first and the last ``window_s`` of wall time.
+
+    Parameters
+    ----------
+    t_sim, t_wall : sequence of float
+        Sim stamps (s) and wall receive times (s) of the same samples, in order.
+    window_s : float
+        Width of the two windows, wall s.
+    real_time_factor : float
+        Expected sim seconds per wall second.
+
+    Returns
+    -------
+    drift_s : float
+        Sim-time drift (positive: sim time ahead), s.
+    elapsed_s : float
+        Wall time between the window centres, s.
+    """
+    import numpy as np
+    sim = np.asarray(t_sim, dtype=float)
+    wall = np.asarray(t_wall, dtype=float)
+    if sim.size < 2:
+        return 0.0, 0.0
+    wall = wall - wall[0]
+    off = sim - real_time_factor * wall
+    early = wall <= window_s
+    late = wall >= wall[-1] - window_s
+    elapsed = float(np.mean(wall[late]) - np.mean(wall[early]))
+    return float(off[late].max() - off[early].max()), elapsed
+
+
 def wall_time() -> float:
     """Wall clock, s since the epoch (the CSV's ``wall_s``)."""
     return time.time()
 
 
-__all__ = ['BagWriter', 'CsvLog', 'GapCounter', 'MSG_DEFINITIONS', 'read_csv']
+__all__ = ['BagWriter', 'CsvLog', 'GapCounter', 'MSG_DEFINITIONS', 'read_csv', 'sim_wall_drift']

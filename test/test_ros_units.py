@@ -1,0 +1,114 @@
+"""Unit tests of the ROS package's pure-Python parts: recorder, gap counter, parameters."""
+import json
+import math
+import pathlib
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from smart_beam import diagnostics, params, recorder  # noqa: E402
+from smart_beam.supervisor import node_command, write_override_file  # noqa: E402
+
+
+def test_gap_counter_counts_gaps_missing_samples_and_restarts():
+    g = recorder.GapCounter(0.0005)
+    stamps = [0.0, 0.0005, 0.0010, 0.0025, 0.0030]  # 0.0015 and 0.0020 missing
+    assert not any(g.add(t) for t in stamps)
+    assert (g.gaps, g.missing, g.count) == (1, 2, 5)
+    assert g.add(0.0) is True  # time went back: a restart
+
+
+def test_csv_round_trips_floats_bit_for_bit_and_skips_a_cut_line(tmp_path):
+    log = recorder.CsvLog(tmp_path / 'log.csv')
+    values = [0.1 + 0.2, -1e-300, 1.2345678901234567e-5, 15e-3]
+    for i, v in enumerate(values):
+        log.write(i * 0.0005, 1700000000.0 + i, 'tip_displacement', v)
+    log.close()
+    with open(tmp_path / 'log.csv', 'a') as f:
+        f.write('0.002,17000')  # what a killed writer leaves
+    data = recorder.read_csv(tmp_path / 'log.csv')
+    assert data['tip_displacement']['value'] == values
+    assert data['tip_displacement']['t'] == [i * 0.0005 for i in range(4)]
+
+
+def test_bag_is_readable_by_rosbags_with_matching_counts(tmp_path):
+    from geometry_msgs.msg import PointStamped
+    from rclpy.serialization import serialize_message
+    from rosbags.highlevel import AnyReader
+    from std_msgs.msg import Float64
+
+    bag = recorder.BagWriter(tmp_path / 'bag')
+    bag.add_topic('/smart_beam/tip_displacement', 'geometry_msgs/msg/PointStamped')
+    bag.add_topic('/smart_beam/actuator_voltage', 'std_msgs/msg/Float64')
+    for i in range(300):
+        msg = PointStamped()
+        msg.header.stamp.nanosec = i * 500_000
+        msg.point.z = i * 1e-6
+        bag.write('/smart_beam/tip_displacement', serialize_message(msg), i * 500_000)
+        if i % 5 == 0:
+            bag.write('/smart_beam/actuator_voltage', serialize_message(Float64(data=-i * 1.0)),
+                      i * 500_000)
+        if i == 150:
+            bag.flush()
+    bag.close()
+    with AnyReader([tmp_path / 'bag']) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        z = [reader.deserialize(raw, c.msgtype).point.z
+             for c, _, raw in reader.messages()
+             if c.topic.endswith('tip_displacement')]
+    assert counts == {'/smart_beam/tip_displacement': 300, '/smart_beam/actuator_voltage': 60}
+    assert z == [i * 1e-6 for i in range(300)]
+
+
+def test_sim_wall_drift_ignores_receive_delays_and_sees_a_real_drift():
+    wall = [i * 0.001 for i in range(3000)]
+    delays = [0.05 if i % 97 == 0 else 0.0003 for i in range(3000)]  # stalls of 50 ms
+    sim = [w for w in wall]
+    drift, elapsed = recorder.sim_wall_drift(sim, [w + d for w, d in zip(wall, delays)])
+    assert abs(drift) < 1e-6 and elapsed == pytest.approx(2.5, abs=0.06)
+    drift, _ = recorder.sim_wall_drift([0.99 * w for w in wall], wall)
+    assert drift == pytest.approx(-0.01 * 2.5, rel=0.05)
+
+
+def test_param_validation_names_the_parameter():
+    spec = params.ParamSpec('plant_step', 0.0005, 'step, s', params.positive)
+    assert params.validate(spec, 1) == 1.0  # integers are accepted for doubles
+    for bad, reason in ((-1.0, 'must be > 0'), ('x', 'expected a double'),
+                        (math.inf, 'must be finite'), (True, 'expected a double')):
+        with pytest.raises(params.ParameterError) as err:
+            params.validate(spec, bad)
+        assert "parameter 'plant_step'" in str(err.value) and reason in str(err.value)
+    mode = params.ParamSpec('mode', 'realtime', 'pacing', params.one_of('realtime', 'lockstep'))
+    with pytest.raises(params.ParameterError, match="must be one of"):
+        params.validate(mode, 'fast')
+
+
+def test_every_node_parameter_has_a_unit_or_type_in_its_description():
+    from smart_beam import controller_node, logger_node, plant_node
+    for module in (plant_node, controller_node, logger_node):
+        for spec in module.PARAMS:
+            text = spec.description
+            assert any(u in text for u in (', s', ' s;', ' s ', 'V', 'dimensionless', 'bool',
+                                           'integer', 'YAML', 'directory', 'realtime',
+                                           'observer')), (spec.name, text)
+            params.validate(spec, spec.default)  # every default is valid
+
+
+def test_latency_histogram_percentiles():
+    h = diagnostics.LatencyHistogram()
+    for i in range(1, 1001):
+        h.add(i * 1e-5)  # 10 us .. 10 ms
+    assert h.percentile(50) == pytest.approx(5e-3, abs=4e-5)
+    assert h.percentile(99) == pytest.approx(9.9e-3, abs=4e-5)
+    assert h.max_s == pytest.approx(1e-2)
+
+
+def test_override_file_wins_over_the_node_section(tmp_path):
+    path = write_override_file(tmp_path / 'o.yaml', 'logger', {'output_dir': '/x', 'a': True})
+    assert 'ros__parameters' in pathlib.Path(path).read_text()
+    cmd = node_command('logger', 'base.yaml', {'output_dir': '/x'},
+                       override_file=tmp_path / 'o.yaml')
+    assert cmd[cmd.index('--params-file') + 1] == 'base.yaml'
+    assert cmd[-1] == str(tmp_path / 'o.yaml')
+    assert json.dumps(cmd)  # plain strings only
