@@ -71,7 +71,8 @@ def cmd_simulate(args) -> int:
         from .figures import bode_full_vs_reduced, experiment_figures
 
         design = design_controller(model, ctrl_cfg)
-        files.append(bode_full_vs_reduced(model, design.reduced, out / "bode.png"))
+        extra = () if design.observer_model is None else (design.observer_model,)
+        files.append(bode_full_vs_reduced(model, design.reduced, out / "bode.png", extra))
         files += experiment_figures(None if args.open_loop else result,
                                     result if args.open_loop else reference, out)
     summary.update({"feedback": None if args.open_loop else ctrl_cfg.feedback,

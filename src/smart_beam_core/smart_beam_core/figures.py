@@ -16,10 +16,16 @@ def _pyplot():
     return plt
 
 
-def bode_full_vs_reduced(model, reduced, path: str | Path) -> Path:
-    """Fig. 2: magnitude and phase of the full and the reduced model, sensor V per actuator V."""
+def bode_full_vs_reduced(model, reduced, path: str | Path, extra=()) -> Path:
+    """Fig. 2: magnitude and phase of the full and the reduced model(s), sensor V per actuator V.
+
+    ``extra`` holds further reduced models (e.g. the observer's) to draw beside them.
+    """
     plt = _pyplot()
-    w = np.logspace(1, 5, 800)  # rad/s
+    # Lightly damped peaks are ~1 rad/s wide: sample densely around every resonance.
+    wn = 2 * np.pi * model.natural_frequencies_hz()
+    around = (wn[:, None] * (1 + np.linspace(-0.03, 0.03, 121))[None, :]).ravel()
+    w = np.unique(np.concatenate([np.logspace(1, 5, 800), around[(around > 10) & (around < 1e5)]]))
 
     def response(A, B, C):
         # (jwI - A)^-1 B for each w via one eigen-decomposition keeps this cheap.
@@ -28,10 +34,11 @@ def bode_full_vs_reduced(model, reduced, path: str | Path) -> Path:
         c = (C @ V).ravel()
         return np.array([np.sum(c * b / (1j * wi - lam)) for wi in w])
 
-    full = response(model.A, model.B, model.C)
-    red = response(reduced.A, reduced.B, reduced.C)
+    curves = [(response(model.A, model.B, model.C), f"full ({model.n_states} states)")]
+    for r in (reduced, *extra):
+        curves.append((response(r.A, r.B, r.C), f"balanced, {r.order} states"))
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
-    for g, label in ((full, f"full ({model.n_states} states)"), (red, f"reduced ({reduced.order} states)")):
+    for g, label in curves:
         ax1.semilogx(w, 20 * np.log10(np.abs(g)), label=label)
         ax2.semilogx(w, np.degrees(np.unwrap(np.angle(g))), label=label)
     ax1.set_ylabel("magnitude, dB (V/V)")
