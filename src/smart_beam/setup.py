@@ -4,16 +4,19 @@ import os
 from setuptools import find_packages, setup
 
 PACKAGE = 'smart_beam'
-HERE = os.path.dirname(os.path.abspath(__file__))
+# realpath: colcon's symlink install runs this file through a symlink in build/.
+HERE = os.path.dirname(os.path.realpath(__file__))
 # The ROS parameter file lives in the workspace's config/ beside the core's beam and
 # controller files; it is installed into share/ so that an installed workspace finds it.
-PARAMS = os.path.relpath(os.path.join(HERE, '..', '..', 'config', 'smart_beam.yaml'), HERE)
+# setuptools wants a relative source path; relative to the working directory, because
+# colcon runs this file from the build directory (where symlink installs resolve it).
+PARAMS = os.path.relpath(os.path.join(HERE, '..', '..', 'config', 'smart_beam.yaml'))
 
 data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
     ('share/' + PACKAGE, ['package.xml']),
 ]
-if os.path.exists(os.path.join(HERE, PARAMS)):
+if os.path.exists(PARAMS):
     data_files.append(('share/' + PACKAGE + '/config', [PARAMS]))
 
 setup(

@@ -250,13 +250,16 @@ class PlantNode(Node):
     def _stamp(self, msg_header) -> None:
         msg_header.stamp.sec, msg_header.stamp.nanosec = time_from_seconds(self.plant.t)
 
-    def _publish_tip(self) -> None:
+    def _tip_msg(self) -> PointStamped:
         msg = PointStamped()
         self._stamp(msg.header)
         msg.header.frame_id = CLAMP_FRAME
         msg.point.x = self.length_m
         msg.point.z = float(self.plant.tip_displacement)
-        self.pub_tip.publish(msg)
+        return msg
+
+    def _publish_tip(self) -> None:
+        self.pub_tip.publish(self._tip_msg())
 
     def _publish_sensor(self) -> None:
         # The core's plant adds the configured white noise at each read.
@@ -355,18 +358,26 @@ class PlantNode(Node):
             self._finish()
 
     def _advance_period(self) -> None:
-        """Lockstep: advance one control period in sub-steps, then publish the next sample."""
+        """Lockstep: advance one control period in sub-steps, then publish the next sample.
+
+        The sample goes out before the sub-steps' tip messages: the controller computes
+        its answer while the plant publishes them (the round trip is the bottleneck).
+        """
+        tips = []
         for _ in range(self.n_sub):
             self._step()
-            self._publish_tip()
-        if self.n_periods and self.steps >= self.n_periods * self.n_sub:
+            tips.append(self._tip_msg())
+        done = bool(self.n_periods and self.steps >= self.n_periods * self.n_sub)
+        if not done:
+            self._publish_sample()
+            if self.p['wait_for_controller']:
+                self.waiting = True
+                self.wait_since = time.monotonic()
+        for msg in tips:
+            self.pub_tip.publish(msg)
+        if done:
             self._publish_clock()
             self._finish()
-            return
-        self._publish_sample()
-        if self.p['wait_for_controller']:
-            self.waiting = True
-            self.wait_since = time.monotonic()
 
     def _lockstep_timer(self) -> None:
         if self.finished:
