@@ -5,7 +5,9 @@
 1. the real-time closed loop (plant, controller, logger as processes) for ``--duration``
    seconds, with a bare Python loop sleeping to a 400 Hz schedule running beside it in a
    process of its own, so that the VM's own jitter is measured in the same run;
-2. the lock-step closed loop for ``--lockstep-duration`` seconds of beam time,
+2. the lock-step closed loop for ``--lockstep-duration`` seconds of beam time, at the
+   default plant step (0.5 ms) and at a plant step equal to the control period (2.5 ms,
+   one tip sample per round trip), which shows what the round trip alone allows,
 
 and prints a markdown table: achieved control rate, deadline misses, sensor-to-actuator
 latency p50/p99 (measured by the plant: from publishing the sample of a control instant
@@ -105,7 +107,7 @@ def _cpu_seconds(pid: int) -> float:
 
 
 def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
-              bare: bool = False) -> dict:
+              bare: bool = False, plant_step: Optional[float] = None) -> dict:
     """Run plant, controller and logger for ``duration`` s of sim time; return the measures."""
     from .bringup import default_params_file
     from .recorder import read_csv, sim_wall_drift
@@ -117,9 +119,10 @@ def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
     res: dict = {'mode': mode, 'duration_s': duration}
     bare_proc: Optional[subprocess.Popen] = None
     with Supervisor(domain_id, out / 'logs', str(default_params_file())) as sup:
-        sup.start('logger', {'output_dir': str(out)})
+        step = {} if plant_step is None else {'plant_step': plant_step}
+        sup.start('logger', dict(step, output_dir=str(out)))
         sup.start('controller', {'mode': mode})
-        plant = sup.start('plant', {'mode': mode, 'duration': duration})
+        plant = sup.start('plant', dict(step, mode=mode, duration=duration))
         while plant.running() and watch.get('plant', 'started') != 'True':
             watch.spin(0.02)
         if bare:
@@ -154,14 +157,24 @@ def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
     return res
 
 
-def table(rt: dict, ls: dict) -> str:
+def _lockstep_row(ls: dict, label: str):
+    rate = float(ls['plant']['sim_time_s']) / float(ls['plant']['wall_elapsed_s'])
+    cpu = ls['cpu_percent']
+    return (label, f'{rate:.2f} beam-s per wall-s',
+            f"{ls['duration_s']:.0f} s of beam time in {float(ls['plant']['wall_elapsed_s']):.1f} s "
+            f"(goal >= 10); round trip p50 {float(ls['plant']['latency_p50_ms']):.2f} ms, plant "
+            f"work per period p50 {float(ls['plant']['work_p50_ms']):.2f} ms; CPU plant "
+            f"{cpu['plant']:.0f} %, controller {cpu['controller']:.0f} %, logger "
+            f"{cpu['logger']:.0f} %; gaps {ls['summary']['gaps']}")
+
+
+def table(rt: dict, ls: dict, ls_coarse: Optional[dict] = None) -> str:
     """Format the results as a markdown table."""
     p, c, b = rt['plant'], rt['controller'], rt['bare_loop']
     wall = float(p['wall_elapsed_s'])
     updates = int(c['updates'])
     periods = int(round(rt['duration_s'] / 0.0025))
     cpu = rt['cpu_percent']
-    ls_rate = float(ls['plant']['sim_time_s']) / float(ls['plant']['wall_elapsed_s'])
     rows = [
         ('real-time run', f"{rt['duration_s']:.0f} s at 400 Hz control, 2 kHz plant, "
                           'observer feedback, logger recording', ''),
@@ -190,11 +203,11 @@ def table(rt: dict, ls: dict) -> str:
         ('logger gaps in the tip series', f"{rt['summary']['gaps']}",
          f"{rt['summary']['samples'].get('tip_displacement', 0)} samples"),
         ('tip peak 2.4-2.6 s (real time)', f"{rt['summary']['tip_peak_2p4_2p6_mm']:.3f} mm", ''),
-        ('lock-step throughput', f'{ls_rate:.2f} beam-s per wall-s',
-         f"{ls['duration_s']:.0f} s of beam time in {float(ls['plant']['wall_elapsed_s']):.1f} s "
-         f"(goal >= 10); CPU plant {ls['cpu_percent']['plant']:.0f} %, controller "
-         f"{ls['cpu_percent']['controller']:.0f} %, logger {ls['cpu_percent']['logger']:.0f} %"),
+        _lockstep_row(ls, 'lock-step throughput (plant step 0.5 ms, 5 tip samples per period)'),
     ]
+    if ls_coarse is not None:
+        rows.append(_lockstep_row(ls_coarse, 'lock-step throughput (plant step 2.5 ms, '
+                                             '1 tip sample per period)'))
     lines = ['| quantity | value | note |', '| --- | --- | --- |']
     lines += [f'| {a} | {v} | {n} |' for a, v, n in rows]
     return '\n'.join(lines)
@@ -222,9 +235,12 @@ def main(argv=None) -> int:
               f'ROS domain {lease.domain_id}, output {out}', file=sys.stderr)
         rt = run_suite(lease.domain_id, out / 'realtime', 'realtime', args.duration, bare=True)
         ls = run_suite(lease.domain_id, out / 'lockstep', 'lockstep', args.lockstep_duration)
+        ls2 = run_suite(lease.domain_id, out / 'lockstep_2p5ms', 'lockstep',
+                        args.lockstep_duration, plant_step=0.0025)
     if args.json:
-        print(json.dumps({'realtime': rt, 'lockstep': ls}, indent=2, default=str))
-    print(table(rt, ls))
+        print(json.dumps({'realtime': rt, 'lockstep': ls, 'lockstep_2p5ms': ls2}, indent=2,
+                         default=str))
+    print(table(rt, ls, ls2))
     return 0
 
 

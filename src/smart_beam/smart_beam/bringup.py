@@ -100,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     with lease, Supervisor(lease.domain_id, out / 'logs', str(default_params_file())) as sup:
         say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
-        say(f'smart-beam run: {args.mode}, {loop} loop, {feedback} feedback, '
+        say(f'smart-beam run: {args.mode}, {loop} loop, '
+            f'{"no" if args.open_loop else feedback} feedback, '
             f'{args.duration} s, ROS domain {lease.domain_id}, output {out}')
         sup.start('logger', {'output_dir': str(out)})
         if not args.open_loop:

@@ -13,8 +13,9 @@ saturated to the voltage limit), ``sliding_variable`` (Float64, s) and ``/diagno
 Modes
 -----
 realtime
-    A timer on sim time (``use_sim_time``: it follows ``/clock``) fires every control
-    period (2.5 ms) and updates the controller with the latest sample: a zero-order hold.
+    Driven by sim time (``use_sim_time``: the node's clock follows ``/clock``): each time
+    the clock reaches a new control instant (every 2.5 ms), the controller is updated
+    with the latest sample and its voltage is held until the next: a zero-order hold.
 lockstep
     Every sample received is answered with exactly one command; the plant waits for it.
 """
@@ -99,13 +100,20 @@ class ControllerNode(Node):
         self.deadline_misses = 0
         self.stale_updates = 0
         self.restarts = 0
-        self.last_tick_ns = None
         self.last_out = None
         self.compute = diag.LatencyHistogram()
         self.last_sample_wall = None
 
+        self.last_k = None          # index of the last control instant updated at
         if not self.lockstep:
-            self.timer = self.create_timer(self.period, self._on_timer)
+            # The sim-time "timer": every advance of the node's ROS clock (each /clock
+            # message) that reaches a new control instant triggers one update. An rclpy
+            # timer on sim time fired up to a period late here (its wait is measured on the
+            # steady clock), which the SMC, designed for a 2.5 ms hold, does not tolerate.
+            self._tick = self.get_clock().create_jump_callback(
+                JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None,
+                              on_clock_change=False),
+                post_callback=self._on_clock_advance)
         # A backward jump of sim time means the plant restarted: start the observer afresh.
         self._jump = self.get_clock().create_jump_callback(
             JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
@@ -150,14 +158,13 @@ class ControllerNode(Node):
             self.pub_u.publish(Float64(data=float(v)))
 
     # ------------------------------------------------------------------ control
-    def _on_timer(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
-        if self.last_tick_ns is not None:
-            gap = (now_ns - self.last_tick_ns) * 1e-9
-            missed = int(round(gap / self.period)) - 1
-            if missed > 0:
-                self.deadline_misses += missed
-        self.last_tick_ns = now_ns
+    def _on_clock_advance(self, _jump) -> None:
+        k = int(math.floor(self.get_clock().now().nanoseconds * 1e-9 / self.period + 1e-6))
+        if self.last_k is not None and k <= self.last_k:
+            return  # still within the current hold period
+        if self.last_k is not None and k > self.last_k + 1:
+            self.deadline_misses += k - self.last_k - 1
+        self.last_k = k
         if self.latest is None:
             return
         if not self.fresh:
@@ -184,7 +191,7 @@ class ControllerNode(Node):
             self.restarts += 1
             self.ctrl.reset()
             self.latest = None
-            self.last_tick_ns = None
+            self.last_k = None
             self.get_logger().warn('sim time jumped back (plant restart): controller reset')
 
     # ------------------------------------------------------------------ diagnostics

@@ -14,13 +14,13 @@ Modes
 -----
 realtime
     A steady-clock timer ticks every control period (``tick_period``) of wall time; each
-    tick advances by the whole number of plant steps that brings sim time to
-    ``(wall - wall_start) * real_time_factor``, so a stall of the VM is caught up instead
-    of turning into drift. ``tip_displacement`` and ``sensor_voltage`` go out at every
-    plant step, ``/clock`` at every control instant (every 2.5 ms of sim time).
+    tick advances the whole control periods (in plant steps) that bring sim time to one
+    period behind ``(wall - wall_start) * real_time_factor``, so a stall of the VM is
+    caught up instead of turning into drift. ``tip_displacement`` and ``sensor_voltage``
+    go out at every plant step, ``/clock`` at every control instant (2.5 ms of sim time).
 lockstep
-    The plant publishes the sample of control instant ``t_k`` (``/clock``, ``state`` if
-    enabled, then ``sensor_voltage``), waits for the next ``actuator_voltage`` message
+    The plant publishes the sample of control instant ``t_k`` (``state`` if enabled,
+    ``sensor_voltage``, then ``/clock``), waits for the next ``actuator_voltage`` message
     (the controller answers every sample), then advances one control period in
     ``period / plant_step`` sub-steps, publishing ``tip_displacement`` at each. In this
     mode ``sensor_voltage`` is published only at control instants, because a bare
@@ -63,7 +63,7 @@ PARAMS = [
     ParamSpec('real_time_factor', 1.0, 'realtime mode: sim seconds per wall second, '
               'dimensionless', in_range(0.01, 100.0)),
     ParamSpec('tick_period', 0.0, 'realtime mode: wall time between ticks, s; each tick '
-              'advances to the wall clock in whole plant steps; 0 = the control period / '
+              'advances the control periods that are due; 0 = the control period / '
               'real_time_factor', in_range(0.0, 1.0)),
     ParamSpec('watchdog_periods', 8.0, 'control periods of sim time without a valid command '
               'after which the plant applies 0 V and reports WARN, dimensionless',
@@ -90,6 +90,10 @@ PARAMS = [
               'answers a sample; then the watchdog applies 0 V and the run goes on, s',
               positive, read_only=False),
 ]
+
+# Acknowledgements come back about once per heartbeat period, so at the lock-step rate
+# (up to 10 k samples/s) a shallow history would overwrite samples not yet acknowledged.
+PUBLISH_DEPTH = 50_000
 
 # Extra wall time after all peers are matched: matching is reported per endpoint, and the
 # other direction (reader to writer) of the handshake can lag by a few milliseconds.
@@ -132,9 +136,12 @@ class PlantNode(Node):
         install_runtime_validation(self, PARAMS, self._on_params)
 
         qos = data_qos()
-        self.pub_tip = self.create_publisher(PointStamped, TIP_DISPLACEMENT, qos)
-        self.pub_sensor = self.create_publisher(Float64, SENSOR_VOLTAGE, qos)
-        self.pub_state = (self.create_publisher(Float64MultiArray, STATE, qos)
+        # A writer keeps each sample until every reader acknowledged it, within its depth:
+        # a deep history rides out a logger that is descheduled for seconds.
+        out_qos = data_qos(PUBLISH_DEPTH)
+        self.pub_tip = self.create_publisher(PointStamped, TIP_DISPLACEMENT, out_qos)
+        self.pub_sensor = self.create_publisher(Float64, SENSOR_VOLTAGE, out_qos)
+        self.pub_state = (self.create_publisher(Float64MultiArray, STATE, out_qos)
                           if p['publish_state'] else None)
         self.pub_clock = self.create_publisher(ClockMsg, CLOCK, clock_qos())
         self.sub_cmd = self.create_subscription(Float64, ACTUATOR_VOLTAGE, self._on_command, qos)
@@ -174,6 +181,7 @@ class PlantNode(Node):
         self.answered = True
         self.missed_commands = 0
         self.latency = diag.LatencyHistogram()
+        self.work = diag.LatencyHistogram()  # wall time of one tick / one lockstep period
 
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.start_timer = self.create_timer(0.02, self._try_start, clock=self._steady)
@@ -275,10 +283,14 @@ class PlantNode(Node):
         self.pub_clock.publish(msg)
 
     def _publish_sample(self) -> None:
-        """Publish the control-instant sample: clock, state, then the sensor voltage."""
-        self._publish_clock()
+        """Publish the control-instant sample: state, sensor voltage, then ``/clock``.
+
+        The sample goes first because it is what the controller answers: its executor
+        takes events in order of arrival, so the clock update does not delay the answer.
+        """
         self._publish_state()
         self._publish_sensor()
+        self._publish_clock()
         self._mark_control_instant()
 
     def _mark_control_instant(self) -> None:
@@ -307,7 +319,9 @@ class PlantNode(Node):
                 self.answered = True
         if self.lockstep and self.waiting:
             self.waiting = False
+            t0 = time.perf_counter()
             self._advance_period()
+            self.work.add(time.perf_counter() - t0)
 
     def _check_watchdog(self) -> None:
         if self.last_cmd_sim_t is None:
@@ -328,31 +342,42 @@ class PlantNode(Node):
         self.step_meter.tick()
 
     def _realtime_tick(self) -> None:
+        """Advance the whole control periods that wall time has made due.
+
+        The plant runs one period behind the wall clock (``k = floor(wall / period - 0.5)``):
+        a tick then ends on a control instant whatever the timer's jitter, publishes that
+        sample last, and the controller has a whole period to answer before the command
+        is needed. Being late only means more periods are due: a stall is caught up, and
+        counted, instead of becoming drift.
+        """
         if self.finished:
             return
         self.ticks.tick()
+        rtf = self.p['real_time_factor']
         wall = time.monotonic() - self.wall_start
-        target = wall * self.p['real_time_factor']
-        n = int(math.floor((target - self.plant.t) / self.dt + 1e-6))
+        k_due = int(math.floor(wall * rtf / self.period - 0.5))
         if self.n_periods:
-            n = min(n, self.n_periods * self.n_sub - self.steps)
-        if n <= 0:
+            k_due = min(k_due, self.n_periods)
+        due = k_due - self.steps // self.n_sub
+        if due <= 0:
             return
-        if n > self.steps_per_tick:
-            # The tick came at least one plant step late: caught up, and counted.
+        t0 = time.perf_counter()
+        if due > 1:
             self.overruns += 1
-            self.max_lag_s = max(self.max_lag_s, (n - self.steps_per_tick) * self.dt)
-        for _ in range(n):
-            self._step()
-            self._publish_tip()
-            self._publish_sensor()
-            self._publish_state()
-            if self.steps % self.n_sub == 0:
-                # /clock advances in control periods: every node follows it (each message
-                # costs a callback in each), and the controller's timer needs no finer one.
-                self._publish_clock()
-                self._mark_control_instant()
-        self.drift_s = self.plant.t - (time.monotonic() - self.wall_start) * self.p['real_time_factor']
+            self.max_lag_s = max(self.max_lag_s, (due - 1) * self.period)
+        for _ in range(due):
+            for _ in range(self.n_sub):
+                self._step()
+                self._publish_tip()
+                if self.steps % self.n_sub:
+                    self._publish_sensor()
+                    self._publish_state()
+            # /clock advances in control periods: every node follows it (each message
+            # costs a callback in each), and the controller needs no finer one.
+            self._publish_sample()
+        self.work.add(time.perf_counter() - t0)
+        # Deviation from the nominal one-period lag behind the wall clock.
+        self.drift_s = self.plant.t + self.period - (time.monotonic() - self.wall_start) * rtf
         self.max_abs_drift_s = max(self.max_abs_drift_s, abs(self.drift_s))
         if self.n_periods and self.steps >= self.n_periods * self.n_sub:
             self._finish()
@@ -459,6 +484,8 @@ class PlantNode(Node):
             'latency_p99_ms': ms(self.latency.percentile(99)),
             'latency_max_ms': ms(self.latency.max_s),
             'latency_samples': self.latency.count,
+            'work_p50_ms': ms(self.work.percentile(50)),
+            'work_p99_ms': ms(self.work.percentile(99)),
             'tip_m': float(self.plant.tip_displacement),
             'state_finite': bool(np.all(np.isfinite(self.plant.x))),
         }
