@@ -15,6 +15,10 @@ $(STAMP): requirements.txt src/smart_beam_core/setup.py src/smart_beam/setup.py
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
 	$(PY) -m pip install --disable-pip-version-check -q --no-build-isolation --no-deps \
 		-e src/smart_beam_core -e src/smart_beam
+	# setup.cfg puts console scripts in lib/<pkg>/ (where `ros2 run` looks); link them
+	# into the venv's bin/ too so that `smart-beam` is on PATH once the venv is active.
+	for exe in $(VENV)/lib/smart_beam_core/* $(VENV)/lib/smart_beam/*; do \
+		ln -sf "$$(realpath $$exe)" $(VENV)/bin/; done
 	touch $@
 
 # The closed-loop experiment over ROS 2 beside the open loop (plant, controller, logger nodes).
