@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.smart_beam-installed
 OUT    ?= out/run
 
-.PHONY: setup run simulate test bench bench-ros build clean
+.PHONY: setup run simulate test bench bench-ros soak build clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,10 @@ bench: setup
 
 bench-ros: setup
 	$(PY) -m smart_beam.bench_ros
+
+# 600 s real-time closed loop: RSS per node, drift, gaps (python -m smart_beam.soak --help).
+soak: setup
+	$(PY) -m smart_beam.soak
 
 # colcon build of the workspace, as on a full ROS 2 install (ament_python layout in install/).
 build: setup

@@ -38,6 +38,7 @@ setup(
             'logger = smart_beam.logger_node:main',
             'bringup = smart_beam.bringup:console_main',
             'bench_ros = smart_beam.bench_ros:main',
+            'soak = smart_beam.soak:main',
         ],
     },
 )

@@ -1,6 +1,7 @@
 """Benchmark of the ROS 2 node suite: real time at 400 Hz, and lock-step throughput.
 
-``python -m smart_beam.bench_ros [--duration 60] [--lockstep-duration 10]`` runs
+``python -m smart_beam.bench_ros [--duration 60] [--lockstep-duration 10]
+[--ping-pong-duration 5]`` runs
 
 1. the real-time closed loop (plant, controller, logger as processes) for ``--duration``
    seconds, with a bare Python loop sleeping to a 400 Hz schedule running beside it in a
@@ -8,12 +9,17 @@
 2. the lock-step closed loop for ``--lockstep-duration`` seconds of beam time, at the
    default plant step (0.5 ms) and at a plant step equal to the control period (2.5 ms,
    one tip sample per round trip), which shows what the round trip alone allows,
+3. right after them, a bare two-process rclpy ping-pong (std_msgs/Float64, RELIABLE, the
+   nodes' executor and ROS environment, no plant or controller work) for
+   ``--ping-pong-duration`` wall seconds: its round trips per second times the control
+   period (2.5 ms) is the ceiling of lock-step throughput on this machine with this
+   middleware, whatever the nodes do,
 
 and prints a markdown table: achieved control rate, deadline misses, sensor-to-actuator
 latency p50/p99 (measured by the plant: from publishing the sample of a control instant
 to receiving the next command), drift of sim time against wall time, CPU per node
-(psutil), the bare loop's period errors, and the lock-step throughput in beam-seconds per
-wall-second.
+(psutil), the bare loop's period errors, the lock-step throughput in beam-seconds per
+wall-second, and beside it the ping-pong ceiling.
 """
 from __future__ import annotations
 
@@ -21,12 +27,15 @@ import argparse
 import json
 import os
 import pathlib
+import signal
 import subprocess
 import sys
 import time
-from typing import Dict, Optional
+from typing import Dict, List, Optional
 
 RATE_HZ = 400.0
+#: One lock-step round trip (plant -> controller -> plant) advances sim time by this, s.
+CONTROL_PERIOD_S = 1.0 / RATE_HZ
 
 
 # ----------------------------------------------------------------------------- bare loop
@@ -60,6 +69,237 @@ def bare_loop(duration_s: float, rate_hz: float = RATE_HZ) -> dict:
             'err_p99_ms': float(np.percentile(err, 99) * 1e3),
             'err_max_ms': float(err.max() * 1e3),
             'misses': int(np.sum(d > 1.5 * period))}
+
+
+# ----------------------------------------------------------------------------- ping-pong
+
+# Topics of their own (absolute, outside the nodes' namespace): the ping-pong runs on the
+# benchmark's domain after the suite has stopped, and must not be mistaken for node traffic.
+PING_TOPIC = '/smart_beam_bench/ping'
+PONG_TOPIC = '/smart_beam_bench/pong'
+#: Wall time after both endpoints are matched before the first ping (as the plant's
+#: SETTLE_S: the reverse direction of the reliable handshake can lag by milliseconds).
+PING_SETTLE_S = 0.3
+#: A ping unanswered for this long is taken as lost and sent again (counted).
+PING_RESEND_S = 1.0
+PING_START_TIMEOUT_S = 60.0
+
+
+def _ping_pong_node(role: str, context, duration_s: float, warmup_s: float):
+    """Build the ``ping`` or ``echo`` node of the bare ping-pong (see :func:`ping_pong`)."""
+    from rclpy.clock import Clock, ClockType
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    from .interfaces import data_qos
+
+    class Echo(Node):
+        """Answer every ping with a pong carrying the same number; a negative one ends it."""
+
+        def __init__(self) -> None:
+            super().__init__('bench_echo', context=context)
+            qos = data_qos()  # the nodes' data QoS: RELIABLE, KEEP_LAST 1000, VOLATILE
+            self.pub = self.create_publisher(Float64, PONG_TOPIC, qos)
+            self.create_subscription(Float64, PING_TOPIC, self._on_ping, qos)
+            self.wants_exit = False
+            self.n = 0
+            self.wall0 = self.cpu0 = None
+            self.wall1 = self.cpu1 = None
+
+        def _on_ping(self, msg) -> None:
+            if msg.data < 0:
+                self.wall1, self.cpu1 = time.perf_counter(), time.process_time()
+                self.wants_exit = True
+                return
+            if self.wall0 is None:
+                self.wall0, self.cpu0 = time.perf_counter(), time.process_time()
+            self.n += 1
+            self.pub.publish(Float64(data=msg.data))
+
+        def result(self) -> dict:
+            if self.wall0 is None or self.wall1 is None:
+                return {'echoed': self.n, 'error': 'no complete exchange'}
+            busy = self.wall1 - self.wall0
+            return {'echoed': self.n, 'active_s': busy,
+                    'cpu_percent': 100.0 * (self.cpu1 - self.cpu0) / busy}
+
+    class Ping(Node):
+        """Send a ping, send the next one from the callback of its pong: a lock-step loop."""
+
+        def __init__(self) -> None:
+            super().__init__('bench_ping', context=context)
+            qos = data_qos()
+            self.pub = self.create_publisher(Float64, PING_TOPIC, qos)
+            self.sub = self.create_subscription(Float64, PONG_TOPIC, self._on_pong, qos)
+            # Start-up, loss recovery and the start timeout on a steady wall-clock timer,
+            # so that the measured loop itself is nothing but the two callbacks.
+            self.create_timer(0.05, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.wants_exit = False
+            self.exit_code = 0
+            self.t_created = time.monotonic()
+            self.settle_until = None
+            self.started = False
+            self.seq = 0
+            self.sent_at = 0.0
+            self.resent = 0
+            self.warm_until = None
+            self.meas0 = None       # (wall, cpu) at the start of the measured window
+            self.meas1 = None
+            self.rtt_s: List[float] = []
+
+        def _send(self) -> None:
+            self.seq += 1
+            self.sent_at = time.perf_counter()
+            self.pub.publish(Float64(data=float(self.seq)))
+
+        def _on_timer(self) -> None:
+            now = time.monotonic()
+            if self.wants_exit:
+                return
+            if not self.started:
+                matched = (self.pub.get_subscription_count() >= 1
+                           and self.sub.get_publisher_count() >= 1)
+                if matched and self.settle_until is None:
+                    self.settle_until = now + PING_SETTLE_S
+                elif self.settle_until is not None and now >= self.settle_until:
+                    self.started = True
+                    self.warm_until = time.perf_counter() + warmup_s
+                    self._send()
+                elif now - self.t_created > PING_START_TIMEOUT_S:
+                    self.get_logger().error('the echo was not matched in time')
+                    self.exit_code = 1
+                    self.wants_exit = True
+                return
+            if time.perf_counter() - self.sent_at > PING_RESEND_S:
+                self.resent += 1
+                self.seq -= 1  # send the same number again
+                self._send()
+
+        def _on_pong(self, msg) -> None:
+            if self.wants_exit or msg.data != float(self.seq):
+                return  # a late answer to a ping that was sent again
+            now = time.perf_counter()
+            if self.meas0 is not None:
+                self.rtt_s.append(now - self.sent_at)
+                if now - self.meas0[0] >= duration_s:
+                    self.meas1 = (now, time.process_time())
+                    self.pub.publish(Float64(data=-1.0))  # ends the echo
+                    self.wants_exit = True
+                    return
+            elif now >= self.warm_until:
+                self.meas0 = (now, time.process_time())
+            self._send()
+
+        def drain(self, _executor) -> None:
+            # The stop message must reach the echo before this participant goes away.
+            self.pub.wait_for_all_acked(Duration(seconds=2.0))
+
+        def result(self) -> dict:
+            import numpy as np
+            if self.meas1 is None:
+                return {'error': 'no measurement (echo not matched?)'}
+            wall = self.meas1[0] - self.meas0[0]
+            rtt = np.asarray(self.rtt_s)
+            rate = len(rtt) / wall
+            return {'round_trips': len(rtt), 'wall_s': wall,
+                    'round_trips_per_s': rate,
+                    'ceiling_beam_s_per_wall_s': rate * CONTROL_PERIOD_S,
+                    'rtt_p50_ms': float(np.percentile(rtt, 50) * 1e3),
+                    'rtt_p99_ms': float(np.percentile(rtt, 99) * 1e3),
+                    'rtt_max_ms': float(rtt.max() * 1e3),
+                    'resent': self.resent,
+                    'cpu_percent': 100.0 * (self.meas1[1] - self.meas0[1]) / wall}
+
+    return {'ping': Ping, 'echo': Echo}[role]()
+
+
+def ping_pong_role(role: str, duration_s: float, warmup_s: float) -> dict:
+    """Run one side of the ping-pong in this process; return its result.
+
+    The node is spun by :func:`smart_beam.runner.run_node`, i.e. exactly as the plant and
+    the controller are: the executor of :func:`smart_beam.runner.make_executor` (the
+    EventsExecutor by default), ``spin_once`` with the nodes' finite timeout, and the
+    same signal handling.
+    """
+    from .runner import run_node
+    holder = {}
+
+    def make(context):
+        holder['node'] = _ping_pong_node(role, context, duration_s, warmup_s)
+        return holder['node']
+
+    code = run_node(make, f'bench_{role}', argv=[])
+    res = holder['node'].result() if 'node' in holder else {'error': 'node not created'}
+    res['exit_code'] = code
+    return res
+
+
+def ping_pong(domain_id: int, duration_s: float = 5.0, warmup_s: float = 1.0) -> dict:
+    """Bare rclpy ping-pong between two processes: the ceiling of lock-step throughput.
+
+    Two processes in the nodes' ROS environment (:func:`smart_beam.supervisor.ros_env`:
+    the domain, UDPv4 transport, localhost discovery) exchange ``std_msgs/Float64`` with
+    the nodes' RELIABLE data QoS: ``ping`` publishes, ``echo`` answers in its callback,
+    and ``ping`` sends the next message from the callback of the answer. No other work is
+    done, so one round trip per control period bounds what the lock-step plant and
+    controller can reach.
+
+    Parameters
+    ----------
+    domain_id : int
+        ROS domain of the two processes.
+    duration_s : float
+        Measured wall time, s, after ``warmup_s`` of wall time of exchange.
+    warmup_s : float
+        Round trips before the measurement (discovery caches, allocations), wall s.
+
+    Returns
+    -------
+    dict
+        ``round_trips_per_s``, ``ceiling_beam_s_per_wall_s`` (round trips/s times the
+        control period), ``rtt_p50_ms`` / ``rtt_p99_ms`` / ``rtt_max_ms``, ``resent``
+        (pings taken as lost), and ``cpu_percent`` of each process (``ping``: over the
+        measured window; ``echo``: over its whole active exchange).
+    """
+    from .supervisor import ros_env
+    env = ros_env(domain_id)
+    executor_kind = env.get('SMART_BEAM_EXECUTOR', 'events')
+
+    def spawn(role):
+        return subprocess.Popen(
+            [sys.executable, '-m', 'smart_beam.bench_ros', '--ping-pong', role,
+             '--ping-pong-duration', str(duration_s), '--ping-pong-warmup', str(warmup_s)],
+            env=env, stdout=subprocess.PIPE, text=True, start_new_session=True)
+
+    echo = spawn('echo')
+    ping = spawn('ping')
+    budget = PING_START_TIMEOUT_S + warmup_s + duration_s + 60.0
+    results = {}
+    for role, proc in (('ping', ping), ('echo', echo)):
+        try:
+            out = proc.communicate(timeout=budget)[0]
+        except subprocess.TimeoutExpired:
+            # run_node handles SIGINT like the nodes do; SIGKILL only if that fails too.
+            proc.send_signal(signal.SIGINT)
+            try:
+                out = proc.communicate(timeout=10.0)[0]
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                out = proc.communicate()[0]
+        lines = out.strip().splitlines()
+        try:
+            results[role] = json.loads(lines[-1])
+        except (IndexError, ValueError):
+            results[role] = {'error': f'no result (exit status {proc.returncode})'}
+        budget = 15.0  # the echo ends with the ping's stop message
+    res = dict(results['ping'])
+    res['echo'] = results['echo']
+    res['executor'] = executor_kind
+    res['duration_s'] = duration_s
+    if 'error' in res:
+        raise RuntimeError(f"ping-pong failed: {res['error']}; echo: {results['echo']}")
+    return res
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -157,18 +397,39 @@ def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
     return res
 
 
+def _lockstep_rate(ls: dict) -> float:
+    """Lock-step throughput of a run, beam-seconds per wall-second."""
+    return float(ls['plant']['sim_time_s']) / float(ls['plant']['wall_elapsed_s'])
+
+
 def _lockstep_row(ls: dict, label: str):
-    rate = float(ls['plant']['sim_time_s']) / float(ls['plant']['wall_elapsed_s'])
-    cpu = ls['cpu_percent']
+    rate = _lockstep_rate(ls)
+    cpu, p = ls['cpu_percent'], ls['plant']
     return (label, f'{rate:.2f} beam-s per wall-s',
-            f"{ls['duration_s']:.0f} s of beam time in {float(ls['plant']['wall_elapsed_s']):.1f} s "
-            f"(goal >= 10); round trip p50 {float(ls['plant']['latency_p50_ms']):.2f} ms, plant "
-            f"work per period p50 {float(ls['plant']['work_p50_ms']):.2f} ms; CPU plant "
-            f"{cpu['plant']:.0f} %, controller {cpu['controller']:.0f} %, logger "
-            f"{cpu['logger']:.0f} %; gaps {ls['summary']['gaps']}")
+            f"{ls['duration_s']:.0f} s of beam time in {float(p['wall_elapsed_s']):.1f} s "
+            f"= {rate / CONTROL_PERIOD_S:.0f} control periods/s (goal >= 10 beam-s per wall-s, "
+            f"{10.0 / CONTROL_PERIOD_S:.0f}/s); round trip p50 "
+            f"{float(p['latency_p50_ms']):.2f} ms, plant work per period p50 "
+            f"{float(p['work_p50_ms']):.2f} ms; CPU plant {cpu['plant']:.0f} %, controller "
+            f"{cpu['controller']:.0f} %, logger {cpu['logger']:.0f} %; "
+            f"gaps {ls['summary']['gaps']}")
 
 
-def table(rt: dict, ls: dict, ls_coarse: Optional[dict] = None) -> str:
+def _ping_pong_row(pp: dict, lockstep_runs: List[dict]):
+    reached = ', '.join(f'{100.0 * _lockstep_rate(ls) / pp["ceiling_beam_s_per_wall_s"]:.0f} %'
+                        for ls in lockstep_runs)
+    return ('lock-step ceiling: bare ping-pong (2 processes, Float64, RELIABLE, '
+            f"{pp['executor']} executor)",
+            f"{pp['ceiling_beam_s_per_wall_s']:.2f} beam-s per wall-s",
+            f"{pp['round_trips_per_s']:.0f} round trips/s x {CONTROL_PERIOD_S * 1e3:g} ms, "
+            f"same run, {pp['duration_s']:.0f} s; round trip p50 / p99 / max "
+            f"{pp['rtt_p50_ms']:.2f} / {pp['rtt_p99_ms']:.2f} / {pp['rtt_max_ms']:.1f} ms; "
+            f"CPU ping {pp['cpu_percent']:.0f} %, echo {pp['echo']['cpu_percent']:.0f} %; "
+            f"{pp['resent']} resent; the lock-step runs above reach {reached} of it")
+
+
+def table(rt: dict, ls: dict, ls_coarse: Optional[dict] = None,
+          pp: Optional[dict] = None) -> str:
     """Format the results as a markdown table."""
     p, c, b = rt['plant'], rt['controller'], rt['bare_loop']
     wall = float(p['wall_elapsed_s'])
@@ -208,6 +469,8 @@ def table(rt: dict, ls: dict, ls_coarse: Optional[dict] = None) -> str:
     if ls_coarse is not None:
         rows.append(_lockstep_row(ls_coarse, 'lock-step throughput (plant step 2.5 ms, '
                                              '1 tip sample per period)'))
+    if pp is not None:
+        rows.append(_ping_pong_row(pp, [r for r in (ls, ls_coarse) if r is not None]))
     lines = ['| quantity | value | note |', '| --- | --- | --- |']
     lines += [f'| {a} | {v} | {n} |' for a, v, n in rows]
     return '\n'.join(lines)
@@ -220,14 +483,23 @@ def main(argv=None) -> int:
     ap.add_argument('--duration', type=float, default=60.0, help='real-time run, s (default 60)')
     ap.add_argument('--lockstep-duration', type=float, default=10.0,
                     help='lock-step run, s of beam time (default 10)')
+    ap.add_argument('--ping-pong-duration', type=float, default=5.0,
+                    help='bare ping-pong after the lock-step runs, wall s (default 5)')
     ap.add_argument('--domain-id', type=int, default=None)
     ap.add_argument('--out', default='out/bench_ros', help='output directory')
     ap.add_argument('--json', action='store_true', help='also print the raw results as JSON')
+    # The child processes of the measurements run this module again with these.
     ap.add_argument('--bare-loop', type=float, default=None, help=argparse.SUPPRESS)
+    ap.add_argument('--ping-pong', choices=('ping', 'echo'), default=None, help=argparse.SUPPRESS)
+    ap.add_argument('--ping-pong-warmup', type=float, default=1.0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.bare_loop is not None:
         print(json.dumps(bare_loop(args.bare_loop)))
         return 0
+    if args.ping_pong is not None:
+        res = ping_pong_role(args.ping_pong, args.ping_pong_duration, args.ping_pong_warmup)
+        print(json.dumps(res))
+        return res['exit_code']
     from .supervisor import allocate_domain_id
     out = pathlib.Path(args.out).resolve()
     with allocate_domain_id(args.domain_id) as lease:
@@ -237,10 +509,12 @@ def main(argv=None) -> int:
         ls = run_suite(lease.domain_id, out / 'lockstep', 'lockstep', args.lockstep_duration)
         ls2 = run_suite(lease.domain_id, out / 'lockstep_2p5ms', 'lockstep',
                         args.lockstep_duration, plant_step=0.0025)
+        # Right after the lock-step runs, on the same domain (their nodes have exited).
+        pp = ping_pong(lease.domain_id, args.ping_pong_duration)
     if args.json:
-        print(json.dumps({'realtime': rt, 'lockstep': ls, 'lockstep_2p5ms': ls2}, indent=2,
-                         default=str))
-    print(table(rt, ls, ls2))
+        print(json.dumps({'realtime': rt, 'lockstep': ls, 'lockstep_2p5ms': ls2,
+                          'ping_pong': pp}, indent=2, default=str))
+    print(table(rt, ls, ls2, pp))
     return 0
 
 

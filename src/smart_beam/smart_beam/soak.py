@@ -1,0 +1,301 @@
+"""Soak test of the ROS 2 node suite: a long real-time closed loop, watched for leaks and drift.
+
+``python -m smart_beam.soak [--duration 600] [--out DIR] [--json]`` runs plant, controller
+(observer feedback) and logger as processes in real time for ``--duration`` seconds of sim
+time (the plant's ``duration``), as :func:`smart_beam.bench_ros.run_suite` does, and every
+``--sample-period`` wall seconds (about 5) records
+
+- the resident set size (psutil RSS) and the CPU time of each node process,
+- the plant's diagnostics: drift of sim time against wall time, overruns (ticks that had
+  to catch up more than one period), periods without a fresh command, the latest
+  sensor-to-actuator latency percentiles; the controller's deadline misses; the logger's
+  gap count.
+
+At the end it prints a markdown table: per node the RSS after the warm-up (``--warmup``,
+10 s), its maximum, its end value, the growth (MB, end minus start) and the growth rate
+(MB/min, slope of a least-squares line through the post-warm-up samples), and the mean CPU;
+then the run's drift (the plant's own ``max_abs_drift_s`` and the drift of the logged tip
+series, :func:`smart_beam.recorder.sim_wall_drift`, also minute by minute), the gaps in the
+logged tip series (the logger's ``summary.json``) and the tip peak. MB here is 10^6 bytes.
+``soak.json`` (every sample) and ``soak.md`` (the table) are written to ``--out``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import pathlib
+import sys
+import time
+from typing import Dict, List, Optional
+
+NODES = ('plant', 'controller', 'logger')
+# Keys of the plant's status kept with every sample (see PlantNode._collect).
+PLANT_KEYS = ('sim_time_s', 'wall_elapsed_s', 'drift_s', 'max_abs_drift_s', 'overruns',
+              'max_lag_s', 'missed_commands', 'latency_p50_ms', 'latency_p99_ms',
+              'latency_max_ms', 'watchdog_trips')
+
+
+def _float(value, default=math.nan) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return default
+
+
+def take_sample(t_s: float, pids: Dict[str, int], watch) -> dict:
+    """One sample: RSS (MB) and CPU time (s) of each node still running, and diagnostics."""
+    import psutil
+    sample: dict = {'t_s': t_s, 'rss_MB': {}, 'cpu_s': {}}
+    for name, pid in pids.items():
+        try:
+            proc = psutil.Process(pid)
+            # The plant exits at the end of its duration; until the supervisor reaps it,
+            # it is a zombie whose RSS reads 0.
+            if proc.status() == psutil.STATUS_ZOMBIE:
+                continue
+            rss = proc.memory_info().rss
+            cpu = proc.cpu_times()
+        except psutil.Error:
+            continue
+        sample['rss_MB'][name] = rss / 1e6
+        sample['cpu_s'][name] = cpu.user + cpu.system
+    sample['plant'] = {k: _float(watch.get('plant', k)) for k in PLANT_KEYS}
+    sample['controller_deadline_misses'] = _float(watch.get('controller', 'deadline_misses'))
+    sample['logger_gaps'] = _float(watch.get('logger', 'gaps'))
+    return sample
+
+
+def memory_stats(samples: List[dict], warmup_s: float) -> Dict[str, dict]:
+    """Per node: RSS after the warm-up, max, end, growth (MB) and fitted growth rate (MB/min).
+
+    The start value is the first sample at or after ``warmup_s`` (start-up allocations
+    and imports are done by then); the rate is the slope of a least-squares line through
+    that and every later sample, so a single allocation burst does not dominate it.
+    """
+    import numpy as np
+    stats: Dict[str, dict] = {}
+    for name in NODES:
+        pts = [(s['t_s'], s['rss_MB'][name]) for s in samples
+               if name in s['rss_MB'] and s['t_s'] >= warmup_s]
+        if not pts:
+            stats[name] = {'samples': 0}
+            continue
+        t = np.array([p[0] for p in pts])
+        rss = np.array([p[1] for p in pts])
+        slope = float(np.polyfit(t / 60.0, rss, 1)[0]) if len(pts) >= 3 else math.nan
+        stats[name] = {'samples': len(pts), 'start_MB': float(rss[0]),
+                       'max_MB': float(rss.max()), 'end_MB': float(rss[-1]),
+                       'growth_MB': float(rss[-1] - rss[0]), 'growth_MB_per_min': slope,
+                       'span_s': float(t[-1] - t[0])}
+    return stats
+
+
+def cpu_stats(samples: List[dict]) -> Dict[str, float]:
+    """Mean CPU of each node between its first and last sample, % of one core."""
+    out = {}
+    for name in NODES:
+        pts = [(s['t_s'], s['cpu_s'][name]) for s in samples if name in s['cpu_s']]
+        if len(pts) >= 2 and pts[-1][0] > pts[0][0]:
+            out[name] = 100.0 * (pts[-1][1] - pts[0][1]) / (pts[-1][0] - pts[0][0])
+        else:
+            out[name] = math.nan
+    return out
+
+
+def log_analysis(directory: pathlib.Path, every_s: float = 60.0) -> dict:
+    """Drift of the logged tip series against wall time, overall and every ``every_s``; tip peaks.
+
+    :func:`smart_beam.recorder.sim_wall_drift` compares the least-delayed samples of the
+    first and the last half second; applied to the series up to each checkpoint it gives
+    the drift accumulated by then, so a slow walk shows as a trend.
+    """
+    import numpy as np
+
+    from .recorder import read_csv, sim_wall_drift
+    tip = read_csv(directory / 'log.csv').get('tip_displacement')
+    if not tip or len(tip['t']) < 2:
+        return {'error': 'no tip series in the log'}
+    t = np.asarray(tip['t'])
+    wall = np.asarray(tip['wall'])
+    z = np.asarray(tip['value'])
+    drift, elapsed = sim_wall_drift(t, wall)
+    rel = wall - wall[0]
+    series = []
+    for checkpoint in np.arange(every_s, rel[-1] + 1e-9, every_s):
+        n = int(np.searchsorted(rel, checkpoint, side='right'))
+        d, _ = sim_wall_drift(t[:n], wall[:n])
+        series.append({'wall_s': float(checkpoint), 'drift_ms': d * 1e3})
+    # The residual vibration at the end: the last 60 s, or the last half of a short run
+    # (whose last 60 s would include the 15 mm release).
+    end_window = min(60.0, 0.5 * (t[-1] - t[0]))
+    last = t >= t[-1] - end_window
+    return {'log_drift_s': drift, 'log_elapsed_s': elapsed, 'drift_by_minute': series,
+            'max_abs_log_drift_ms': max((abs(s['drift_ms']) for s in series),
+                                        default=abs(drift) * 1e3),
+            'tip_peak_end_mm': float(np.abs(z[last]).max() * 1e3),
+            'tip_peak_end_window_s': float(end_window),
+            'tip_samples': int(t.size), 'sim_span_s': float(t[-1] - t[0])}
+
+
+def run_soak(domain_id: int, out: pathlib.Path, duration_s: float, sample_period_s: float,
+             warmup_s: float) -> dict:
+    """Run the three nodes in real time for ``duration_s`` of sim time; return the measures."""
+    from .bench_ros import DiagWatch
+    from .bringup import default_params_file
+    from .supervisor import Supervisor, ros_env
+
+    # The probe joins the nodes' graph: it needs their transport and discovery range.
+    env = ros_env(domain_id)
+    for key in ('FASTDDS_BUILTIN_TRANSPORTS', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):
+        os.environ[key] = env[key]
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'summary.json').unlink(missing_ok=True)
+    watch = DiagWatch(domain_id)
+    res: dict = {'duration_s': duration_s, 'sample_period_s': sample_period_s,
+                 'warmup_s': warmup_s, 'domain_id': domain_id, 'out': str(out)}
+    samples: List[dict] = []
+    with Supervisor(domain_id, out / 'logs', str(default_params_file())) as sup:
+        sup.start('logger', {'output_dir': str(out)})
+        sup.start('controller', {'mode': 'realtime', 'feedback': 'observer'})
+        plant = sup.start('plant', {'mode': 'realtime', 'duration': duration_s})
+        while plant.running() and watch.get('plant', 'started') != 'True':
+            watch.spin(0.02)
+        pids = {n: p.pid for n, p in sup.procs.items()}
+        t0 = time.monotonic()
+        next_sample = t0
+        last_report = t0
+        budget = 1.5 * duration_s + 120.0
+        while plant.running():
+            watch.spin(max(0.0, next_sample - time.monotonic()))
+            now = time.monotonic()
+            if now < next_sample:
+                continue
+            next_sample += sample_period_s
+            samples.append(take_sample(now - t0, pids, watch))
+            failed = {n: c for n, c in sup.failed().items() if n != 'plant'}
+            if failed or now - t0 > budget:
+                res['error'] = (f'nodes failed: {failed}' if failed
+                                else f'the plant did not finish within {budget:.0f} s')
+                break
+            if now - last_report >= 60.0:  # a sign of life on long runs
+                last_report = now
+                s = samples[-1]
+                print(f"soak: {s['t_s']:.0f} s, RSS MB "
+                      + ', '.join(f'{n} {v:.1f}' for n, v in s['rss_MB'].items())
+                      + f", drift {s['plant']['drift_s'] * 1e3:.2f} ms, "
+                      f"overruns {s['plant']['overruns']:.0f}", file=sys.stderr)
+        watch.spin(1.5)  # the plant's final status
+        res['plant'] = dict(watch.latest.get('plant', {}))
+        res['controller'] = dict(watch.latest.get('controller', {}))
+        res['logger'] = dict(watch.latest.get('logger', {}))
+        t_stop = time.monotonic()
+        codes = {'plant': sup.stop('plant', timeout=10.0),
+                 'controller': sup.stop('controller', timeout=10.0),
+                 # The logger summarises the whole CSV and draws its figures on SIGINT.
+                 'logger': sup.stop('logger', timeout=600.0)}
+        res['shutdown_s'] = time.monotonic() - t_stop
+        res['exit_codes'] = codes
+    watch.close()
+    res['samples'] = samples
+    res['memory'] = memory_stats(samples, warmup_s)
+    res['cpu_percent'] = cpu_stats(samples)
+    summary_path = out / 'summary.json'
+    res['summary'] = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    res['log'] = log_analysis(out) if (out / 'log.csv').exists() else {'error': 'no log.csv'}
+    return res
+
+
+def table(res: dict) -> str:
+    """Format the soak results as two markdown tables (per node, then the run)."""
+    mem, cpu = res['memory'], res['cpu_percent']
+    lines = [f"Real-time closed loop, observer feedback, {res['duration_s']:.0f} s; RSS sampled "
+             f"every {res['sample_period_s']:.0f} s, start = first sample after "
+             f"{res['warmup_s']:.0f} s; MB = 10^6 bytes.", '',
+             '| node | RSS start MB | max MB | end MB | growth MB | growth MB/min (fit) '
+             '| CPU % of one core |', '| --- | --- | --- | --- | --- | --- | --- |']
+    for name in NODES:
+        m = mem.get(name, {})
+        if not m.get('samples'):
+            lines.append(f'| {name} | n/a | | | | | |')
+            continue
+        lines.append(f"| {name} | {m['start_MB']:.1f} | {m['max_MB']:.1f} | {m['end_MB']:.1f} | "
+                     f"{m['growth_MB']:+.1f} | {m['growth_MB_per_min']:+.3f} | "
+                     f"{cpu.get(name, math.nan):.0f} |")
+    p, c, s, log = res['plant'], res['controller'], res['summary'], res['log']
+    by_min = log.get('drift_by_minute', [])
+    trend = ', '.join(f"{d['drift_ms']:+.2f}" for d in by_min)
+    rows = [
+        ('sim time vs wall time (plant)', f"{_float(p.get('sim_per_wall')):.5f} sim s per wall s",
+         f"{_float(p.get('sim_time_s')):.1f} s of sim time in "
+         f"{_float(p.get('wall_elapsed_s')):.1f} s wall"),
+        ('drift (plant): final / max |drift|',
+         f"{_float(p.get('drift_s')) * 1e3:.2f} / {_float(p.get('max_abs_drift_s')) * 1e3:.1f} ms",
+         'deviation from the nominal one-period lag behind the wall clock'),
+        ('drift of the logged tip series', f"{log.get('log_drift_s', math.nan) * 1e3:+.2f} ms",
+         f"over {log.get('log_elapsed_s', math.nan):.0f} s; per minute (ms): {trend}"),
+        ('plant ticks caught up (overruns)', f"{p.get('overruns')}",
+         f"max lag {_float(p.get('max_lag_s')) * 1e3:.1f} ms"),
+        ('periods without a fresh command (plant)', f"{p.get('missed_commands')}",
+         f"{100.0 * _float(p.get('missed_commands')) / (res['duration_s'] / 0.0025):.2f} % "
+         'of periods'),
+        ('deadline misses (controller)', f"{c.get('deadline_misses')}",
+         f"{c.get('updates')} updates"),
+        ('plant watchdog trips', f"{p.get('watchdog_trips')}",
+         'no valid command for watchdog_periods (default 8) control periods of sim time: '
+         '0 V applied'),
+        ('sensor-to-actuator latency p50 / p99 / max',
+         f"{_float(p.get('latency_p50_ms')):.2f} / {_float(p.get('latency_p99_ms')):.2f} / "
+         f"{_float(p.get('latency_max_ms')):.1f} ms", 'whole run (plant)'),
+        ('logger gaps in the tip series', f"{s.get('gaps')}",
+         f"{s.get('missing_samples')} samples missing of "
+         f"{s.get('samples', {}).get('tip_displacement', 0)}"),
+        (f"tip peak 2.4-2.6 s / last {log.get('tip_peak_end_window_s', math.nan):.0f} s",
+         f"{_float(s.get('tip_peak_2p4_2p6_mm')):.3f} / "
+         f"{log.get('tip_peak_end_mm', math.nan):.3g} mm",
+         f"settling to 0.2 mm {_float(s.get('settling_time_0p2mm_s')):.2f} s"),
+        ('shutdown (logger drain, summary, figures)', f"{res['shutdown_s']:.1f} s",
+         f"exit codes {res['exit_codes']}"),
+    ]
+    if 'error' in res:
+        rows.append(('ERROR', res['error'], ''))
+    lines += ['', '| quantity | value | note |', '| --- | --- | --- |']
+    lines += [f'| {a} | {v} | {n} |' for a, v, n in rows]
+    return '\n'.join(lines)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Entry point of ``python -m smart_beam.soak``."""
+    ap = argparse.ArgumentParser(prog='python -m smart_beam.soak', description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--duration', type=float, default=600.0,
+                    help='sim time of the real-time run, s (default 600)')
+    ap.add_argument('--sample-period', type=float, default=5.0,
+                    help='wall time between samples, s (default 5)')
+    ap.add_argument('--warmup', type=float, default=10.0,
+                    help='wall time before the start value of RSS, s (default 10)')
+    ap.add_argument('--domain-id', type=int, default=None)
+    ap.add_argument('--out', default='out/soak', help='output directory (default out/soak)')
+    ap.add_argument('--json', action='store_true', help='also print the raw results as JSON')
+    args = ap.parse_args(argv)
+    if not args.duration > 0 or not args.sample_period > 0:
+        ap.error('--duration and --sample-period must be > 0')
+    from .supervisor import allocate_domain_id
+    out = pathlib.Path(args.out).resolve()
+    with allocate_domain_id(args.domain_id) as lease:
+        print(f'soak: real time {args.duration} s, ROS domain {lease.domain_id}, output {out}',
+              file=sys.stderr)
+        res = run_soak(lease.domain_id, out, args.duration, args.sample_period, args.warmup)
+    text = table(res)
+    (out / 'soak.json').write_text(json.dumps(res, indent=2, default=str) + '\n')
+    (out / 'soak.md').write_text(text + '\n')
+    if args.json:
+        print(json.dumps(res, indent=2, default=str))
+    print(text)
+    return 1 if 'error' in res or any(res['exit_codes'].values()) else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
