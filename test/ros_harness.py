@@ -71,10 +71,10 @@ class Probe:
             msg_type, topic, lambda m: store.append((time.monotonic(), m)), data_qos(depth)))
         return store
 
-    def publisher(self, topic: str, msg_type):
-        """Return a reliable publisher on ``topic``."""
+    def publisher(self, topic: str, msg_type, depth: int = 1000):
+        """Return a reliable publisher on ``topic`` keeping ``depth`` unacknowledged messages."""
         from smart_beam.interfaces import data_qos
-        return self.node.create_publisher(msg_type, topic, data_qos())
+        return self.node.create_publisher(msg_type, topic, data_qos(depth))
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
         """Spin until ``predicate()`` holds or ``timeout`` wall seconds pass; return it."""

@@ -81,6 +81,10 @@ def test_summary_of_a_short_run_says_what_it_cannot_know():
     t = np.linspace(0, 1, 101)
     s = summarize(t, np.zeros_like(t), t, np.zeros_like(t))
     assert s["tip_peak_2p4_2p6_mm"] is None and s["u_rms_4_5_V"] is None
+    late = np.linspace(4.5, 6.0, 151)  # a logger that joined at 4.5 s
+    s = summarize(late, np.zeros_like(late), late, np.zeros_like(late))
+    assert s["tip_peak_2p4_2p6_mm"] is None and s["u_rms_4_5_V"] is None
+    assert s["settling_time_0p2mm_s"] == 0.0
 
 
 def test_model_mismatch_and_noise_keep_the_loop_bounded(model, ctrl_cfg):

@@ -1,6 +1,7 @@
 """Integration tests of the ROS 2 node suite: real processes over real DDS.
 
-Each test leases its own ROS domain, starts the nodes it needs as subprocesses, and
+Faults (controller killed, plant restarted, garbage, bad parameters, a killed logger) are
+in test_ros_faults.py. Each test leases its own ROS domain, starts the nodes it needs as subprocesses, and
 observes them through a probe node in its own rclpy context (see ros_harness.py). Waits
 are "until n messages arrive, within a generous timeout": this VM stalls for tens of ms.
 """
@@ -52,26 +53,6 @@ def _status_where(probe, store, node, predicate, timeout, after=0.0):
         return False
     probe.spin_until(check, timeout)
     return found[0] if found else None
-
-
-def test_invalid_parameters_stop_the_node_with_one_clear_line(supervisor):
-    cases = {
-        'plant_step': ('plant', {'plant_step': -0.001}),
-        'mode': ('plant', {'mode': 'fast'}),
-        'beam_config': ('plant', {'beam_config': '/nonexistent/beam.yaml'}),
-        'feedback': ('controller', {'feedback': 'telepathy'}),
-        'flush_period': ('logger', {'flush_period': 5.0}),
-        'stiffness_scale': ('plant', {'stiffness_scale': 0.0}),
-    }
-    procs = {param: supervisor.start(node, overrides, name=f'{node}_{param}')
-             for param, (node, overrides) in cases.items()}
-    for param, proc in procs.items():
-        code = proc.wait(60.0)
-        out = proc.output()
-        assert code == 2, f'{param}: exit {code}\n{out}'
-        errors = [line for line in out.splitlines() if 'error' in line]
-        assert len(errors) == 1 and f"'{param}'" in errors[0], out
-        assert 'Traceback' not in out, out
 
 
 def test_controller_answers_a_sensor_sample(supervisor, probe):
@@ -140,34 +121,6 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
     assert not read_only.successful
 
 
-def test_watchdog_fires_when_the_controller_is_killed_and_clears_on_restart(supervisor, probe):
-    from geometry_msgs.msg import PointStamped
-    supervisor.start('controller')
-    supervisor.start('plant', {'wait_for_logger': False})
-    diag = probe.diagnostics()
-    tips = probe.subscribe('tip_displacement', PointStamped)
-    ok = _status_where(probe, diag, 'plant',
-                       lambda v: v['watchdog'] == 'ok' and int(v['commands']) > 200, 60.0)
-    assert ok is not None, node_logs(supervisor)
-    trips = int(values(ok)['watchdog_trips'])  # a VM stall may already have tripped it
-    supervisor.procs['controller'].kill()
-    tripped = _status_where(probe, diag, 'plant', lambda v: v['watchdog'] == 'tripped' and
-                            int(v['watchdog_trips']) > trips, 20.0)
-    assert tripped is not None, node_logs(supervisor)
-    assert tripped.level == tripped.WARN
-    assert float(values(tripped)['applied_voltage_V']) == 0.0
-    n = len(tips)
-    assert probe.spin_until(lambda: len(tips) > n + 400, 20.0), 'the plant keeps publishing'
-
-    supervisor.start('controller', name='controller_2')
-    t_restart = time.monotonic()
-    cleared = _status_where(
-        probe, diag, 'plant',
-        lambda v: v['watchdog'] == 'ok' and int(v['watchdog_trips']) >= 1, 60.0, after=t_restart)
-    assert cleared is not None, node_logs(supervisor)
-    assert float(values(cleared)['applied_voltage_V']) != 0.0
-
-
 def test_lockstep_run_matches_the_offline_simulation_and_the_bag_is_complete(
         capsys, domain_id, tmp_path):
     from rosbags.highlevel import AnyReader
@@ -194,6 +147,10 @@ def test_lockstep_run_matches_the_offline_simulation_and_the_bag_is_complete(
     np.testing.assert_allclose(u, ref.u_control, rtol=1e-9, atol=1e-9 * 200)
     y = np.array(log['sensor_voltage']['value'])
     np.testing.assert_allclose(y, ref.sensor_voltage[:-1:5], rtol=1e-9, atol=1e-12)
+    # The logger stamps the (unstamped) Float64 messages with the sim time of their sample.
+    for topic in ('sensor_voltage', 'actuator_voltage', 'sliding_variable'):
+        np.testing.assert_allclose(log[topic]['t'], ref.t_control, rtol=0, atol=1e-9,
+                                   err_msg=topic)
 
     # The logger was stopped with SIGINT by the bringup: the bag is complete and readable.
     with AnyReader([out / 'bag']) as reader:

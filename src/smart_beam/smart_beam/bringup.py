@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         say(f'smart-beam run: {args.mode}, {loop} loop, '
             f'{"no" if args.open_loop else feedback} feedback, '
             f'{args.duration} s, ROS domain {lease.domain_id}, output {out}')
-        sup.start('logger', {'output_dir': str(out)})
+        sup.start('logger', {'output_dir': str(out), 'mode': args.mode})
         if not args.open_loop:
             sup.start('controller', {'mode': args.mode, 'feedback': feedback})
         plant = sup.start('plant', {'mode': args.mode, 'duration': args.duration,

@@ -18,14 +18,24 @@ Both files are flushed every ``flush_period`` wall seconds; on SIGINT or SIGTERM
 first takes every message still queued, then closes both files (the MCAP footer, the final
 ``metadata.yaml``) and writes the summary. Sim time going back (a restarted plant) closes
 the current segment and starts ``segment_<n>/`` beside it, so that runs are never mixed.
+
+A logger that was killed (SIGKILL, power loss) cannot close its files. The CSV then holds
+every row up to the last flush; the bag lacks its MCAP footer. The next logger started on
+the same ``output_dir`` finds that run (no ``summary.json`` or a bag not marked closed),
+moves it to ``interrupted_<n>/``, rewrites its bag into a readable one
+(:func:`smart_beam.recorder.recover_bag`), summarises it, and reports it under
+``previous_run_interrupted`` in its own summary. A previous run that ended cleanly is
+replaced (its extra segments too).
 """
 from __future__ import annotations
 
 import json
 import math
 import pathlib
+import shutil
 import sys
 import time
+from typing import Optional
 
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
@@ -37,8 +47,9 @@ from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, LOGGER_NODE, SENSOR_VOLTAGE, SLIDING_VARIABLE,
                          TIP_DISPLACEMENT, data_qos, seconds_from_stamp)
 from .params import (ParamSpec, declare_all, existing_file_or_empty, in_range,
-                     install_runtime_validation, resolve_config_path)
-from .recorder import BagWriter, CsvLog, GapCounter, read_csv, wall_time
+                     install_runtime_validation, one_of, resolve_config_path)
+from .recorder import (BagWriter, CsvLog, GapCounter, bag_is_closed, read_csv, recover_bag,
+                       wall_time)
 from .runner import StartupError, run_node
 
 PARAMS = [
@@ -50,11 +61,14 @@ PARAMS = [
     ParamSpec('plant_step', 0.0005, 'expected sim time between tip samples, s; a longer step '
               'than 1.5 times this counts as a gap', in_range(1e-6, 0.1)),
     ParamSpec('controller_config', '', 'controller file of smart_beam_core, for the voltage '
-              'limit (V) used by the saturation fraction; "" = config/controller.yaml',
+              'limit (V) used by the saturation fraction and the control period (s) that '
+              'stamps the commands; "" = config/controller.yaml',
               existing_file_or_empty),
     ParamSpec('drain_timeout', 5.0, 'on SIGINT/SIGTERM, the longest wall time spent taking '
               'the messages still queued before closing, s (draining also ends after '
               '0.3 s without a message)', in_range(0.0, 600.0)),
+    ParamSpec('mode', 'realtime', "the plant's pacing, realtime or lockstep: how commands "
+              'and s (unstamped Float64) are stamped with sim time', one_of('realtime', 'lockstep')),
     ParamSpec('write_figures', True, 'write tip.png, voltage.png and sliding.png at the end, bool'),
 ]
 
@@ -63,6 +77,8 @@ PARAMS = [
 LOG_DEPTH = 200_000
 # Draining stops after this much wall time without a message.
 DRAIN_IDLE_S = 0.3
+# Stamps from float seconds may fall a few ns short of a control instant.
+STAMP_TOLERANCE_NS = 1000
 
 
 class Segment:
@@ -99,13 +115,23 @@ class LoggerNode(Node):
 
         p = declare_all(self, PARAMS)
         self.p = p
-        self.voltage_limit = float(load_controller_config(
-            resolve_config_path(p['controller_config'], 'controller.yaml')).voltage_limit)
+        ctrl_cfg = load_controller_config(resolve_config_path(p['controller_config'],
+                                                              'controller.yaml'))
+        self.voltage_limit = float(ctrl_cfg.voltage_limit)
+        self.period_ns = int(round(ctrl_cfg.period * 1e9))
+        self.lockstep = p['mode'] == 'lockstep'
         self.out = pathlib.Path(p['output_dir']).expanduser()
         try:
             self.out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise StartupError(f"parameter 'output_dir' = {str(self.out)!r}: {exc.strerror}")
+        self.previous_interrupted = preserve_interrupted_run(self.out, self.voltage_limit)
+        if self.previous_interrupted is not None:
+            self.get_logger().warn(
+                'the previous run in this directory was not closed (its logger was killed): '
+                f"moved to {self.previous_interrupted['directory']}, "
+                f"{self.previous_interrupted['csv_rows']} CSV rows and "
+                f"{self.previous_interrupted['bag_messages']} bag messages recovered")
         install_runtime_validation(self, PARAMS, self._on_params)
 
         qos = data_qos(LOG_DEPTH)
@@ -123,6 +149,7 @@ class LoggerNode(Node):
         self.segment_index = 0
         self.seg = Segment(self.out, self.topics, p['plant_step'])
         self.segments = []
+        self.last_tip_ns = None  # stamp of the latest tip sample, sim ns
         self.messages = diag.RateMeter()
         self.flushes = 0
         self.last_msg_wall = time.monotonic()
@@ -152,11 +179,30 @@ class LoggerNode(Node):
             self._new_segment()
             self.seg.gaps.add(t_s)
         t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.last_tip_ns = t_ns
         self._record(TIP_DISPLACEMENT, t_s, t_ns, msg.point.z, msg)
 
     def _on_float(self, key: str):
+        # Float64 carries no stamp, and this node's /clock cannot give one: rclpy's clock
+        # subscription keeps only the newest message, so when the logger lags behind its
+        # deep queues the clock runs ahead of the data. The sensor voltage goes out right
+        # after the tip sample of the same instant: it takes the latest tip stamp. A
+        # command or s answers a control instant: in lockstep the n-th answer of a run is
+        # that of t = n T exactly (messages from two publishers can arrive in either
+        # order, so the latest tip may already be past it); in realtime, the control
+        # instant at or before the latest tip, i.e. when the plant applies it.
+        control = key in (ACTUATOR_VOLTAGE, SLIDING_VARIABLE)
+
         def callback(msg: Float64) -> None:
-            t_ns = self.get_clock().now().nanoseconds
+            seg = self.seg
+            if control and self.lockstep:
+                t_ns = seg.counts[self.topic_of[key]] * self.period_ns
+            else:
+                t_ns = self.last_tip_ns
+                if t_ns is None:
+                    t_ns = self.get_clock().now().nanoseconds
+                if control:
+                    t_ns = (t_ns + STAMP_TOLERANCE_NS) // self.period_ns * self.period_ns
             self._record(key, t_ns * 1e-9, t_ns, msg.data, msg)
         return callback
 
@@ -198,6 +244,8 @@ class LoggerNode(Node):
             'csv_rows': seg.csv.rows,
             'segment': self.segment_index,
         })
+        if self.previous_interrupted is not None:
+            summary['previous_run_interrupted'] = self.previous_interrupted
         (seg.dir / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=True) + '\n')
         if self.p['write_figures']:
             try:
@@ -261,6 +309,78 @@ def summarize_log(directory, voltage_limit_V: float) -> dict:
         out.update({k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
                     for k, v in summary.items()})
     return out
+
+
+def _segment_dirs(directory: pathlib.Path):
+    """The run in ``directory``: itself, then ``segment_1``, ``segment_2``, ..."""
+    extra = [d for d in directory.glob('segment_*') if d.name[8:].isdigit()]
+    return [directory] + sorted(extra, key=lambda d: int(d.name[8:]))
+
+
+def preserve_interrupted_run(out: pathlib.Path, voltage_limit_V: float) -> Optional[dict]:
+    """Move a run whose logger was killed out of ``out`` and make its files readable.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The logger's output directory, possibly holding an earlier run.
+    voltage_limit_V : float
+        Actuator limit, V, for the recovered summary.
+
+    Returns
+    -------
+    dict or None
+        None when ``out`` holds no run or one that was closed cleanly (it is replaced:
+        its extra segment directories are removed so that runs never mix). Otherwise
+        ``directory`` (where the run now is), ``csv_rows`` and ``bag_messages`` (what was
+        recovered, over all its segments) and ``last_tip_stamp_s`` (sim time, s, of the
+        last tip sample kept; rows after the last flush before the kill are lost).
+    """
+    segs = [d for d in _segment_dirs(out) if (d / 'log.csv').exists()]
+    if not segs:
+        return None
+    if all((d / 'summary.json').exists() and bag_is_closed(d / 'bag') for d in segs):
+        for d in segs[1:]:
+            shutil.rmtree(d)
+        return None
+    n = 1
+    while (out / f'interrupted_{n}').exists():
+        n += 1
+    dest = out / f'interrupted_{n}'
+    dest.mkdir()
+    for d in segs[1:]:
+        shutil.move(str(d), str(dest / d.name))
+    for name in ('log.csv', 'bag', 'summary.json', 'tip.png', 'voltage.png', 'sliding.png'):
+        if (out / name).exists():
+            shutil.move(str(out / name), str(dest / name))
+    report = {'directory': str(dest), 'csv_rows': 0, 'bag_messages': 0,
+              'last_tip_stamp_s': None}
+    for d in _segment_dirs(dest):
+        if not (d / 'log.csv').exists():
+            continue
+        bag = None
+        if (d / 'bag').is_dir() and not bag_is_closed(d / 'bag'):
+            try:
+                bag = recover_bag(d / 'bag')
+            except (OSError, ValueError) as exc:
+                bag = {'error': str(exc), 'messages': 0}
+        summary_path = d / 'summary.json'
+        if summary_path.exists():
+            summary = json.loads(summary_path.read_text())
+        else:
+            summary = summarize_log(d, voltage_limit_V)
+            summary['csv_rows'] = sum(summary['samples'].values())
+            summary['recovered_after_kill'] = True
+        if bag is not None:
+            summary['bag_messages'] = bag['messages']
+            summary['bag_recovery'] = bag
+        summary_path.write_text(json.dumps(summary, indent=2, sort_keys=True) + '\n')
+        report['csv_rows'] += int(summary.get('csv_rows', 0))
+        report['bag_messages'] += int(summary.get('bag_messages', 0))
+        tip = read_csv(d / 'log.csv').get(TIP_DISPLACEMENT)
+        if tip and tip['t']:
+            report['last_tip_stamp_s'] = tip['t'][-1]
+    return report
 
 
 def write_figures(directory) -> None:

@@ -92,7 +92,37 @@ def declare_all(node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
             dynamic_typing=True)
         param = node.declare_parameter(spec.name, spec.default, descriptor)
         values[spec.name] = validate(spec, param.value)
+    reject_unknown(node, specs)
     return values
+
+
+#: Parameters every node takes beside its own (rclpy's).
+ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def known_parameter_names() -> set:
+    """Names declared by any smart_beam node (a shared ``/**`` section may give any of them)."""
+    from . import controller_node, logger_node, plant_node
+    names = set(ROS_PARAMETERS)
+    for module in (plant_node, controller_node, logger_node):
+        names.update(s.name for s in module.PARAMS)
+    return names
+
+
+def reject_unknown(node, specs: Sequence[ParamSpec]) -> None:
+    """Raise ``ParameterError`` for a given parameter that no smart_beam node declares.
+
+    rclpy ignores overrides of undeclared parameters, so a misspelt name in a parameter
+    file would silently leave the default in force.
+    """
+    # rclpy keeps the overrides (files and -p) of a node only in this private dict.
+    given = getattr(node, '_parameter_overrides', {})
+    known = known_parameter_names()
+    for name in sorted(given):
+        if name not in known and not name.startswith('qos_overrides.'):
+            raise ParameterError(
+                f"parameter '{name}': unknown to every smart_beam node (misspelt?); "
+                f"{node.get_name()} takes {sorted(s.name for s in specs)}")
 
 
 def install_runtime_validation(node, specs: Sequence[ParamSpec],

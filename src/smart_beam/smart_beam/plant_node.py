@@ -94,6 +94,8 @@ PARAMS = [
 # Acknowledgements come back about once per heartbeat period, so at the lock-step rate
 # (up to 10 k samples/s) a shallow history would overwrite samples not yet acknowledged.
 PUBLISH_DEPTH = 50_000
+# Commands queued while the plant is busy or descheduled (10 kHz for a 100 ms stall = 1000).
+COMMAND_DEPTH = 20_000
 
 # Extra wall time after all peers are matched: matching is reported per endpoint, and the
 # other direction (reader to writer) of the handshake can lag by a few milliseconds.
@@ -144,7 +146,9 @@ class PlantNode(Node):
         self.pub_state = (self.create_publisher(Float64MultiArray, STATE, out_qos)
                           if p['publish_state'] else None)
         self.pub_clock = self.create_publisher(ClockMsg, CLOCK, clock_qos())
-        self.sub_cmd = self.create_subscription(Float64, ACTUATOR_VOLTAGE, self._on_command, qos)
+        # Deep: every command of a flood (a second publisher, garbage) is taken and counted.
+        self.sub_cmd = self.create_subscription(Float64, ACTUATOR_VOLTAGE, self._on_command,
+                                                data_qos(COMMAND_DEPTH))
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
         # Command state: the last good voltage is held (zero-order hold) until replaced.
@@ -385,21 +389,20 @@ class PlantNode(Node):
     def _advance_period(self) -> None:
         """Lockstep: advance one control period in sub-steps, then publish the next sample.
 
-        The sample goes out before the sub-steps' tip messages: the controller computes
-        its answer while the plant publishes them (the round trip is the bottleneck).
+        The sub-steps' tip messages go out before the sample, in time order: the logger
+        stamps the (unstamped) Float64 voltages with the latest tip stamp it took, so the
+        sample of t_k must follow the tip of t_k. Publishing the sample first, to let the
+        controller work while the tips go out, was at most 20 % faster here (noisy).
         """
-        tips = []
         for _ in range(self.n_sub):
             self._step()
-            tips.append(self._tip_msg())
+            self._publish_tip()
         done = bool(self.n_periods and self.steps >= self.n_periods * self.n_sub)
         if not done:
             self._publish_sample()
             if self.p['wait_for_controller']:
                 self.waiting = True
                 self.wait_since = time.monotonic()
-        for msg in tips:
-            self.pub_tip.publish(msg)
         if done:
             self._publish_clock()
             self._finish()

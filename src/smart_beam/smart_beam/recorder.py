@@ -131,11 +131,15 @@ class BagWriter:
         self._closed = False
         self.write_metadata()
 
-    def add_topic(self, topic: str, msg_type: str) -> None:
-        """Register ``topic`` with the ROS type ``msg_type`` (e.g. ``std_msgs/msg/Float64``)."""
+    def add_topic(self, topic: str, msg_type: str, definition: Optional[bytes] = None) -> None:
+        """Register ``topic`` with the ROS type ``msg_type`` (e.g. ``std_msgs/msg/Float64``).
+
+        ``definition`` is the type's ros2msg text; by default :data:`MSG_DEFINITIONS`'.
+        """
         if msg_type not in self._schemas:
-            self._schemas[msg_type] = self._w.register_schema(
-                msg_type, 'ros2msg', MSG_DEFINITIONS[msg_type].encode())
+            if definition is None:
+                definition = MSG_DEFINITIONS[msg_type].encode()
+            self._schemas[msg_type] = self._w.register_schema(msg_type, 'ros2msg', definition)
         self._channels[topic] = self._w.register_channel(
             topic, 'cdr', self._schemas[msg_type], {'offered_qos_profiles': ''})
         self._topics[topic] = {'type': msg_type, 'count': 0}
@@ -268,9 +272,77 @@ def sim_wall_drift(t_sim, t_wall, window_s: float = 0.5, real_time_factor: float
     return float(off[late].max() - off[early].max()), elapsed
 
 
+def bag_is_closed(directory) -> bool:
+    """True when the bag in ``directory`` was closed by its writer (its metadata says so)."""
+    try:
+        meta = yaml.safe_load((pathlib.Path(directory) / 'metadata.yaml').read_text())
+        return meta['rosbag2_bagfile_information']['custom_data']['closed'] == 'true'
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return False
+
+
+def recover_bag(directory) -> Dict[str, int]:
+    """Rewrite a bag whose writer was killed into a complete, readable one.
+
+    A killed writer leaves an MCAP file without its summary and footer (which readers
+    such as ``rosbags`` need), and possibly a last chunk cut short. The records are read
+    in order up to the first one that does not parse; everything before it (every chunk
+    flushed before the kill) is written to a new, closed bag in the same directory, with
+    a fresh ``metadata.yaml``. The original file is kept as ``<name>.mcap.truncated``.
+
+    Parameters
+    ----------
+    directory : path-like
+        Bag directory (``<name>_0.mcap`` and ``metadata.yaml``).
+
+    Returns
+    -------
+    dict
+        ``messages`` recovered, ``bytes_total`` of the cut file and ``bytes_unread``
+        (the unparseable tail, lost).
+    """
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    directory = pathlib.Path(directory)
+    files = sorted(directory.glob('*.mcap'))
+    if not files:
+        raise FileNotFoundError(f'{directory}: no .mcap file to recover')
+    cut = files[0].with_name(files[0].name + '.truncated')
+    os.replace(files[0], cut)
+    schemas: Dict[int, Schema] = {}
+    topics: Dict[int, str] = {}
+    messages = []
+    size = cut.stat().st_size
+    read_upto = 0
+    with open(cut, 'rb') as f:
+        try:
+            for record in StreamReader(f).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    topics[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+                read_upto = f.tell()
+        except Exception:  # noqa: BLE001 - the cut tail: any parse error ends the good part
+            pass
+    out = BagWriter(directory)
+    for channel in topics.values():
+        schema = schemas[channel.schema_id]
+        out.add_topic(channel.topic, schema.name, schema.data)
+    for m in messages:
+        out.write(topics[m.channel_id].topic, m.data, m.log_time)
+    out.close()
+    # Whole chunks are read at once, so the position is only a lower bound of what parsed.
+    return {'messages': len(messages), 'bytes_total': size,
+            'bytes_unread': max(size - read_upto, 0)}
+
+
 def wall_time() -> float:
     """Wall clock, s since the epoch (the CSV's ``wall_s``)."""
     return time.time()
 
 
-__all__ = ['BagWriter', 'CsvLog', 'GapCounter', 'MSG_DEFINITIONS', 'read_csv', 'sim_wall_drift']
+__all__ = ['BagWriter', 'CsvLog', 'GapCounter', 'MSG_DEFINITIONS', 'bag_is_closed', 'read_csv',
+           'recover_bag', 'sim_wall_drift']

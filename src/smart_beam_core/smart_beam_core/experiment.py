@@ -166,11 +166,13 @@ def summarize(
     t, tip = np.asarray(t, float), np.asarray(tip, float)
     t_u, u = np.asarray(t_u, float), np.asarray(u, float)
     w = _window(t, 2.4, 2.6)
-    peak = float(np.max(np.abs(tip[w])) * 1e3) if t.size and t[-1] >= 2.6 - 1e-9 else None
+    covered = t.size and w.any() and t[0] <= 2.4 + 1e-9 and t[-1] >= 2.6 - 1e-9
+    peak = float(np.max(np.abs(tip[w])) * 1e3) if covered else None
     above = np.nonzero(np.abs(tip) >= 2e-4)[0]
     settling = float(t[above[-1]]) if above.size else 0.0
     wu = _window(t_u, 4.0, 5.0) & (t_u < 5.0 - 1e-12)
-    rms = float(np.sqrt(np.mean(u[wu] ** 2))) if wu.any() and t[-1] >= 5.0 - 1e-9 else None
+    covered_u = wu.any() and t_u[0] <= 4.0 + 1e-9 and t[-1] >= 5.0 - 1e-9
+    rms = float(np.sqrt(np.mean(u[wu] ** 2))) if covered_u else None
     if u.size == 0:
         frac = 0.0
     elif saturated is not None:

@@ -1,0 +1,355 @@
+"""Fault injection on the ROS 2 node suite: what a lab rig meets, and what the suite does.
+
+Controller killed and restarted, plant restarted, garbage and wrong types on the topics,
+bad parameters and config files, a logger killed with SIGKILL. Real processes over real
+DDS, each test on its own ROS domain (see ros_harness.py); waits are "until it holds,
+within a generous timeout", because this VM stalls for tens of ms at times.
+"""
+import json
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from ros_harness import (Probe, domain_id, node_logs, probe, requires_ros,  # noqa: F401
+                         supervisor, values)
+
+pytestmark = requires_ros
+
+ALONE = {'wait_for_controller': False, 'wait_for_logger': False}
+
+
+def _status_where(probe, store, node, predicate, timeout, after=0.0):
+    """Spin until a status of ``node`` received after ``after`` (monotonic s) satisfies
+    ``predicate(values)``; return it or None."""
+    found = []
+
+    def check():
+        for wall, st in reversed(store):
+            if wall >= after and st.name == f'smart_beam/{node}' and predicate(values(st)):
+                found.append(st)
+                return True
+        return False
+    probe.spin_until(check, timeout)
+    return found[0] if found else None
+
+
+def _tip_series(tips, t_from=-math.inf, t_to=math.inf):
+    """Stamps (s) and deflections (m) of the received tip messages with t_from <= t <= t_to."""
+    t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in tips])
+    z = np.array([m.point.z for _, m in tips])
+    keep = (t >= t_from) & (t <= t_to)
+    return t[keep], z[keep]
+
+
+def _latest_stamp(tips) -> float:
+    m = tips[-1][1]
+    return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+
+# ---------------------------------------------------------------------------- 1. controller
+
+def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervisor, probe):
+    """SIGKILL: the plant holds 0 V with WARN and keeps publishing; a new controller
+    (fresh observer) closes the loop and brings the tip below 0.3 mm within 3 s."""
+    from geometry_msgs.msg import PointStamped
+    supervisor.start('controller')
+    supervisor.start('plant', {'wait_for_logger': False})
+    diag = probe.diagnostics()
+    tips = probe.subscribe('tip_displacement', PointStamped)
+    ok = _status_where(probe, diag, 'plant',
+                       lambda v: v['watchdog'] == 'ok' and int(v['commands']) > 100, 60.0)
+    assert ok is not None, node_logs(supervisor)
+    trips = int(values(ok)['watchdog_trips'])  # a VM stall may already have tripped it
+    supervisor.procs['controller'].kill()
+    t_kill = time.monotonic()
+    tripped = _status_where(probe, diag, 'plant', lambda v: v['watchdog'] == 'tripped' and
+                            int(v['watchdog_trips']) > trips, 20.0)
+    assert tripped is not None, node_logs(supervisor)
+    assert tripped.level == tripped.WARN
+    assert float(values(tripped)['applied_voltage_V']) == 0.0
+    n = len(tips)
+    assert probe.spin_until(lambda: len(tips) > n + 1000, 20.0), 'the plant keeps publishing'
+    # Every status since the trip holds 0 V.
+    assert _status_where(probe, diag, 'plant', lambda v: True, 10.0, after=t_kill + 2.0)
+    held = [values(st) for wall, st in diag
+            if st.name == 'smart_beam/plant' and wall > t_kill + 1.0]
+    assert held and all(v['watchdog'] == 'tripped' and float(v['applied_voltage_V']) == 0.0
+                        for v in held)
+
+    t_spawn = _latest_stamp(tips)
+    _, z_before = _tip_series(tips, t_spawn - 0.5, t_spawn)
+    assert np.max(np.abs(z_before)) > 0.6e-3, 'the beam must still vibrate for the test to mean anything'
+    supervisor.start('controller', name='controller_2')
+    t_restart = time.monotonic()
+    cleared = _status_where(
+        probe, diag, 'plant',
+        lambda v: v['watchdog'] == 'ok' and int(v['watchdog_trips']) > trips, 60.0,
+        after=t_restart)
+    assert cleared is not None, node_logs(supervisor)
+    t_closed = float(values(cleared)['sim_time_s'])
+    assert probe.spin_until(lambda: _latest_stamp(tips) >= t_closed + 3.0, 30.0)
+    _, z_after = _tip_series(tips, t_closed + 2.5, t_closed + 3.0)
+    assert z_after.size > 500
+    assert np.max(np.abs(z_after)) < 0.3e-3, (np.max(np.abs(z_before)), np.max(np.abs(z_after)))
+    ctrl = _status_where(probe, diag, 'controller', lambda v: int(v['updates']) > 100, 10.0,
+                         after=t_restart)
+    assert ctrl is not None and int(values(ctrl)['restarts']) == 0  # a fresh process
+
+
+# ---------------------------------------------------------------------------- 2. plant
+
+def test_plant_restart_resets_the_controller_and_starts_a_new_log_segment(supervisor, probe,
+                                                                         tmp_path):
+    from smart_beam.recorder import read_csv
+    out = tmp_path / 'log'
+    logger = supervisor.start('logger', {'output_dir': str(out)})
+    supervisor.start('controller')
+    plant = supervisor.start('plant')
+    diag = probe.diagnostics()
+    first = _status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.5, 60.0)
+    assert first is not None, node_logs(supervisor)
+    plant.send_signal(signal.SIGINT)
+    assert plant.wait(30.0) == 0, node_logs(supervisor)
+
+    t_restart = time.monotonic()
+    supervisor.start('plant', name='plant_2')
+    reset = _status_where(probe, diag, 'controller', lambda v: int(v['restarts']) >= 1, 60.0,
+                          after=t_restart)
+    assert reset is not None, node_logs(supervisor)
+    segment = _status_where(probe, diag, 'logger', lambda v: int(v['segment']) == 1 and
+                            float(v['last_tip_stamp_s']) > 2.6, 60.0, after=t_restart)
+    assert segment is not None, node_logs(supervisor)
+    logger.send_signal(signal.SIGINT)
+    assert logger.wait(60.0) == 0, node_logs(supervisor)
+
+    runs = [read_csv(out / 'log.csv'), read_csv(out / 'segment_1' / 'log.csv')]
+    for log in runs:
+        for topic, series in log.items():  # never two runs in one file
+            assert np.all(np.diff(series['t']) >= -1e-9), topic
+        t = np.array(log['tip_displacement']['t'])
+        assert t[0] == 0.0 and np.allclose(np.diff(t), 0.0005, atol=1e-9)
+    assert runs[0]['tip_displacement']['t'][-1] >= 1.5
+    summaries = [json.loads((d / 'summary.json').read_text())
+                 for d in (out, out / 'segment_1')]
+    assert [s['segment'] for s in summaries] == [0, 1]
+    assert all(s['gaps'] == 0 for s in summaries)
+    # The reset controller suppresses the second run as it did the first.
+    t1 = np.array(runs[1]['tip_displacement']['t'])
+    z1 = np.array(runs[1]['tip_displacement']['value'])
+    assert np.max(np.abs(z1[(t1 >= 2.4) & (t1 <= 2.6)])) < 0.3e-3  # the real-time bar
+
+
+# ---------------------------------------------------------------------------- 3. garbage
+
+def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pace(
+        supervisor, probe):
+    """10 kHz from a second publisher: random values, NaN, +-inf, +-1e9, for 3 s."""
+    from std_msgs.msg import Float64
+    supervisor.start('plant', ALONE)
+    diag = probe.diagnostics()
+    cmd = probe.publisher('actuator_voltage', Float64, depth=100_000)
+    running = _status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 0.5, 60.0)
+    assert running is not None and probe.spin_until(lambda: cmd.get_subscription_count() >= 1,
+                                                    20.0), node_logs(supervisor)
+    probe.spin_for(0.3)
+    rng = np.random.default_rng(7)
+    specials = np.array([math.nan, math.inf, -math.inf, 1e9, -1e9])
+    rejected = clamped = sent = 0
+    before = _status_where(probe, diag, 'plant', lambda v: True, 5.0)
+    wall0, sim0 = diag[-1][0], float(values(before)['sim_time_s'])
+    t0 = time.monotonic()
+    while (elapsed := time.monotonic() - t0) < 3.0:
+        due = int(elapsed * 10_000) - sent
+        for _ in range(due):
+            v = float(specials[rng.integers(5)] if rng.random() < 0.5
+                      else rng.uniform(-400.0, 400.0))
+            cmd.publish(Float64(data=v))
+            sent += 1
+            if not math.isfinite(v):
+                rejected += 1
+            elif abs(v) > 200.0:
+                clamped += 1
+        probe.executor.spin_once(timeout_sec=0.0)
+    rate = sent / (time.monotonic() - t0)
+    assert rate > 8000, f'the test could only publish {rate:.0f} commands/s'
+    assert cmd.wait_for_all_acked(rclpy_duration(30.0))
+    t_end = time.monotonic()
+    st = _status_where(probe, diag, 'plant',
+                       lambda v: int(v['commands']) + int(v['commands_rejected']) >= sent,
+                       30.0, after=t_end)
+    assert st is not None, (sent, rejected, clamped, values(diag[-1][1]))
+    v = values(st)
+    assert int(v['commands_rejected']) == rejected
+    assert int(v['commands_clamped']) == clamped
+    assert int(v['commands']) == sent - rejected
+    assert v['state_finite'] == 'True'
+    seen = [values(s) for w, s in diag if s.name == 'smart_beam/plant' and w >= t0]
+    assert all(abs(float(x['applied_voltage_V'])) <= 200.0 for x in seen)
+    assert all(x['state_finite'] == 'True' for x in seen)
+    # The pace: sim time kept tracking wall time through the flood (the statuses' receive
+    # times carry a delay of a few ms at most, against more than 3 s between them).
+    wall1 = next(w for w, s in reversed(diag) if s is st)
+    pace = (float(v['sim_time_s']) - sim0) / (wall1 - wall0)
+    assert abs(pace - 1.0) < 0.02, pace
+    assert abs(float(v['drift_s'])) < 0.05, v
+
+
+def rclpy_duration(seconds: float):
+    from rclpy.duration import Duration
+    return Duration(nanoseconds=int(seconds * 1e9))
+
+
+def test_messages_of_the_wrong_type_crash_no_node(supervisor, probe, tmp_path):
+    from geometry_msgs.msg import PointStamped
+    from std_msgs.msg import Float64, String
+    supervisor.start('logger', {'output_dir': str(tmp_path / 'log')})
+    supervisor.start('controller')
+    supervisor.start('plant')
+    diag = probe.diagnostics()
+    tips = probe.subscribe('tip_displacement', PointStamped)
+    u = probe.subscribe('actuator_voltage', Float64)
+    assert probe.spin_until(lambda: len(u) > 100, 60.0), node_logs(supervisor)
+    # A second participant: one participant cannot hold two types on one topic name.
+    garbage = Probe(supervisor.domain_id, name='garbage')
+    wrong = [garbage.publisher(topic, String) for topic in
+             ('actuator_voltage', 'sensor_voltage', 'sliding_variable', 'state')]
+    wrong += [garbage.publisher('tip_displacement', Float64),
+              garbage.publisher('/clock', String)]
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 2.0:
+        for pub in wrong:
+            pub.publish(pub.msg_type(data='garbage') if pub.msg_type is String
+                        else pub.msg_type(data=1e9))
+        probe.spin_for(0.005)
+    garbage.close()
+    n_tip, n_u = len(tips), len(u)
+    assert probe.spin_until(lambda: len(tips) > n_tip + 1000 and len(u) > n_u + 200, 30.0), \
+        node_logs(supervisor)
+    assert all(p.running() for p in supervisor.procs.values()), node_logs(supervisor)
+    assert all(math.isfinite(m.point.z) and abs(m.point.z) < 0.02 for _, m in tips)
+    assert all(abs(m.data) <= 200.0 for _, m in u)
+    plant = _status_where(probe, diag, 'plant', lambda v: True, 10.0)
+    assert plant is not None and values(plant)['watchdog'] == 'ok'
+
+
+# ---------------------------------------------------------------------------- 4. parameters
+
+BROKEN_BEAM = """\
+beam: {length: 0.276, width: 0.033, thickness: -0.001, youngs_modulus: 193.0e+9, density: 8030}
+piezo: {position: 0.046, length: 0.046, thickness: 0.5e-3, youngs_modulus: 68.0e+9,
+        density: 7700, d31: 125.0e-12, e31: 10.5e-3, conditioning_gain: 9.0754e+6,
+        actuator_pattern: force}
+mesh: {elements: 6}
+damping: {alpha: 0.01, beta: 1.0e-4}
+initial_tip_displacement: 0.015
+"""
+
+
+def _broken_controller(tmp_path):
+    import yaml
+    from smart_beam_core.config import default_config_path
+    data = yaml.safe_load(open(default_config_path('controller.yaml')).read())
+    data['period'] = 0.0
+    path = tmp_path / 'controller_bad.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(supervisor,
+                                                                            tmp_path):
+    """Each case: the node exits 2 before t = 0 with exactly one error line naming it."""
+    beam = tmp_path / 'beam_bad.yaml'
+    beam.write_text(BROKEN_BEAM)
+    cases = [
+        ('plant', {'plant_step': -0.001}, "'plant_step'"),
+        ('plant', {'plant_step': 0.0007}, "'plant_step'"),  # does not divide 2.5 ms
+        ('plant', {'mode': 'fast'}, "'mode'"),
+        ('plant', {'beam_config': '/nonexistent/beam.yaml'}, "'beam_config'"),
+        ('plant', {'beam_config': str(beam)}, 'beam.thickness'),
+        ('plant', {'stiffness_scale': 0.0}, "'stiffness_scale'"),
+        ('plant', {'damping_scale': -1.0}, "'damping_scale'"),
+        ('plant', {'real_time_factor': 0.0}, "'real_time_factor'"),
+        ('plant', {'sensor_noise_std': -0.1}, "'sensor_noise_std'"),
+        ('plant', {'plant_stepp': 0.001}, "'plant_stepp'"),  # misspelt: not silently ignored
+        ('controller', {'feedback': 'telepathy'}, "'feedback'"),
+        ('controller', {'controller_config': _broken_controller(tmp_path)}, 'period'),
+        ('logger', {'flush_period': 5.0}, "'flush_period'"),
+        ('logger', {'output_dir': ''}, "'output_dir'"),
+    ]
+    procs = [(node, expect, supervisor.start(node, overrides, name=f'{node}_{i}'))
+             for i, (node, overrides, expect) in enumerate(cases)]
+    # A wrongly typed value in the parameter file itself. (As a second file it would not
+    # do: rcl silently keeps the type of the first file's value when merging files.)
+    from ros_harness import PARAMS_FILE
+    from smart_beam.supervisor import Supervisor
+    typo = tmp_path / 'smart_beam_typo.yaml'
+    text = PARAMS_FILE.read_text()
+    assert 'watchdog_periods: 8.0' in text
+    typo.write_text(text.replace('watchdog_periods: 8.0', 'watchdog_periods: eight'))
+    other = Supervisor(supervisor.domain_id, tmp_path / 'logs_typo', str(typo),
+                       cwd=str(tmp_path))
+    procs.append(('plant', "'watchdog_periods'", other.start('plant', name='plant_typo')))
+    for node, expect, proc in procs:
+        code = proc.wait(90.0)
+        out = proc.output()
+        assert code == 2, f'{node} {expect}: exit {code}\n{out}'
+        errors = [line for line in out.splitlines() if 'error' in line]
+        assert len(errors) == 1 and expect in errors[0], out
+        assert errors[0].startswith(f'{node}: error: '), errors[0]
+        assert 'Traceback' not in out, out
+    other.stop_all()
+    assert len(procs) >= 15
+
+
+# ---------------------------------------------------------------------------- 5. logger
+
+def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_the_bag(
+        supervisor, probe, tmp_path):
+    from geometry_msgs.msg import PointStamped
+    from rosbags.highlevel import AnyReader
+
+    from smart_beam.recorder import read_csv
+    out = tmp_path / 'log'
+    logger = supervisor.start('logger', {'output_dir': str(out), 'flush_period': 0.5})
+    supervisor.start('plant', {'wait_for_controller': False})
+    diag = probe.diagnostics()
+    tips = probe.subscribe('tip_displacement', PointStamped)
+    busy = _status_where(probe, diag, 'logger', lambda v: int(v['flushes']) >= 4 and
+                         int(v['tip_samples']) > 2000, 60.0)
+    assert busy is not None, node_logs(supervisor)
+    logger.kill()
+    t_kill_sim = _latest_stamp(tips)  # what the plant had published when the logger died
+    logger.wait(30.0)
+
+    log = read_csv(out / 'log.csv')  # parses (a cut last line is skipped)
+    t = np.array(log['tip_displacement']['t'])
+    assert t[0] == 0.0 and np.allclose(np.diff(t), 0.0005, atol=1e-9), 'no row lost before'
+    assert t_kill_sim - t[-1] <= 1.0, (t_kill_sim, t[-1])
+    assert not (out / 'summary.json').exists()
+
+    # The next logger on the same directory moves the cut run aside and repairs its bag.
+    logger2 = supervisor.start('logger', {'output_dir': str(out)}, name='logger_2')
+    again = _status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > 200, 60.0,
+                          after=time.monotonic())
+    assert again is not None, node_logs(supervisor)
+    logger2.send_signal(signal.SIGINT)
+    assert logger2.wait(60.0) == 0, node_logs(supervisor)
+    cut = out / 'interrupted_1'
+    kept = read_csv(cut / 'log.csv')
+    assert kept['tip_displacement']['t'] == log['tip_displacement']['t']
+    rows = sum(len(v['t']) for v in kept.values())
+    with AnyReader([cut / 'bag']) as reader:
+        n_bag = sum(1 for _ in reader.messages())
+    # Both files were flushed together: the bag holds what the CSV holds, give or take
+    # the rows of the flush the kill interrupted.
+    assert rows - 3000 <= n_bag <= rows, (n_bag, rows)
+    recovered = json.loads((cut / 'summary.json').read_text())
+    assert recovered['recovered_after_kill'] and recovered['bag_messages'] == n_bag
+    summary = json.loads((out / 'summary.json').read_text())
+    prev = summary['previous_run_interrupted']
+    assert prev['directory'] == str(cut) and prev['csv_rows'] == rows
+    assert prev['bag_messages'] == n_bag
+    assert prev['last_tip_stamp_s'] == pytest.approx(t[-1])
