@@ -1,6 +1,7 @@
 """Unit tests of the ROS package's pure-Python parts: recorder, gap counter, parameters."""
 import json
 import math
+import os
 import pathlib
 
 import pytest
@@ -112,3 +113,73 @@ def test_override_file_wins_over_the_node_section(tmp_path):
     assert cmd[cmd.index('--params-file') + 1] == 'base.yaml'
     assert cmd[-1] == str(tmp_path / 'o.yaml')
     assert json.dumps(cmd)  # plain strings only
+
+
+def _killed_run(directory: pathlib.Path, n_flushed: int, n_after: int):
+    """Write what a logger killed mid-run leaves: rows flushed, then rows still buffered."""
+    from geometry_msgs.msg import PointStamped
+    from rclpy.serialization import serialize_message
+    directory.mkdir(parents=True, exist_ok=True)
+    csv_log = recorder.CsvLog(directory / 'log.csv')
+    bag = recorder.BagWriter(directory / 'bag')
+    bag.add_topic('/smart_beam/tip_displacement', 'geometry_msgs/msg/PointStamped')
+    sizes = None
+    for i in range(n_flushed + n_after):
+        if i == n_flushed:
+            csv_log.flush()
+            bag.flush()
+            sizes = {p: p.stat().st_size for p in (csv_log.path, directory / 'bag' / bag.file_name)}
+        msg = PointStamped()
+        msg.header.stamp.nanosec = i * 500_000
+        msg.point.z = 1e-3 * math.cos(i * 0.01)
+        csv_log.write(i * 0.0005, 1.7e9 + i, 'tip_displacement', msg.point.z)
+        bag.write('/smart_beam/tip_displacement', serialize_message(msg), i * 500_000)
+    # SIGKILL: the buffers never reach the files (whatever the objects write when they
+    # are collected is cut off again), nothing is closed.
+    csv_log._f.flush()
+    bag._stream.flush()
+    for path, size in (sizes or {}).items():
+        os.truncate(path, size)
+    return csv_log, bag
+
+
+def test_recover_bag_keeps_every_flushed_message_of_a_killed_writer(tmp_path):
+    from rosbags.highlevel import AnyReader
+    _killed_run(tmp_path / 'run', 400, 250)
+    bag_dir = tmp_path / 'run' / 'bag'
+    assert not recorder.bag_is_closed(bag_dir)
+    with pytest.raises(Exception):  # what a reader makes of the cut file
+        with AnyReader([bag_dir]) as reader:
+            list(reader.messages())
+    report = recorder.recover_bag(bag_dir)
+    assert report['messages'] == 400 and report['bytes_total'] > 0
+    assert recorder.bag_is_closed(bag_dir)
+    with AnyReader([bag_dir]) as reader:
+        stamps = [t for _, t, _ in reader.messages()]
+    assert stamps == [i * 500_000 for i in range(400)]
+
+
+def test_the_next_logger_moves_a_killed_run_aside_and_reports_it(tmp_path):
+    from smart_beam.logger_node import preserve_interrupted_run
+    out = tmp_path / 'log'
+    _killed_run(out, 6000, 100)  # 3 s of tips flushed, then the kill
+    report = preserve_interrupted_run(out, 200.0)
+    cut = out / 'interrupted_1'
+    assert report['directory'] == str(cut)
+    assert report['csv_rows'] == 6000 and report['bag_messages'] == 6000
+    assert report['last_tip_stamp_s'] == pytest.approx(5999 * 0.0005)
+    assert not (out / 'log.csv').exists() and not (out / 'bag').exists()
+    summary = json.loads((cut / 'summary.json').read_text())
+    assert summary['recovered_after_kill'] and summary['tip_peak_2p4_2p6_mm'] == pytest.approx(
+        1.0, rel=1e-4)  # cos(i 0.01) peaks at i = 5027 (2.51 s): 1 - 1e-5
+    # A second kill in the same directory goes to interrupted_2; a clean run is replaced.
+    _killed_run(out, 10, 5)
+    assert preserve_interrupted_run(out, 200.0)['directory'] == str(out / 'interrupted_2')
+    csv_log, bag = _killed_run(out, 10, 0)
+    csv_log.close()
+    bag.close()
+    (out / 'summary.json').write_text('{}')
+    (out / 'segment_1').mkdir()  # a stale segment of that clean run
+    (out / 'segment_1' / 'log.csv').write_text(','.join(recorder.CSV_HEADER) + '\n')
+    assert preserve_interrupted_run(out, 200.0) is None
+    assert not (out / 'segment_1').exists()
