@@ -175,11 +175,10 @@ def test_the_next_logger_moves_a_killed_run_aside_and_reports_it(tmp_path):
     # A second kill in the same directory goes to interrupted_2; a clean run is replaced.
     _killed_run(out, 10, 5)
     assert preserve_interrupted_run(out, 200.0)['directory'] == str(out / 'interrupted_2')
-    csv_log, bag = _killed_run(out, 10, 0)
-    csv_log.close()
-    bag.close()
-    (out / 'summary.json').write_text('{}')
-    (out / 'segment_1').mkdir()  # a stale segment of that clean run
-    (out / 'segment_1' / 'log.csv').write_text(','.join(recorder.CSV_HEADER) + '\n')
+    for d in (out, out / 'segment_1'):  # a clean run with two segments
+        csv_log, bag = _killed_run(d, 10, 0)
+        csv_log.close()
+        bag.close()
+        (d / 'summary.json').write_text('{}')
     assert preserve_interrupted_run(out, 200.0) is None
     assert not (out / 'segment_1').exists()
