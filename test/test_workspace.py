@@ -1,0 +1,53 @@
+"""The colcon workspace as a user on a full ROS 2 install meets it: build, executables, deps."""
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+BIN = pathlib.Path(sys.executable).parent
+
+
+def _depends(package: str):
+    root = ET.parse(REPO / 'src' / package / 'package.xml').getroot()
+    return {e.text for e in root if e.tag.endswith('depend')}
+
+
+def test_package_manifests_declare_the_ros_dependencies():
+    assert {'rclpy', 'std_msgs', 'geometry_msgs', 'rosgraph_msgs', 'diagnostic_msgs',
+            'smart_beam_core'} <= _depends('smart_beam')
+    root = ET.parse(REPO / 'src' / 'smart_beam' / 'package.xml').getroot()
+    assert root.find('export/build_type').text == 'ament_python'
+
+
+def test_console_scripts_are_on_the_venv_path():
+    for exe in ('smart-beam', 'plant', 'controller', 'logger'):
+        assert os.access(BIN / exe, os.X_OK), f'{exe} missing from {BIN} (make setup links it)'
+
+
+@pytest.mark.skipif(shutil.which('colcon', path=str(BIN)) is None and shutil.which('colcon') is None,
+                    reason='colcon not installed')
+def test_colcon_build_installs_both_packages_and_the_executables_run(tmp_path):
+    colcon = shutil.which('colcon', path=str(BIN)) or shutil.which('colcon')
+    env = dict(os.environ, PATH=f'{BIN}{os.pathsep}{os.environ.get("PATH", "")}')
+    proc = subprocess.run(
+        [colcon, '--log-base', str(tmp_path / 'log'), 'build', '--base-paths', str(REPO / 'src'),
+         '--build-base', str(tmp_path / 'build'), '--install-base', str(tmp_path / 'install')],
+        cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    install = tmp_path / 'install'
+    for exe in ('plant', 'controller', 'logger'):
+        assert os.access(install / 'smart_beam' / 'lib' / 'smart_beam' / exe, os.X_OK)
+    assert os.access(install / 'smart_beam_core' / 'lib' / 'smart_beam_core' / 'smart-beam', os.X_OK)
+    assert (install / 'smart_beam' / 'share' / 'smart_beam' / 'package.xml').is_file()
+    assert (install / 'smart_beam' / 'share' / 'smart_beam' / 'config' / 'smart_beam.yaml').is_file()
+    # What `ros2 run smart_beam plant` executes: it starts and refuses a bad parameter.
+    run = subprocess.run([str(install / 'smart_beam' / 'lib' / 'smart_beam' / 'plant'),
+                          '--ros-args', '-p', 'mode:=fast'],
+                         env=dict(env, ROS_DOMAIN_ID='0', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'),
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and "'mode'" in run.stderr, run.stderr
