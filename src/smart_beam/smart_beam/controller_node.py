@@ -32,8 +32,8 @@ from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CONTROLLER_NODE, SENSOR_VOLTAGE, SLIDING_VARIABLE,
-                         STATE, data_qos)
+from .interfaces import (ACTUATOR_VOLTAGE, CONTROLLER_NODE, NAMESPACE, SENSOR_VOLTAGE,
+                         SLIDING_VARIABLE, STATE, data_qos)
 from .params import (ParamSpec, declare_all, existing_file_or_empty, install_runtime_validation,
                      one_of, resolve_config_path)
 from .runner import run_node
@@ -61,7 +61,8 @@ class ControllerNode(Node):
     """ROS wrapper of the core's controller (see the module docstring)."""
 
     def __init__(self, context=None, cli_args=None) -> None:
-        super().__init__(CONTROLLER_NODE, context=context, cli_args=cli_args)
+        # /smart_beam unless remapped (-r __ns:=...), also under a bare `ros2 run`.
+        super().__init__(CONTROLLER_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args)
         from smart_beam_core.config import load_controller_config, load_model_config
         from smart_beam_core.controller import build_controller
         from smart_beam_core.model import build_beam_model

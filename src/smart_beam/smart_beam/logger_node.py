@@ -44,7 +44,7 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, LOGGER_NODE, SENSOR_VOLTAGE, SLIDING_VARIABLE,
+from .interfaces import (ACTUATOR_VOLTAGE, LOGGER_NODE, NAMESPACE, SENSOR_VOLTAGE, SLIDING_VARIABLE,
                          TIP_DISPLACEMENT, data_qos, seconds_from_stamp)
 from .params import (ParamSpec, declare_all, existing_file_or_empty, in_range,
                      install_runtime_validation, one_of, resolve_config_path)
@@ -110,7 +110,8 @@ class LoggerNode(Node):
     """Recorder of a smart-beam run (see the module docstring)."""
 
     def __init__(self, context=None, cli_args=None) -> None:
-        super().__init__(LOGGER_NODE, context=context, cli_args=cli_args)
+        # /smart_beam unless remapped (-r __ns:=...), also under a bare `ros2 run`.
+        super().__init__(LOGGER_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args)
         from smart_beam_core.config import load_controller_config
 
         p = declare_all(self, PARAMS)

@@ -42,8 +42,8 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, CONTROLLER_NODE, LOGGER_NODE,
-                         PLANT_NODE, SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT, clock_qos,
-                         data_qos, time_from_seconds)
+                         NAMESPACE, PLANT_NODE, SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT,
+                         clock_qos, data_qos, time_from_seconds)
 from .params import (ParameterError, ParamSpec, declare_all, existing_file_or_empty, in_range,
                      install_runtime_validation, non_negative, one_of, positive,
                      resolve_config_path)
@@ -106,7 +106,8 @@ class PlantNode(Node):
     """ROS wrapper of :class:`smart_beam_core.plant.BeamPlant` (see the module docstring)."""
 
     def __init__(self, context=None, cli_args=None) -> None:
-        super().__init__(PLANT_NODE, context=context, cli_args=cli_args)
+        # /smart_beam unless remapped (-r __ns:=...), also under a bare `ros2 run`.
+        super().__init__(PLANT_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args)
         from smart_beam_core.config import load_controller_config, load_model_config
         from smart_beam_core.model import build_beam_model
         from smart_beam_core.plant import BeamPlant
