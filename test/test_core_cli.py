@@ -7,6 +7,8 @@ import sys
 
 import pytest
 
+from conftest import CONFIG_DIR
+
 
 def run_cli(*args, timeout=300):
     proc = subprocess.run([sys.executable, "-m", "smart_beam_core", *args], capture_output=True,
@@ -54,3 +56,15 @@ def test_bad_option_is_a_usage_error():
     proc = subprocess.run([sys.executable, "-m", "smart_beam_core", "simulate", "--period", "-1"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "allowed > 0" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_robustness_takes_a_controller_file_and_names_a_bad_one(tmp_path):
+    bad = tmp_path / "controller_bad.yaml"
+    text = (CONFIG_DIR / "controller.yaml").read_text().replace("mode_process_noise: [", "mode_process_noise: [-1.0, ")
+    bad.write_text(text)
+    proc = subprocess.run([sys.executable, "-m", "smart_beam_core", "robustness", "--controller", str(bad)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "controller_bad.yaml: observer.mode_process_noise:" in lines[0]
+    assert "negative entry -1.0" in lines[0]

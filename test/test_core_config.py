@@ -69,6 +69,12 @@ BAD_CONTROLLERS = [
     ("observer.measurement_noise", 0, r"observer\.measurement_noise: 0 is out of range; allowed > 0 V\^2"),
     ("atan_gain", "ten", r"atan_gain: expected a number, got 'ten'"),
     ("G", DELETE, r"G: missing; give G \(2 numbers\) or sliding_poles"),
+    ("observer.mode_process_noise", [1.0, -2.0], r"observer\.mode_process_noise: \[1\.0, -2\.0\] has the negative entry -2\.0; allowed >= 0 V\^2"),
+    ("observer.mode_process_noise", ["lots"], r"observer\.mode_process_noise\[0\]: expected a number, got 'lots'"),
+    ("observer.mode_process_noise", 1e7, r"observer\.mode_process_noise: expected a non-empty list of numbers, got 10000000\.0"),
+    ("observer.mode_process_noise", [float("inf")], r"observer\.mode_process_noise: \[inf\] has a non-finite entry"),
+    ("observer.mode_process_noise", [1.0] * 13, r"observer\.mode_process_noise: 13 entries; allowed at most one per mode of the 12-state filter model \(observer\.order = 12\)"),
+    ("observer.mode_noise", [1.0], r"observer\.mode_noise: unknown key; allowed keys: measurement_noise, mode_process_noise, order, process_noise"),
 ]
 
 
@@ -129,3 +135,18 @@ def test_patch_at_the_clamp_and_other_meshes_build(model_cfg):
     m = build_beam_model(at_clamp)
     assert m.n_states == 48 and list(at_clamp.patch_elements()) == [0, 1]
     assert abs(m.B).max() > 0 and abs(m.C).max() > 0
+
+
+def test_mode_process_noise_is_optional_and_checked_against_the_filter_model(model):
+    for value in (DELETE, None, []):
+        cfg = controller_config_from_dict(edited(CTRL, "observer.mode_process_noise", value))
+        assert cfg.observer.mode_process_noise == ()
+    assert ControllerConfig().observer.mode_process_noise == ()
+    # The 3-state filter model has 2 modes (mode 1 and one real pole): 3 entries do not fit.
+    cfg = controller_config_from_dict(edited(edited(CTRL, "observer.order", 3),
+                                             "observer.mode_process_noise", [1.0, 2.0, 3.0]))
+    with pytest.raises(ConfigError, match=r"observer\.mode_process_noise: 3 entries; the 3-state "
+                                          r"filter model has 2 modes; allowed at most 2"):
+        design_controller(model, cfg)
+    # State feedback builds no filter, so nothing to check.
+    design_controller(model, cfg.replace(feedback="state"))

@@ -49,7 +49,8 @@ def test_observer_smc_from_the_sensor_voltage_alone_suppresses_to_0p25_mm(runs):
 
 def test_three_state_observer_is_not_enough(model, ctrl_cfg):
     # PAPER_NOTES: the 3-state cut keeps half of the mode-4 pair; a filter on it fails.
-    r = simulate(model, ctrl_cfg.replace(observer_order=3), 5.0)
+    # (Its model has 2 modes, so the per-mode process noise of the 12-state filter does not apply.)
+    r = simulate(model, ctrl_cfg.replace(observer_order=3, observer_mode_process_noise=[]), 5.0)
     assert r.summary()["tip_peak_2p4_2p6_mm"] > 1.0
 
 
@@ -95,3 +96,20 @@ def test_model_mismatch_and_noise_keep_the_loop_bounded(model, ctrl_cfg):
     r = simulate(model, ctrl_cfg, 5.0, plant=plant)
     late = r.t >= 4.0
     assert np.max(np.abs(r.tip[late])) < 1e-3  # bounded, well below the release
+
+
+def test_stiffer_plant_with_noise_now_settles(model, ctrl_cfg):
+    # The case that still grew at 10 s with the input-only filter (process_noise 1e5, rho 1.0002):
+    # 5 % stiffer, 0.1 % noise of the 2.5 V peak. With the default filter it decays to the noise.
+    stiff = build_beam_model_scaled(model, 1.05)
+    plant = BeamPlant(stiff, sensor_noise_std=0.001 * 2.501, seed=0)
+    r = simulate(model, ctrl_cfg, 10.0, plant=plant, plant_dt=5e-4)
+    rms = [np.sqrt(np.mean(r.tip[(r.t >= a) & (r.t < a + 1.0)] ** 2)) for a in (6.0, 7.0, 8.0, 9.0)]
+    assert max(rms) < 2e-5  # 20 um rms, against 0.015 m at release
+    assert np.max(np.abs(r.tip[r.t >= 9.0])) < 1e-4
+
+
+def build_beam_model_scaled(model, stiffness_scale, damping_scale=1.0):
+    from smart_beam_core.model import build_beam_model
+
+    return build_beam_model(model.config, stiffness_scale=stiffness_scale, damping_scale=damping_scale)

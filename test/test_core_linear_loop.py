@@ -1,6 +1,7 @@
 """The linearised sampled loop: it is the nonlinear loop near rest, and the nominal one is stable."""
 
 import numpy as np
+import pytest
 
 from smart_beam_core.controller import build_controller
 from smart_beam_core.linear_loop import closed_loop_matrix, spectral_radius
@@ -43,8 +44,38 @@ def test_nominal_loops_are_asymptotically_stable(model, ctrl_cfg):
         assert spectral_radius(model, build_controller(model, ctrl_cfg.replace(feedback=feedback))) < 0.99
 
 
-def test_a_softer_plant_destabilises_the_observer_loop(model, ctrl_cfg):
-    # The paper's G is barely inside the stable region; 10 % softer and the loop's linearisation
-    # is unstable (the nonlinear loop then ends in a small limit cycle, see README).
-    soft = build_beam_model(model.config, stiffness_scale=0.9)
-    assert spectral_radius(soft, build_controller(model, ctrl_cfg)) > 1.0
+INPUT_ONLY = dict(observer_process_noise=1e5, observer_mode_process_noise=[])
+
+
+def test_a_softer_plant_destabilises_the_input_only_observer_loop(model, ctrl_cfg):
+    # With process noise entering like the actuator voltage alone (the earlier default), 10 %
+    # softer and the loop's linearisation is unstable (the nonlinear loop then ends in a small
+    # limit cycle), and 5 % stiffer too.
+    ctl = build_controller(model, ctrl_cfg.replace(**INPUT_ONLY))
+    assert spectral_radius(build_beam_model(model.config, stiffness_scale=0.9), ctl) > 1.05
+    assert spectral_radius(build_beam_model(model.config, stiffness_scale=1.05), ctl) > 1.0
+
+
+@pytest.fixture(scope="module")
+def issue_grid(model):
+    """The robustness table's plants: stiffness x0.9 ... x1.1, damping x0.5, x1, x2."""
+    from smart_beam_core.robustness import DAMPING, STIFFNESS
+
+    return {(k, d): build_beam_model(model.config, stiffness_scale=k, damping_scale=d)
+            for k in STIFFNESS for d in DAMPING}
+
+
+def test_default_observer_loop_is_stable_over_the_robustness_grid(model, ctrl_cfg, issue_grid):
+    # The per-mode process noise (mode 2 above all) keeps every linearised loop of the table
+    # stable, with margin (README: max 0.9927 at x1.1 stiffness, x0.5 damping).
+    ctl = build_controller(model, ctrl_cfg)
+    assert ctrl_cfg.G == (4.5552, -2.5701)  # the paper's surface: only the filter is retuned
+    rho = {kd: spectral_radius(p, ctl) for kd, p in issue_grid.items()}
+    assert max(rho.values()) < 0.995, rho
+
+
+def test_default_observer_loop_is_stable_between_the_grid_points(model, ctrl_cfg):
+    ctl = build_controller(model, ctrl_cfg)
+    for k in np.linspace(0.9, 1.1, 9):
+        for d in (0.5, 1.0):
+            assert spectral_radius(build_beam_model(model.config, stiffness_scale=k, damping_scale=d), ctl) < 0.995

@@ -325,11 +325,15 @@ class ObserverConfig:
 
     ``process_noise`` (V^2) is the variance of a fictitious disturbance entering like the
     actuator voltage; ``measurement_noise`` (V^2) that of the sensor voltage.
+    ``mode_process_noise`` (V^2, may be empty) are the variances of further independent
+    disturbances, one per mode of the filter's model, lowest frequency first, each entering
+    like the actuator voltage projected on its mode (see :class:`~.observer.KalmanObserver`).
     """
 
     order: int = 12
     process_noise: float = 1e5
     measurement_noise: float = 1e-4
+    mode_process_noise: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -389,6 +393,16 @@ class ControllerConfig:
             )
 
 
+    def check_observer_modes(self, n_modes: int) -> None:
+        """Check ``observer.mode_process_noise`` against the filter model's ``n_modes`` modes."""
+        n = len(self.observer.mode_process_noise)
+        if n > n_modes:
+            raise ConfigError(
+                f"observer.mode_process_noise: {n} entries; the {self.observer.order}-state filter "
+                f"model has {n_modes} modes; allowed at most {n_modes}"
+            )
+
+
 def _controller_to_dict(cfg: ControllerConfig) -> dict[str, Any]:
     d = dataclasses.asdict(cfg)
     d["G"] = list(cfg.G) if cfg.G is not None else None
@@ -397,6 +411,26 @@ def _controller_to_dict(cfg: ControllerConfig) -> dict[str, Any]:
 
 
 _CONTROLLER_KEYS = {f.name for f in dataclasses.fields(ControllerConfig)}
+
+
+def _mode_variances(data: Mapping[str, Any], key: str, where: str, order: int) -> tuple[float, ...]:
+    """Read a list of variances >= 0, at most ``order`` of them (a mode has >= 1 state).
+
+    Missing, null or an empty list mean none. Whether the filter's model has as many modes
+    is checked at design time (:meth:`ControllerConfig.check_observer_modes`).
+    """
+    path = f"{where}{key}"
+    value = data.get(key)
+    if value is None or (isinstance(value, (list, tuple)) and not value):
+        return ()
+    numbers = _vector(data, key, where)
+    bad = [v for v in numbers if v < 0]
+    if bad:
+        raise ConfigError(f"{path}: {list(value)!r} has the negative entry {bad[0]!r}; allowed >= 0 V^2")
+    if len(numbers) > order:
+        raise ConfigError(f"{path}: {len(numbers)} entries; allowed at most one per mode of the "
+                          f"{order}-state filter model ({where}order = {order})")
+    return numbers
 
 
 def controller_config_from_dict(data: Mapping[str, Any], where: str = "") -> ControllerConfig:
@@ -415,14 +449,16 @@ def controller_config_from_dict(data: Mapping[str, Any], where: str = "") -> Con
     if not isinstance(obs_data, Mapping):
         raise ConfigError(f"{where}observer: expected a mapping, got {obs_data!r}")
     ow = f"{where}observer."
-    _reject_unknown(obs_data, {"order", "process_noise", "measurement_noise"}, ow)
+    _reject_unknown(obs_data, {f.name for f in dataclasses.fields(ObserverConfig)}, ow)
     defaults = ObserverConfig()
+    order = _integer(obs_data, "order", ow, lo=r, hi=1000, default=defaults.order)
     observer = ObserverConfig(
-        order=_integer(obs_data, "order", ow, lo=r, hi=1000, default=defaults.order),
+        order=order,
         process_noise=_real(obs_data, "process_noise", ow, lo=0, lo_open=True, unit="V^2",
                             default=defaults.process_noise),
         measurement_noise=_real(obs_data, "measurement_noise", ow, lo=0, lo_open=True, unit="V^2",
                                 default=defaults.measurement_noise),
+        mode_process_noise=_mode_variances(obs_data, "mode_process_noise", ow, order),
     )
     return ControllerConfig(
         reduced_order=r,

@@ -9,7 +9,7 @@ import numpy as np
 
 from .config import ControllerConfig
 from .model import BeamModel
-from .observer import KalmanObserver
+from .observer import KalmanObserver, mode_count
 from .reduction import BalancedTruncation, reduce_model
 from .smc import SlidingModeDesign, SlidingModeLaw, SwitchingLaw, design_smc
 
@@ -39,10 +39,13 @@ def design_controller(model: BeamModel, cfg: ControllerConfig) -> ControllerDesi
     Raises
     ------
     ConfigError
-        If the orders do not fit the model.
+        If the orders do not fit the model, or ``observer.mode_process_noise`` has more
+        entries than the filter's model has modes.
     """
     cfg.check_model_order(model.n_states)
     observer_model = reduce_model(model, cfg.observer.order) if cfg.feedback == "observer" else None
+    if observer_model is not None:
+        cfg.check_observer_modes(mode_count(observer_model.A))
     reduced = (
         _leading(observer_model, cfg.reduced_order)
         if observer_model is not None
@@ -76,7 +79,7 @@ class SmcController:
                                   SwitchingLaw(cfg.switching, cfg.atan_gain))
         self.observer = (
             KalmanObserver(design.observer_model, cfg.period, cfg.observer.process_noise,
-                           cfg.observer.measurement_noise)
+                           cfg.observer.measurement_noise, cfg.observer.mode_process_noise)
             if design.observer_model is not None
             else None
         )

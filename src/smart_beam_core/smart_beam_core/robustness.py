@@ -15,10 +15,11 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import sys
 
 import numpy as np
 
-from .config import default_config_path, load_controller_config, load_model_config
+from .config import ConfigError, default_config_path, load_controller_config, load_model_config
 from .controller import build_controller
 from .linear_loop import spectral_radius
 from .experiment import simulate
@@ -41,10 +42,21 @@ def classify_ending(t: np.ndarray, tip: np.ndarray, rho: float) -> str:
     return "grows" if all(b > 1.1 * a for a, b in zip(rms, rms[1:])) else "limit cycle"
 
 
-def robustness_table(duration: float = 10.0, seed: int = 0) -> dict:
-    """Run the grid; returns the peak sensor voltage used for the noise and one row per case."""
-    model_cfg = load_model_config(default_config_path("beam.yaml"))
-    cfg = load_controller_config(default_config_path("controller.yaml")).replace(feedback="observer")
+def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None, beam_path=None) -> dict:
+    """Run the grid; returns the peak sensor voltage used for the noise and one row per case.
+
+    Parameters
+    ----------
+    duration : float
+        Beam time of every run, s.
+    seed : int
+        Seed of the sensor noise.
+    controller_path, beam_path : path-like, optional
+        Controller and beam model files (default ``config/controller.yaml``, ``config/beam.yaml``).
+    """
+    model_cfg = load_model_config(beam_path or default_config_path("beam.yaml"))
+    cfg = load_controller_config(controller_path or default_config_path("controller.yaml")).replace(
+        feedback="observer")
     nominal = build_beam_model(model_cfg)
     y_peak = float(np.max(np.abs(simulate(nominal, cfg, 5.0, open_loop=True, plant_dt=5e-4).sensor_voltage)))
     rows = []
@@ -104,7 +116,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="smart-beam robustness", description=__doc__)
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    ap.add_argument("--controller", help="controller YAML (default: config/controller.yaml)")
+    ap.add_argument("--beam", help="beam model YAML (default: config/beam.yaml)")
     args = ap.parse_args(argv)
-    result = robustness_table(seed=args.seed)
+    try:
+        result = robustness_table(seed=args.seed, controller_path=args.controller, beam_path=args.beam)
+    except ConfigError as exc:
+        print(f"smart-beam robustness: error: {exc}", file=sys.stderr)
+        return 2
     print(json.dumps(result) if args.json else format_table(result))
     return 0
