@@ -452,7 +452,7 @@ def table(rt: dict, ls: dict, ls_coarse: Optional[dict] = None,
          f"{b['err_p50_ms']:.3f} / {b['err_p99_ms']:.2f} / {b['err_max_ms']:.1f} ms",
          f"same run, {b['rate_hz']:.1f} Hz achieved, {b['misses']} late wake-ups > 1.5 periods"),
         ('sim time vs wall time', f"{float(p['sim_per_wall']):.5f} sim s per wall s",
-         f"final drift {float(p['drift_s']) * 1e3:.2f} ms, max |drift| "
+         f"final drift {float(p['drift_s']) * 1e3:.2f} ms, max abs drift "
          f"{float(p['max_abs_drift_s']) * 1e3:.1f} ms (plant)"),
         ('drift from the log (receive-time envelope)', f"{rt['log_drift_s'] * 1e3:.2f} ms",
          f"over {rt['log_elapsed_s']:.1f} s"),

@@ -44,6 +44,11 @@ def _float(value, default=math.nan) -> float:
         return default
 
 
+def _small_mm(value: float) -> str:
+    """A tip amplitude in mm; below a nanometre the beam is at rest (values reach 1e-300)."""
+    return '< 1e-6' if value < 1e-6 else f'{value:.3g}'
+
+
 def take_sample(t_s: float, pids: Dict[str, int], watch) -> dict:
     """One sample: RSS (MB) and CPU time (s) of each node still running, and diagnostics."""
     import psutil
@@ -231,7 +236,7 @@ def table(res: dict) -> str:
         ('sim time vs wall time (plant)', f"{_float(p.get('sim_per_wall')):.5f} sim s per wall s",
          f"{_float(p.get('sim_time_s')):.1f} s of sim time in "
          f"{_float(p.get('wall_elapsed_s')):.1f} s wall"),
-        ('drift (plant): final / max |drift|',
+        ('drift (plant): final / max abs drift',
          f"{_float(p.get('drift_s')) * 1e3:.2f} / {_float(p.get('max_abs_drift_s')) * 1e3:.1f} ms",
          'deviation from the nominal one-period lag behind the wall clock'),
         ('drift of the logged tip series', f"{log.get('log_drift_s', math.nan) * 1e3:+.2f} ms",
@@ -254,7 +259,7 @@ def table(res: dict) -> str:
          f"{s.get('samples', {}).get('tip_displacement', 0)}"),
         (f"tip peak 2.4-2.6 s / last {log.get('tip_peak_end_window_s', math.nan):.0f} s",
          f"{_float(s.get('tip_peak_2p4_2p6_mm')):.3f} / "
-         f"{log.get('tip_peak_end_mm', math.nan):.3g} mm",
+         f"{_small_mm(log.get('tip_peak_end_mm', math.nan))} mm",
          f"settling to 0.2 mm {_float(s.get('settling_time_0p2mm_s')):.2f} s"),
         ('shutdown (logger drain, summary, figures)', f"{res['shutdown_s']:.1f} s",
          f"exit codes {res['exit_codes']}"),
