@@ -13,9 +13,10 @@ saturated to the voltage limit), ``sliding_variable`` (Float64, s) and ``/diagno
 Modes
 -----
 realtime
-    Driven by sim time (``use_sim_time``: the node's clock follows ``/clock``): each time
-    the clock reaches a new control instant (every 2.5 ms), the controller is updated
-    with the latest sample and its voltage is held until the next: a zero-order hold.
+    Driven by sim time: each ``/clock`` message (the plant publishes one per control
+    instant, after that instant's sample) that reaches a new control instant (every
+    2.5 ms) updates the controller with the latest sample, and its voltage is held until
+    the next: a zero-order hold.
 lockstep
     Every sample received is answered with exactly one command; the plant waits for it.
 """
@@ -26,14 +27,13 @@ import sys
 import time
 
 import numpy as np
-from rclpy.clock import JumpThreshold
-from rclpy.duration import Duration
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CONTROLLER_NODE, NAMESPACE, SENSOR_VOLTAGE,
-                         SLIDING_VARIABLE, STATE, data_qos)
+from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, CONTROLLER_NODE, NAMESPACE, SENSOR_VOLTAGE,
+                         SLIDING_VARIABLE, STATE, clock_qos, data_qos)
 from .params import (ParamSpec, declare_all, existing_file_or_empty, install_runtime_validation,
                      one_of, resolve_config_path)
 from .runner import run_node
@@ -106,20 +106,16 @@ class ControllerNode(Node):
         self.last_sample_wall = None
 
         self.last_k = None          # index of the last control instant updated at
-        if not self.lockstep:
-            # The sim-time "timer": every advance of the node's ROS clock (each /clock
-            # message) that reaches a new control instant triggers one update. An rclpy
-            # timer on sim time fired up to a period late here (its wait is measured on the
-            # steady clock), which the SMC, designed for a 2.5 ms hold, does not tolerate.
-            self._tick = self.get_clock().create_jump_callback(
-                JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None,
-                              on_clock_change=False),
-                post_callback=self._on_clock_advance)
-        # A backward jump of sim time means the plant restarted: start the observer afresh.
-        self._jump = self.get_clock().create_jump_callback(
-            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
-                          on_clock_change=False),
-            post_callback=self._on_time_jump)
+        self.last_clock_ns = None   # newest /clock received, sim ns
+        # The sim-time "timer" is /clock itself, on a subscription of our own: each
+        # message that reaches a new control instant triggers one update (realtime), and
+        # one that goes back means the plant restarted (both modes). Not an rclpy timer on
+        # sim time, which fired up to a period late here (its wait runs on the steady
+        # clock); not the node clock's jump callbacks either: rclpy's /clock subscription
+        # keeps only the newest message, so the bursts a catching-up plant publishes
+        # skipped control instants (3 % of them in a 5 s run), and each skip left the
+        # observer a period behind. This queue is deep and reliable: no instant is lost.
+        self.sub_clock = self.create_subscription(ClockMsg, CLOCK, self._on_clock, clock_qos())
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.get_logger().info(
             f'{p["mode"]} controller ready: {self.feedback} feedback, period {self.period} s, '
@@ -159,8 +155,14 @@ class ControllerNode(Node):
             self.pub_u.publish(Float64(data=float(v)))
 
     # ------------------------------------------------------------------ control
-    def _on_clock_advance(self, _jump) -> None:
-        k = int(math.floor(self.get_clock().now().nanoseconds * 1e-9 / self.period + 1e-6))
+    def _on_clock(self, msg: ClockMsg) -> None:
+        t_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if self.last_clock_ns is not None and t_ns < self.last_clock_ns:
+            self._on_restart()
+        self.last_clock_ns = t_ns
+        if self.lockstep:
+            return  # every sample is answered as it comes
+        k = int(math.floor(t_ns * 1e-9 / self.period + 1e-6))
         if self.last_k is not None and k <= self.last_k:
             return  # still within the current hold period
         if self.last_k is not None and k > self.last_k + 1:
@@ -187,13 +189,13 @@ class ControllerNode(Node):
         self.pub_u.publish(Float64(data=float(out.voltage)))
         self.pub_s.publish(Float64(data=float(out.sliding_variable)))
 
-    def _on_time_jump(self, jump) -> None:
-        if jump.delta.nanoseconds < 0:
-            self.restarts += 1
-            self.ctrl.reset()
-            self.latest = None
-            self.last_k = None
-            self.get_logger().warn('sim time jumped back (plant restart): controller reset')
+    def _on_restart(self) -> None:
+        """Sim time went back: the plant restarted, so start the observer afresh."""
+        self.restarts += 1
+        self.ctrl.reset()
+        self.latest = None
+        self.last_k = None
+        self.get_logger().warn('sim time jumped back (plant restart): controller reset')
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):

@@ -17,7 +17,9 @@ Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage`` and
 Both files are flushed every ``flush_period`` wall seconds; on SIGINT or SIGTERM the node
 first takes every message still queued, then closes both files (the MCAP footer, the final
 ``metadata.yaml``) and writes the summary. Sim time going back (a restarted plant) closes
-the current segment and starts ``segment_<n>/`` beside it, so that runs are never mixed.
+the current segment and starts ``segment_<n>/`` beside it, so that runs are never mixed
+(voltage messages of the new run taken before its first tip sample still go to the old
+segment: a few at most, at the end of it).
 
 A logger that was killed (SIGKILL, power loss) cannot close its files. The CSV then holds
 every row up to the last flush; the bag lacks its MCAP footer. The next logger started on
@@ -79,6 +81,10 @@ LOG_DEPTH = 200_000
 DRAIN_IDLE_S = 0.3
 # Stamps from float seconds may fall a few ns short of a control instant.
 STAMP_TOLERANCE_NS = 1000
+# Sim time by which a command's count-based stamp may trail the latest tip before it is
+# taken for the first of a restarted controller (which takes seconds to start), s; the
+# logger's lag between topics stays well below it in realtime.
+RESTART_LAG_S = 0.5
 
 
 class Segment:
@@ -93,6 +99,8 @@ class Segment:
             self.bag.add_topic(topic, msg_type)
         self.gaps = GapCounter(plant_step_s)
         self.counts = {t: 0 for t, _ in topics}
+        self.first_tip_ns = None  # sim ns: 0 when the logger saw the run start
+        self.next_ns = {}         # per Float64 topic: stamp of its next message, sim ns
         self.closed = False
 
     def flush(self) -> None:
@@ -121,6 +129,7 @@ class LoggerNode(Node):
         self.voltage_limit = float(ctrl_cfg.voltage_limit)
         self.period_ns = int(round(ctrl_cfg.period * 1e9))
         self.lockstep = p['mode'] == 'lockstep'
+        self.plant_step_ns = int(round(p['plant_step'] * 1e9))
         self.out = pathlib.Path(p['output_dir']).expanduser()
         try:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -181,29 +190,40 @@ class LoggerNode(Node):
             self.seg.gaps.add(t_s)
         t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         self.last_tip_ns = t_ns
+        if self.seg.first_tip_ns is None:
+            self.seg.first_tip_ns = t_ns
         self._record(TIP_DISPLACEMENT, t_s, t_ns, msg.point.z, msg)
 
     def _on_float(self, key: str):
-        # Float64 carries no stamp, and this node's /clock cannot give one: rclpy's clock
-        # subscription keeps only the newest message, so when the logger lags behind its
-        # deep queues the clock runs ahead of the data. The sensor voltage goes out right
-        # after the tip sample of the same instant: it takes the latest tip stamp. A
-        # command or s answers a control instant: in lockstep the n-th answer of a run is
-        # that of t = n T exactly (messages from two publishers can arrive in either
-        # order, so the latest tip may already be past it); in realtime, the control
-        # instant at or before the latest tip, i.e. when the plant applies it.
+        # Float64 carries no stamp, and the messages of different topics are not taken in
+        # the order they were sent when the logger lags behind its queues (sensor samples
+        # were seen 0.5 s behind the tips), nor can this node's /clock stamp them (rclpy
+        # keeps only the newest /clock). But every sample is delivered (reliable, deep
+        # queues) on a fixed grid: the sensor voltage at every plant step (realtime) or
+        # control instant (lockstep), commands and s at every control instant. So the
+        # n-th message of a run is stamped n grid steps after its first, which is t = 0
+        # when the logger saw the run start, else the latest tip stamp. In realtime, a
+        # command stamped so more than RESTART_LAG_S behind the latest tip follows a
+        # pause (a restarted controller): it is anchored afresh, on the control instant
+        # at or before the latest tip. (In lockstep the plant waits for every command.)
         control = key in (ACTUATOR_VOLTAGE, SLIDING_VARIABLE)
+        step_ns = self.period_ns if (control or self.lockstep) else self.plant_step_ns
+        restart_lag_ns = int(RESTART_LAG_S * 1e9)
 
         def callback(msg: Float64) -> None:
             seg = self.seg
-            if control and self.lockstep:
-                t_ns = seg.counts[self.topic_of[key]] * self.period_ns
-            else:
-                t_ns = self.last_tip_ns
-                if t_ns is None:
-                    t_ns = self.get_clock().now().nanoseconds
-                if control:
-                    t_ns = (t_ns + STAMP_TOLERANCE_NS) // self.period_ns * self.period_ns
+            t_ns = seg.next_ns.get(key)
+            paused = (control and not self.lockstep and t_ns is not None
+                      and self.last_tip_ns is not None
+                      and self.last_tip_ns - t_ns > restart_lag_ns)
+            if t_ns is None or paused:
+                if seg.first_tip_ns == 0 and t_ns is None:
+                    t_ns = 0
+                else:  # no tip yet in this segment: /clock (0 before the first message)
+                    latest = (self.last_tip_ns if seg.first_tip_ns is not None
+                              else self.get_clock().now().nanoseconds)
+                    t_ns = (latest + STAMP_TOLERANCE_NS) // step_ns * step_ns
+            seg.next_ns[key] = t_ns + step_ns
             self._record(key, t_ns * 1e-9, t_ns, msg.data, msg)
         return callback
 
