@@ -360,7 +360,7 @@ def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
     bare_proc: Optional[subprocess.Popen] = None
     with Supervisor(domain_id, out / 'logs', str(default_params_file())) as sup:
         step = {} if plant_step is None else {'plant_step': plant_step}
-        sup.start('logger', dict(step, output_dir=str(out)))
+        sup.start('logger', dict(step, output_dir=str(out), mode=mode))
         sup.start('controller', {'mode': mode})
         plant = sup.start('plant', dict(step, mode=mode, duration=duration))
         while plant.running() and watch.get('plant', 'started') != 'True':

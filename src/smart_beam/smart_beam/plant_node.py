@@ -158,6 +158,7 @@ class PlantNode(Node):
         self.clamped = 0
         self.rejected = 0
         self.last_cmd_sim_t = None
+        self.last_cmd_wall = None  # monotonic s of the last valid command
         self.watchdog_tripped = False
         self.watchdog_trips = 0
         # Pacing state.
@@ -220,8 +221,12 @@ class PlantNode(Node):
                 return False
             if self.sub_cmd.get_publisher_count() < 1:
                 return False
+            # The controller's hold runs on /clock: without it the first commands wait
+            # (once for 0.975 s of sim time).
+            if not has(subs(self.pub_clock.topic_name), CONTROLLER_NODE):
+                return False
         # Every subscriber the graph knows of must also be matched by our writers.
-        for pub in (self.pub_tip, self.pub_sensor, self.pub_state):
+        for pub in (self.pub_tip, self.pub_sensor, self.pub_state, self.pub_clock):
             if pub is not None:
                 known = len(self.get_subscriptions_info_by_topic(pub.topic_name))
                 if pub.get_subscription_count() < known:
@@ -316,6 +321,7 @@ class PlantNode(Node):
             self.u = v
             self.commands.tick()
             self.last_cmd_sim_t = self.plant.t
+            self.last_cmd_wall = time.monotonic()
             if self.watchdog_tripped:
                 self.get_logger().info('commands resumed; watchdog cleared')
             self.watchdog_tripped = False
@@ -329,9 +335,19 @@ class PlantNode(Node):
             self.work.add(time.perf_counter() - t0)
 
     def _check_watchdog(self) -> None:
+        """Apply 0 V when no valid command came for ``watchdog_periods`` control periods.
+
+        Realtime: periods of sim time *and* of wall time (times the real-time factor). A
+        tick that catches up after a stall of the VM steps many periods at once, during
+        which no command can arrive: that is lateness of the plant, not silence of the
+        controller (it tripped the watchdog 83 times in a 10-minute soak).
+        """
         if self.last_cmd_sim_t is None:
             return  # no command yet: the plant holds its initial 0 V anyway
         since = self.plant.t - self.last_cmd_sim_t
+        if not self.lockstep and since > self.watchdog_s:
+            since_wall = (time.monotonic() - self.last_cmd_wall) * self.p['real_time_factor']
+            since = min(since, since_wall)
         if since > self.watchdog_s and not self.watchdog_tripped:
             self.watchdog_tripped = True
             self.watchdog_trips += 1
