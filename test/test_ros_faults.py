@@ -353,3 +353,30 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
     assert prev['directory'] == str(cut) and prev['csv_rows'] == rows
     assert prev['bag_messages'] == n_bag
     assert prev['last_tip_stamp_s'] == pytest.approx(t[-1])
+
+
+# ---------------------------------------------------------------------------- 6. mismatch
+
+def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
+    """stiffness_scale 1.21 raises the first mode by sqrt(1.21) = 1.1; sensor_noise_std
+    adds white noise of that standard deviation to the published sensor voltage."""
+    from geometry_msgs.msg import PointStamped
+    from std_msgs.msg import Float64
+    sigma = 0.05
+    supervisor.start('plant', dict(ALONE, stiffness_scale=1.21, sensor_noise_std=sigma))
+    tips = probe.subscribe('tip_displacement', PointStamped)
+    y = probe.subscribe('sensor_voltage', Float64)
+    assert probe.spin_until(lambda: len(tips) > 2000 and len(y) > 2000, 60.0), \
+        node_logs(supervisor)
+    t, z = _tip_series(tips)
+    # First-mode frequency from the zero crossings of the free response (f1 = 11.878 Hz).
+    s = np.signbit(z)
+    crossings = t[1:][s[1:] != s[:-1]]
+    f = (crossings.size - 1) / (2.0 * (crossings[-1] - crossings[0]))
+    assert f == pytest.approx(11.878 * 1.1, rel=0.01)
+    # White noise: the second difference of the samples has variance 6 sigma^2, against
+    # about 1e-6 V^2 from the beam's own motion at a 0.5 ms step once the higher modes of
+    # the release (0.1 V in the first 0.5 s) have decayed: the last 1000 samples, t > 0.5 s.
+    v = np.array([m.data for _, m in y])[-1000:]
+    d2 = np.diff(v, 2)
+    assert np.std(d2) == pytest.approx(np.sqrt(6.0) * sigma, rel=0.1)
