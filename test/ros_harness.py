@@ -124,6 +124,22 @@ def values(status) -> Dict[str, str]:
     return {kv.key: kv.value for kv in status.values}
 
 
+def status_where(probe: Probe, store: List, node: str, predicate: Callable[[Dict[str, str]], bool],
+                 timeout: float, after: float = 0.0):
+    """Spin until a status of ``node`` received after ``after`` (monotonic s) satisfies
+    ``predicate(values)``; return it, or None after ``timeout`` wall seconds."""
+    found = []
+
+    def check():
+        for wall, st in reversed(store):
+            if wall >= after and st.name == f'smart_beam/{node}' and predicate(values(st)):
+                found.append(st)
+                return True
+        return False
+    probe.spin_until(check, timeout)
+    return found[0] if found else None
+
+
 @pytest.fixture
 def domain_id():
     """A ROS domain leased for one test (flock-based, shared with smart-beam run)."""

@@ -14,26 +14,11 @@ import numpy as np
 import pytest
 
 from ros_harness import (Probe, domain_id, node_logs, probe, requires_ros,  # noqa: F401
-                         supervisor, values)
+                         status_where, supervisor, values)
 
 pytestmark = requires_ros
 
 ALONE = {'wait_for_controller': False, 'wait_for_logger': False}
-
-
-def _status_where(probe, store, node, predicate, timeout, after=0.0):
-    """Spin until a status of ``node`` received after ``after`` (monotonic s) satisfies
-    ``predicate(values)``; return it or None."""
-    found = []
-
-    def check():
-        for wall, st in reversed(store):
-            if wall >= after and st.name == f'smart_beam/{node}' and predicate(values(st)):
-                found.append(st)
-                return True
-        return False
-    probe.spin_until(check, timeout)
-    return found[0] if found else None
 
 
 def _tip_series(tips, t_from=-math.inf, t_to=math.inf):
@@ -59,13 +44,13 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     supervisor.start('plant', {'wait_for_logger': False})
     diag = probe.diagnostics()
     tips = probe.subscribe('tip_displacement', PointStamped)
-    ok = _status_where(probe, diag, 'plant',
+    ok = status_where(probe, diag, 'plant',
                        lambda v: v['watchdog'] == 'ok' and int(v['commands']) > 100, 60.0)
     assert ok is not None, node_logs(supervisor)
     trips = int(values(ok)['watchdog_trips'])  # a VM stall may already have tripped it
     supervisor.procs['controller'].kill()
     t_kill = time.monotonic()
-    tripped = _status_where(probe, diag, 'plant', lambda v: v['watchdog'] == 'tripped' and
+    tripped = status_where(probe, diag, 'plant', lambda v: v['watchdog'] == 'tripped' and
                             int(v['watchdog_trips']) > trips, 20.0)
     assert tripped is not None, node_logs(supervisor)
     assert tripped.level == tripped.WARN
@@ -73,7 +58,7 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     n = len(tips)
     assert probe.spin_until(lambda: len(tips) > n + 1000, 20.0), 'the plant keeps publishing'
     # Every status since the trip holds 0 V.
-    assert _status_where(probe, diag, 'plant', lambda v: True, 10.0, after=t_kill + 2.0)
+    assert status_where(probe, diag, 'plant', lambda v: True, 10.0, after=t_kill + 2.0)
     held = [values(st) for wall, st in diag
             if st.name == 'smart_beam/plant' and wall > t_kill + 1.0]
     assert held and all(v['watchdog'] == 'tripped' and float(v['applied_voltage_V']) == 0.0
@@ -84,7 +69,7 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     assert np.max(np.abs(z_before)) > 0.6e-3, 'the beam must still vibrate for the test to mean anything'
     supervisor.start('controller', name='controller_2')
     t_restart = time.monotonic()
-    cleared = _status_where(
+    cleared = status_where(
         probe, diag, 'plant',
         lambda v: v['watchdog'] == 'ok' and int(v['watchdog_trips']) > trips, 60.0,
         after=t_restart)
@@ -94,7 +79,7 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     _, z_after = _tip_series(tips, t_closed + 2.5, t_closed + 3.0)
     assert z_after.size > 500
     assert np.max(np.abs(z_after)) < 0.3e-3, (np.max(np.abs(z_before)), np.max(np.abs(z_after)))
-    ctrl = _status_where(probe, diag, 'controller', lambda v: int(v['updates']) > 100, 10.0,
+    ctrl = status_where(probe, diag, 'controller', lambda v: int(v['updates']) > 100, 10.0,
                          after=t_restart)
     assert ctrl is not None and int(values(ctrl)['restarts']) == 0  # a fresh process
 
@@ -109,17 +94,17 @@ def test_plant_restart_resets_the_controller_and_starts_a_new_log_segment(superv
     supervisor.start('controller')
     plant = supervisor.start('plant')
     diag = probe.diagnostics()
-    first = _status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.5, 60.0)
+    first = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.5, 60.0)
     assert first is not None, node_logs(supervisor)
     plant.send_signal(signal.SIGINT)
     assert plant.wait(30.0) == 0, node_logs(supervisor)
 
     t_restart = time.monotonic()
     supervisor.start('plant', name='plant_2')
-    reset = _status_where(probe, diag, 'controller', lambda v: int(v['restarts']) >= 1, 60.0,
+    reset = status_where(probe, diag, 'controller', lambda v: int(v['restarts']) >= 1, 60.0,
                           after=t_restart)
     assert reset is not None, node_logs(supervisor)
-    segment = _status_where(probe, diag, 'logger', lambda v: int(v['segment']) == 1 and
+    segment = status_where(probe, diag, 'logger', lambda v: int(v['segment']) == 1 and
                             float(v['last_tip_stamp_s']) > 2.6, 60.0, after=t_restart)
     assert segment is not None, node_logs(supervisor)
     logger.send_signal(signal.SIGINT)
@@ -151,14 +136,14 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
     supervisor.start('plant', ALONE)
     diag = probe.diagnostics()
     cmd = probe.publisher('actuator_voltage', Float64, depth=100_000)
-    running = _status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 0.5, 60.0)
+    running = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 0.5, 60.0)
     assert running is not None and probe.spin_until(lambda: cmd.get_subscription_count() >= 1,
                                                     20.0), node_logs(supervisor)
     probe.spin_for(0.3)
     rng = np.random.default_rng(7)
     specials = np.array([math.nan, math.inf, -math.inf, 1e9, -1e9])
     rejected = clamped = sent = 0
-    before = _status_where(probe, diag, 'plant', lambda v: True, 5.0)
+    before = status_where(probe, diag, 'plant', lambda v: True, 5.0)
     wall0, sim0 = diag[-1][0], float(values(before)['sim_time_s'])
     t0 = time.monotonic()
     while (elapsed := time.monotonic() - t0) < 3.0:
@@ -177,7 +162,7 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
     assert rate > 8000, f'the test could only publish {rate:.0f} commands/s'
     assert cmd.wait_for_all_acked(rclpy_duration(30.0))
     t_end = time.monotonic()
-    st = _status_where(probe, diag, 'plant',
+    st = status_where(probe, diag, 'plant',
                        lambda v: int(v['commands']) + int(v['commands_rejected']) >= sent,
                        30.0, after=t_end)
     assert st is not None, (sent, rejected, clamped, values(diag[-1][1]))
@@ -231,7 +216,7 @@ def test_messages_of_the_wrong_type_crash_no_node(supervisor, probe, tmp_path):
     assert all(p.running() for p in supervisor.procs.values()), node_logs(supervisor)
     assert all(math.isfinite(m.point.z) and abs(m.point.z) < 0.02 for _, m in tips)
     assert all(abs(m.data) <= 200.0 for _, m in u)
-    plant = _status_where(probe, diag, 'plant', lambda v: True, 10.0)
+    plant = status_where(probe, diag, 'plant', lambda v: True, 10.0)
     assert plant is not None and values(plant)['watchdog'] == 'ok'
 
 
@@ -317,7 +302,7 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
     supervisor.start('plant', {'wait_for_controller': False})
     diag = probe.diagnostics()
     tips = probe.subscribe('tip_displacement', PointStamped)
-    busy = _status_where(probe, diag, 'logger', lambda v: int(v['flushes']) >= 4 and
+    busy = status_where(probe, diag, 'logger', lambda v: int(v['flushes']) >= 4 and
                          int(v['tip_samples']) > 2000, 60.0)
     assert busy is not None, node_logs(supervisor)
     logger.kill()
@@ -332,7 +317,7 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
 
     # The next logger on the same directory moves the cut run aside and repairs its bag.
     logger2 = supervisor.start('logger', {'output_dir': str(out)}, name='logger_2')
-    again = _status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > 200, 60.0,
+    again = status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > 200, 60.0,
                           after=time.monotonic())
     assert again is not None, node_logs(supervisor)
     logger2.send_signal(signal.SIGINT)

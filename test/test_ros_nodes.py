@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from ros_harness import (domain_id, node_logs, probe, requires_ros, supervisor,  # noqa: F401
-                         values)
+                         status_where, values)
 
 pytestmark = requires_ros
 
@@ -38,21 +38,6 @@ def _bringup(capsys, *args):
     code = main(list(args) + ['--json'])
     out = capsys.readouterr().out
     return code, json.loads(out) if out.strip().startswith('{') else out
-
-
-def _status_where(probe, store, node, predicate, timeout, after=0.0):
-    """Spin until a status of ``node`` received after ``after`` (monotonic s) satisfies
-    ``predicate(values)``; return it or None."""
-    found = []
-
-    def check():
-        for wall, st in reversed(store):
-            if wall >= after and st.name == f'smart_beam/{node}' and predicate(values(st)):
-                found.append(st)
-                return True
-        return False
-    probe.spin_until(check, timeout)
-    return found[0] if found else None
 
 
 def test_controller_answers_a_sensor_sample(supervisor, probe):
@@ -94,7 +79,7 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
         for v in bad + [1e6]:
             cmd.publish(Float64(data=v))
         probe.spin_for(0.01)
-    st = _status_where(probe, diag, 'plant',
+    st = status_where(probe, diag, 'plant',
                        lambda v: int(v['commands_clamped']) >= 100 and
                        int(v['commands_rejected']) >= 150, 20.0)
     assert st is not None, node_logs(supervisor)
@@ -187,7 +172,7 @@ def test_logger_closes_csv_and_bag_cleanly_on_a_signal_mid_run(supervisor, probe
     logger = supervisor.start('logger', {'output_dir': str(out), 'drain_timeout': 1.0})
     supervisor.start('plant', {'wait_for_controller': False})
     diag = probe.diagnostics()
-    busy = _status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > 1500, 60.0)
+    busy = status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > 1500, 60.0)
     assert busy is not None, node_logs(supervisor)
     logger.send_signal(signum)  # the plant is still publishing
     assert logger.wait(60.0) == 0, node_logs(supervisor)
