@@ -158,15 +158,17 @@ def run(args: argparse.Namespace) -> int:
     return status
 
 
-def _fmt(value, unit: str, digits: int = 3) -> str:
-    return 'n/a (run shorter than the window)' if value is None else f'{value:.{digits}f} {unit}'
+def _fmt(value, unit: str, digits: int = 3, general: bool = False) -> str:
+    if value is None:
+        return 'n/a (the run does not cover the window)'
+    return f'{value:.{digits}g} {unit}' if general else f'{value:.{digits}f} {unit}'
 
 
 def print_summary(summary: dict) -> None:
     """Print the human-readable summary of a run."""
     print(f"tip peak 2.4-2.6 s : {_fmt(summary.get('tip_peak_2p4_2p6_mm'), 'mm')}")
     print(f"settling to 0.2 mm : {_fmt(summary.get('settling_time_0p2mm_s'), 's')}")
-    print(f"rms voltage 4-5 s  : {_fmt(summary.get('u_rms_4_5_V'), 'V', 1)}")
+    print(f"rms voltage 4-5 s  : {_fmt(summary.get('u_rms_4_5_V'), 'V', general=True)}")
     print(f"saturation fraction: {_fmt(summary.get('saturation_fraction'), '', 3)}")
     print(f"tip samples        : {summary.get('samples', {}).get('tip_displacement', 0)}, "
           f"gaps {summary.get('gaps')}, missing {summary.get('missing_samples')}")
