@@ -34,5 +34,6 @@
   ros__parameters:
     output_dir: out/ros_log
     flush_period: 0.5         # s wall
+    bag_split_duration: 60.0  # s sim per bag file (bag_0.mcap, bag_1.mcap, ...); 0 = one file
     drain_timeout: 5.0        # s wall, longest drain of queued messages at shutdown
     write_figures: true

@@ -182,3 +182,41 @@ def test_the_next_logger_moves_a_killed_run_aside_and_reports_it(tmp_path):
         (d / 'summary.json').write_text('{}')
     assert preserve_interrupted_run(out, 200.0) is None
     assert not (out / 'segment_1').exists()
+
+
+def test_bag_split_by_message_time_reads_as_one_bag_and_recovers_after_a_kill(tmp_path):
+    """3.2 s of 2 kHz samples split every 1 s: four files, one bag for rosbags; the kill
+    cuts the fourth file, recovery keeps every message flushed before it."""
+    from rclpy.serialization import serialize_message
+    from rosbags.highlevel import AnyReader
+    from std_msgs.msg import Float64
+
+    def write(directory, close):
+        bag = recorder.BagWriter(directory, split_duration_s=1.0)
+        bag.add_topic('/smart_beam/sensor_voltage', 'std_msgs/msg/Float64')
+        for i in range(6400):
+            bag.write('/smart_beam/sensor_voltage', serialize_message(Float64(data=i * 1.0)),
+                      i * 500_000)
+            if i == 6199:
+                bag.flush()
+                size = (directory / bag.file_name).stat().st_size
+        if close:
+            bag.close()
+        else:  # SIGKILL: what was buffered after the flush never reaches the file
+            bag._stream.flush()
+            os.truncate(directory / bag.file_name, size)
+        return bag
+
+    bag = write(tmp_path / 'whole', close=True)
+    names = sorted(p.name for p in (tmp_path / 'whole').glob('*.mcap'))
+    assert names == [f'whole_{k}.mcap' for k in range(4)]
+    with AnyReader([tmp_path / 'whole']) as reader:
+        t = [t for _, t, _ in reader.messages()]
+    assert t == [i * 500_000 for i in range(6400)] and bag.count == 6400
+
+    write(tmp_path / 'cut', close=False)
+    report = recorder.recover_bag(tmp_path / 'cut')
+    assert report['messages'] == 6200
+    with AnyReader([tmp_path / 'cut']) as reader:
+        values = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()]
+    assert values == [i * 1.0 for i in range(6200)]

@@ -69,6 +69,9 @@ PARAMS = [
     ParamSpec('drain_timeout', 5.0, 'on SIGINT/SIGTERM, the longest wall time spent taking '
               'the messages still queued before closing, s (draining also ends after '
               '0.3 s without a message)', in_range(0.0, 600.0)),
+    ParamSpec('bag_split_duration', 60.0, 'sim time per bag file, s: the bag is split into '
+              'bag_0.mcap, bag_1.mcap, ... (bounds the MCAP index the writer keeps in '
+              'memory); 0 = one file', in_range(0.0, 86400.0)),
     ParamSpec('mode', 'realtime', "the plant's pacing, realtime or lockstep: how commands "
               'and s (unstamped Float64) are stamped with sim time', one_of('realtime', 'lockstep')),
     ParamSpec('write_figures', True, 'write tip.png, voltage.png and sliding.png at the end, bool'),
@@ -90,11 +93,12 @@ RESTART_LAG_S = 0.5
 class Segment:
     """The files of one run (one plant start): CSV, bag and gap counter."""
 
-    def __init__(self, directory: pathlib.Path, topics, plant_step_s: float) -> None:
+    def __init__(self, directory: pathlib.Path, topics, plant_step_s: float,
+                 bag_split_s: float = 0.0) -> None:
         self.dir = directory
         self.dir.mkdir(parents=True, exist_ok=True)
         self.csv = CsvLog(self.dir / 'log.csv')
-        self.bag = BagWriter(self.dir / 'bag')
+        self.bag = BagWriter(self.dir / 'bag', split_duration_s=bag_split_s)
         for topic, msg_type in topics:
             self.bag.add_topic(topic, msg_type)
         self.gaps = GapCounter(plant_step_s)
@@ -157,7 +161,7 @@ class LoggerNode(Node):
             (self.topic_of[k], 'std_msgs/msg/Float64')
             for k in (SENSOR_VOLTAGE, ACTUATOR_VOLTAGE, SLIDING_VARIABLE)]
         self.segment_index = 0
-        self.seg = Segment(self.out, self.topics, p['plant_step'])
+        self.seg = Segment(self.out, self.topics, p['plant_step'], p['bag_split_duration'])
         self.segments = []
         self.last_tip_ns = None  # stamp of the latest tip sample, sim ns
         self.messages = diag.RateMeter()
@@ -233,7 +237,8 @@ class LoggerNode(Node):
         self.segment_index += 1
         directory = self.out / f'segment_{self.segment_index}'
         self.get_logger().warn(f'sim time went back (plant restart): new segment {directory}')
-        self.seg = Segment(directory, self.topics, self.p['plant_step'])
+        self.seg = Segment(directory, self.topics, self.p['plant_step'],
+                           self.p['bag_split_duration'])
 
     def _flush(self) -> None:
         self.seg.flush()

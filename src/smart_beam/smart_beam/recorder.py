@@ -10,9 +10,10 @@ CSV layout
     SI units (tip deflection in m, voltages in V, s dimensionless), written with
     ``repr`` so that each float reads back bit for bit.
 Bag layout
-    A directory with ``<name>_0.mcap`` (profile ``ros2``, ``ros2msg`` schemas, CDR
-    payloads, log time = sim time in ns) and a rosbag2 ``metadata.yaml`` (version 9),
-    rewritten at every flush so that a bag cut short still names its messages.
+    A directory with ``<name>_0.mcap``, ``<name>_1.mcap``, ... (split by message time;
+    profile ``ros2``, ``ros2msg`` schemas, CDR payloads, log time = sim time in ns) and a
+    rosbag2 ``metadata.yaml`` (version 9), rewritten at every flush so that a bag cut
+    short still names its messages.
 """
 from __future__ import annotations
 
@@ -103,7 +104,7 @@ def read_csv(path) -> Dict[str, Dict[str, List[float]]]:
 
 
 class BagWriter:
-    """rosbag2-style MCAP bag: ``<dir>/<name>_0.mcap`` plus ``<dir>/metadata.yaml``.
+    """rosbag2-style MCAP bag: ``<dir>/<name>_<k>.mcap`` files plus ``<dir>/metadata.yaml``.
 
     Parameters
     ----------
@@ -112,48 +113,84 @@ class BagWriter:
     chunk_size : int
         Bytes per MCAP chunk before it is compressed and written; :meth:`flush` also
         ends the current chunk.
+    split_duration_s : float
+        Message time (sim s) after which the current file is closed and the next one
+        started, as rosbag2's ``max_bagfile_duration``; 0 = one file. The MCAP writer
+        keeps an index entry per chunk in memory until its file is closed, so splitting
+        bounds the memory of a long recording.
     """
 
-    def __init__(self, directory, chunk_size: int = 256 * 1024) -> None:
+    def __init__(self, directory, chunk_size: int = 256 * 1024,
+                 split_duration_s: float = 0.0) -> None:
         self.dir = pathlib.Path(directory)
         self.dir.mkdir(parents=True, exist_ok=True)
-        self.file_name = f'{self.dir.name}_0.mcap'
-        self._stream = open(self.dir / self.file_name, 'wb')
-        self._w = McapWriter(self._stream, chunk_size=chunk_size,
+        self._chunk_size = chunk_size
+        self._split_ns = int(round(split_duration_s * 1e9))
+        self._topics: Dict[str, Dict[str, object]] = {}
+        self._files: List[Dict[str, object]] = []  # per file: path, count, t_min, t_max
+        self._all: Dict[str, object] = {'count': 0, 't_min': None, 't_max': None}
+        self._closed = False
+        self._open_file()
+        self.write_metadata()
+
+    @property
+    def count(self) -> int:
+        """Messages written, over all files."""
+        return self._all['count']
+
+    @property
+    def file_name(self) -> str:
+        """Name of the file being written."""
+        return self._files[-1]['path']
+
+    def _open_file(self) -> None:
+        name = f'{self.dir.name}_{len(self._files)}.mcap'
+        self._stream = open(self.dir / name, 'wb')
+        self._w = McapWriter(self._stream, chunk_size=self._chunk_size,
                              compression=CompressionType.LZ4)
         self._w.start(profile='ros2', library='smart_beam')
         self._schemas: Dict[str, int] = {}
         self._channels: Dict[str, int] = {}
-        self._topics: Dict[str, Dict[str, object]] = {}
-        self.count = 0
-        self.t_min: Optional[int] = None
-        self.t_max: Optional[int] = None
-        self._closed = False
-        self.write_metadata()
+        self._files.append({'path': name, 'count': 0, 't_min': None, 't_max': None})
+        for topic, d in self._topics.items():
+            self._register(topic, d['type'], d['definition'])
+
+    def _finish_file(self) -> None:
+        self._w.finish()
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
+        self._stream.close()
+
+    def _register(self, topic: str, msg_type: str, definition: bytes) -> None:
+        if msg_type not in self._schemas:
+            self._schemas[msg_type] = self._w.register_schema(msg_type, 'ros2msg', definition)
+        self._channels[topic] = self._w.register_channel(
+            topic, 'cdr', self._schemas[msg_type], {'offered_qos_profiles': ''})
 
     def add_topic(self, topic: str, msg_type: str, definition: Optional[bytes] = None) -> None:
         """Register ``topic`` with the ROS type ``msg_type`` (e.g. ``std_msgs/msg/Float64``).
 
         ``definition`` is the type's ros2msg text; by default :data:`MSG_DEFINITIONS`'.
         """
-        if msg_type not in self._schemas:
-            if definition is None:
-                definition = MSG_DEFINITIONS[msg_type].encode()
-            self._schemas[msg_type] = self._w.register_schema(msg_type, 'ros2msg', definition)
-        self._channels[topic] = self._w.register_channel(
-            topic, 'cdr', self._schemas[msg_type], {'offered_qos_profiles': ''})
-        self._topics[topic] = {'type': msg_type, 'count': 0}
+        if definition is None:
+            definition = MSG_DEFINITIONS[msg_type].encode()
+        self._register(topic, msg_type, definition)
+        self._topics[topic] = {'type': msg_type, 'definition': definition, 'count': 0}
 
     def write(self, topic: str, cdr: bytes, t_ns: int) -> None:
         """Write one serialised message with log time ``t_ns`` (sim time, ns)."""
+        f = self._files[-1]
+        if self._split_ns and f['t_min'] is not None and t_ns - f['t_min'] >= self._split_ns:
+            self._finish_file()
+            self._open_file()
+            f = self._files[-1]
         self._w.add_message(self._channels[topic], log_time=t_ns, data=cdr,
                             publish_time=t_ns, sequence=self._topics[topic]['count'])
         self._topics[topic]['count'] += 1
-        self.count += 1
-        if self.t_min is None or t_ns < self.t_min:
-            self.t_min = t_ns
-        if self.t_max is None or t_ns > self.t_max:
-            self.t_max = t_ns
+        for d in (self._all, f):
+            d['count'] += 1
+            d['t_min'] = t_ns if d['t_min'] is None else min(d['t_min'], t_ns)
+            d['t_max'] = t_ns if d['t_max'] is None else max(d['t_max'], t_ns)
 
     def flush(self) -> None:
         """End the current chunk, write it and the metadata (no fsync)."""
@@ -164,17 +201,17 @@ class BagWriter:
         """Write the MCAP summary and footer and the final metadata; idempotent."""
         if self._closed:
             return
-        self._w.finish()
-        self._stream.flush()
-        os.fsync(self._stream.fileno())
-        self._stream.close()
+        self._finish_file()
         self._closed = True
         self.write_metadata()
 
     def write_metadata(self) -> None:
         """(Re)write ``metadata.yaml`` atomically with the current counts."""
-        t0 = self.t_min or 0
-        dur = (self.t_max - t0) if self.t_max is not None else 0
+        def span(d):
+            t0 = d['t_min'] or 0
+            return t0, (d['t_max'] - t0) if d['t_max'] is not None else 0
+
+        t0, dur = span(self._all)
         info = {
             'version': 9,
             'storage_identifier': 'mcap',
@@ -190,11 +227,11 @@ class BagWriter:
                 for name, d in self._topics.items()],
             'compression_format': '',
             'compression_mode': '',
-            'relative_file_paths': [self.file_name],
-            'files': [{'path': self.file_name,
-                       'starting_time': {'nanoseconds_since_epoch': t0},
-                       'duration': {'nanoseconds': dur},
-                       'message_count': self.count}],
+            'relative_file_paths': [f['path'] for f in self._files],
+            'files': [{'path': f['path'],
+                       'starting_time': {'nanoseconds_since_epoch': span(f)[0]},
+                       'duration': {'nanoseconds': span(f)[1]},
+                       'message_count': f['count']} for f in self._files],
             'custom_data': {'writer': 'smart_beam.logger', 'closed': str(self._closed).lower()},
             'ros_distro': 'jazzy',
         }
@@ -281,62 +318,76 @@ def bag_is_closed(directory) -> bool:
         return False
 
 
+def _bag_files(directory: pathlib.Path) -> List[pathlib.Path]:
+    """The ``<name>_<k>.mcap`` files of a bag directory, in the order they were written."""
+    def index(p: pathlib.Path) -> int:
+        suffix = p.stem.rsplit('_', 1)[-1]
+        return int(suffix) if suffix.isdigit() else -1
+    return sorted(directory.glob('*.mcap'), key=index)
+
+
 def recover_bag(directory) -> Dict[str, int]:
     """Rewrite a bag whose writer was killed into a complete, readable one.
 
-    A killed writer leaves an MCAP file without its summary and footer (which readers
-    such as ``rosbags`` need), and possibly a last chunk cut short. The records are read
-    in order up to the first one that does not parse; everything before it (every chunk
-    flushed before the kill) is written to a new, closed bag in the same directory, with
-    a fresh ``metadata.yaml``. The original file is kept as ``<name>.mcap.truncated``.
+    A killed writer leaves its last MCAP file without the summary and footer (which
+    readers such as ``rosbags`` need), and possibly a last chunk cut short. The records of
+    every file are read in order up to the first one that does not parse; everything
+    before it (every chunk flushed before the kill) is written to a new, closed bag of one
+    file in the same directory, with a fresh ``metadata.yaml``. The original files are
+    kept beside it as ``<name>.mcap.orig``.
 
     Parameters
     ----------
     directory : path-like
-        Bag directory (``<name>_0.mcap`` and ``metadata.yaml``).
+        Bag directory (``<name>_<k>.mcap`` and ``metadata.yaml``).
 
     Returns
     -------
     dict
-        ``messages`` recovered, ``bytes_total`` of the cut file and ``bytes_unread``
+        ``messages`` recovered, ``bytes_total`` of the original files and ``bytes_unread``
         (the unparseable tail, lost).
     """
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
     directory = pathlib.Path(directory)
-    files = sorted(directory.glob('*.mcap'))
+    files = _bag_files(directory)
     if not files:
         raise FileNotFoundError(f'{directory}: no .mcap file to recover')
-    cut = files[0].with_name(files[0].name + '.truncated')
-    os.replace(files[0], cut)
-    schemas: Dict[int, Schema] = {}
-    topics: Dict[int, str] = {}
-    messages = []
-    size = cut.stat().st_size
-    read_upto = 0
-    with open(cut, 'rb') as f:
-        try:
-            for record in StreamReader(f).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    topics[record.id] = record
-                elif isinstance(record, Message):
-                    messages.append(record)
-                read_upto = f.tell()
-        except Exception:  # noqa: BLE001 - the cut tail: any parse error ends the good part
-            pass
+    topics: Dict[str, tuple] = {}     # topic: (type, definition)
+    messages = []                     # (topic, cdr, log_time)
+    size = unread = 0
+    for path in files:
+        kept = path.with_name(path.name + '.orig')
+        os.replace(path, kept)
+        schemas: Dict[int, Schema] = {}
+        channels: Dict[int, str] = {}
+        read_upto = 0
+        with open(kept, 'rb') as f:
+            try:
+                for record in StreamReader(f).records:
+                    if isinstance(record, Schema):
+                        schemas[record.id] = record
+                    elif isinstance(record, Channel):
+                        channels[record.id] = record.topic
+                        schema = schemas[record.schema_id]
+                        topics.setdefault(record.topic, (schema.name, schema.data))
+                    elif isinstance(record, Message):
+                        messages.append((channels[record.channel_id], record.data,
+                                         record.log_time))
+                    read_upto = f.tell()
+            except Exception:  # noqa: BLE001 - the cut tail: any parse error ends the good part
+                pass
+        size += kept.stat().st_size
+        # Whole chunks are read at once, so the position is only a lower bound of what parsed.
+        unread += max(kept.stat().st_size - read_upto, 0)
     out = BagWriter(directory)
-    for channel in topics.values():
-        schema = schemas[channel.schema_id]
-        out.add_topic(channel.topic, schema.name, schema.data)
-    for m in messages:
-        out.write(topics[m.channel_id].topic, m.data, m.log_time)
+    for topic, (msg_type, definition) in topics.items():
+        out.add_topic(topic, msg_type, definition)
+    for topic, cdr, t_ns in messages:
+        out.write(topic, cdr, t_ns)
     out.close()
-    # Whole chunks are read at once, so the position is only a lower bound of what parsed.
-    return {'messages': len(messages), 'bytes_total': size,
-            'bytes_unread': max(size - read_upto, 0)}
+    return {'messages': len(messages), 'bytes_total': size, 'bytes_unread': unread}
 
 
 def wall_time() -> float:
