@@ -159,6 +159,8 @@ class PlantNode(Node):
         self.rejected = 0
         self.last_cmd_sim_t = None
         self.last_cmd_wall = None  # monotonic s of the last valid command
+        self.prev_tick_wall = None      # monotonic s of the previous realtime tick
+        self.plant_resumed_wall = -math.inf  # end of the plant's last stall, monotonic s
         self.watchdog_tripped = False
         self.watchdog_trips = 0
         # Pacing state.
@@ -337,17 +339,19 @@ class PlantNode(Node):
     def _check_watchdog(self) -> None:
         """Apply 0 V when no valid command came for ``watchdog_periods`` control periods.
 
-        Realtime: periods of sim time *and* of wall time (times the real-time factor). A
-        tick that catches up after a stall of the VM steps many periods at once, during
-        which no command can arrive: that is lateness of the plant, not silence of the
-        controller (it tripped the watchdog 83 times in a 10-minute soak).
+        Realtime: periods of sim time *and* of wall time (times the real-time factor), the
+        wall time counted only while the plant itself ran. A tick that catches up after a
+        stall steps many periods at once, during which no command can arrive, and when the
+        whole VM stalled the controller could not answer either: that is lateness of the
+        plant, not silence of the controller (sim time alone tripped the watchdog 83 times
+        in a 10-minute soak, wall time from the last command alone 198 times).
         """
         if self.last_cmd_sim_t is None:
             return  # no command yet: the plant holds its initial 0 V anyway
         since = self.plant.t - self.last_cmd_sim_t
         if not self.lockstep and since > self.watchdog_s:
-            since_wall = (time.monotonic() - self.last_cmd_wall) * self.p['real_time_factor']
-            since = min(since, since_wall)
+            heard = max(self.last_cmd_wall, self.plant_resumed_wall)
+            since = min(since, (time.monotonic() - heard) * self.p['real_time_factor'])
         if since > self.watchdog_s and not self.watchdog_tripped:
             self.watchdog_tripped = True
             self.watchdog_trips += 1
@@ -375,7 +379,11 @@ class PlantNode(Node):
             return
         self.ticks.tick()
         rtf = self.p['real_time_factor']
-        wall = time.monotonic() - self.wall_start
+        now = time.monotonic()
+        if self.prev_tick_wall is not None and (now - self.prev_tick_wall) * rtf > self.watchdog_s:
+            self.plant_resumed_wall = now  # the plant was out longer than the watchdog window
+        self.prev_tick_wall = now
+        wall = now - self.wall_start
         k_due = int(math.floor(wall * rtf / self.period - 0.5))
         if self.n_periods:
             k_due = min(k_due, self.n_periods)
