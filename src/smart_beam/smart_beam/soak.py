@@ -249,8 +249,8 @@ def table(res: dict) -> str:
         ('deadline misses (controller)', f"{c.get('deadline_misses')}",
          f"{c.get('updates')} updates"),
         ('plant watchdog trips', f"{p.get('watchdog_trips')}",
-         'no valid command for watchdog_periods (default 8) control periods of sim time: '
-         '0 V applied'),
+         'no valid command for watchdog_periods (default 8) control periods of sim time '
+         'and of wall time while the plant ran: 0 V applied'),
         ('sensor-to-actuator latency p50 / p99 / max',
          f"{_float(p.get('latency_p50_ms')):.2f} / {_float(p.get('latency_p99_ms')):.2f} / "
          f"{_float(p.get('latency_max_ms')):.1f} ms", 'whole run (plant)'),
