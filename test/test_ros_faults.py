@@ -36,27 +36,33 @@ def _latest_stamp(tips) -> float:
 
 # ---------------------------------------------------------------------------- 1. controller
 
-def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervisor, probe):
+def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervisor, probe,
+                                                                       tmp_path):
     """SIGKILL: the plant holds 0 V with WARN and keeps publishing; a new controller
-    (fresh observer) closes the loop and brings the tip below 0.3 mm within 3 s."""
-    from geometry_msgs.msg import PointStamped
+    (fresh observer) closes the loop and brings the tip below 0.3 mm within 3 s.
+
+    The tip series is read from the logger's CSV afterwards, not from a probe subscription:
+    a Python probe taking 2 kHz of tips falls behind when the CI machine is loaded."""
+    from smart_beam.recorder import read_csv
+    out = tmp_path / 'log'
+    logger = supervisor.start('logger', {'output_dir': str(out)})
     supervisor.start('controller')
-    supervisor.start('plant', {'wait_for_logger': False})
+    supervisor.start('plant')
     diag = probe.diagnostics()
-    tips = probe.subscribe('tip_displacement', PointStamped)
     ok = status_where(probe, diag, 'plant',
-                       lambda v: v['watchdog'] == 'ok' and int(v['commands']) > 100, 60.0)
+                      lambda v: v['watchdog'] == 'ok' and int(v['commands']) > 100, 60.0)
     assert ok is not None, node_logs(supervisor)
     trips = int(values(ok)['watchdog_trips'])  # a VM stall may already have tripped it
     supervisor.procs['controller'].kill()
     t_kill = time.monotonic()
     tripped = status_where(probe, diag, 'plant', lambda v: v['watchdog'] == 'tripped' and
-                            int(v['watchdog_trips']) > trips, 20.0)
+                           int(v['watchdog_trips']) > trips, 20.0)
     assert tripped is not None, node_logs(supervisor)
     assert tripped.level == tripped.WARN
     assert float(values(tripped)['applied_voltage_V']) == 0.0
-    n = len(tips)
-    assert probe.spin_until(lambda: len(tips) > n + 1000, 20.0), 'the plant keeps publishing'
+    n = int(values(status_where(probe, diag, 'logger', lambda v: True, 10.0))['tip_samples'])
+    assert status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > n + 1000,
+                        30.0), 'the plant keeps publishing'
     # Every status since the trip holds 0 V.
     assert status_where(probe, diag, 'plant', lambda v: True, 10.0, after=t_kill + 2.0)
     held = [values(st) for wall, st in diag
@@ -64,9 +70,7 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     assert held and all(v['watchdog'] == 'tripped' and float(v['applied_voltage_V']) == 0.0
                         for v in held)
 
-    t_spawn = _latest_stamp(tips)
-    _, z_before = _tip_series(tips, t_spawn - 0.5, t_spawn)
-    assert np.max(np.abs(z_before)) > 0.6e-3, 'the beam must still vibrate for the test to mean anything'
+    t_spawn = float(values(status_where(probe, diag, 'plant', lambda v: True, 10.0))['sim_time_s'])
     supervisor.start('controller', name='controller_2')
     t_restart = time.monotonic()
     cleared = status_where(
@@ -75,13 +79,22 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
         after=t_restart)
     assert cleared is not None, node_logs(supervisor)
     t_closed = float(values(cleared)['sim_time_s'])
-    assert probe.spin_until(lambda: _latest_stamp(tips) >= t_closed + 3.0, 30.0)
-    _, z_after = _tip_series(tips, t_closed + 2.5, t_closed + 3.0)
-    assert z_after.size > 500
-    assert np.max(np.abs(z_after)) < 0.3e-3, (np.max(np.abs(z_before)), np.max(np.abs(z_after)))
+    assert status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > t_closed + 3.2,
+                        60.0), node_logs(supervisor)
     ctrl = status_where(probe, diag, 'controller', lambda v: int(v['updates']) > 100, 10.0,
-                         after=t_restart)
+                        after=t_restart)
     assert ctrl is not None and int(values(ctrl)['restarts']) == 0  # a fresh process
+    logger.send_signal(signal.SIGINT)
+    assert logger.wait(60.0) == 0, node_logs(supervisor)
+
+    tip = read_csv(out / 'log.csv')['tip_displacement']
+    t, z = np.array(tip['t']), np.array(tip['value'])
+    assert np.allclose(np.diff(t), 0.0005, atol=1e-9), 'every sample logged'
+    before = z[(t >= t_spawn - 0.5) & (t <= t_spawn)]
+    after = z[(t >= t_closed + 2.5) & (t <= t_closed + 3.0)]
+    assert np.max(np.abs(before)) > 0.6e-3, 'the beam must still vibrate for the test to mean anything'
+    assert after.size >= 1000
+    assert np.max(np.abs(after)) < 0.3e-3, (np.max(np.abs(before)), np.max(np.abs(after)))
 
 
 # ---------------------------------------------------------------------------- 2. plant

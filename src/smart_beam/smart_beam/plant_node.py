@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from typing import Optional
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
@@ -192,6 +193,7 @@ class PlantNode(Node):
         self.work = diag.LatencyHistogram()  # wall time of one tick / one lockstep period
 
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
+        self.next_wait_report = 10.0  # s after t_wait_start: say what the start waits for
         self.start_timer = self.create_timer(0.02, self._try_start, clock=self._steady)
         self.tick_timer = None
         self.get_logger().info(
@@ -206,45 +208,49 @@ class PlantNode(Node):
             self.plant.sensor_noise_std = changed['sensor_noise_std']
 
     # ------------------------------------------------------------------ start-up
-    def _peers_ready(self) -> bool:
-        """Return True when every required peer is discovered and matched."""
+    def _peers_missing(self) -> Optional[str]:
+        """Return what the start still waits for, or None when every peer is matched."""
         def has(infos, node_name):
             return any(i.node_name == node_name for i in infos)
 
         subs = self.get_subscriptions_info_by_topic
-        if self.p['wait_for_logger']:
-            if not has(subs(self.pub_tip.topic_name), LOGGER_NODE):
-                return False
+        if self.p['wait_for_logger'] and not has(subs(self.pub_tip.topic_name), LOGGER_NODE):
+            return f'the logger on {self.pub_tip.topic_name}'
         if self.p['wait_for_controller']:
             feedback = self.pub_state if self.pub_state is not None else self.pub_sensor
             if not has(subs(feedback.topic_name), CONTROLLER_NODE):
-                return False
-            if not has(self.get_publishers_info_by_topic(self.sub_cmd.topic_name), CONTROLLER_NODE):
-                return False
-            if self.sub_cmd.get_publisher_count() < 1:
-                return False
+                return f'the controller on {feedback.topic_name}'
+            if (not has(self.get_publishers_info_by_topic(self.sub_cmd.topic_name), CONTROLLER_NODE)
+                    or self.sub_cmd.get_publisher_count() < 1):
+                return f'the controller on {self.sub_cmd.topic_name}'
             # The controller's hold runs on /clock: without it the first commands wait
             # (once for 0.975 s of sim time).
             if not has(subs(self.pub_clock.topic_name), CONTROLLER_NODE):
-                return False
-        # Every subscriber the graph knows of must also be matched by our writers.
-        for pub in (self.pub_tip, self.pub_sensor, self.pub_state, self.pub_clock):
+                return f'the controller on {self.pub_clock.topic_name}'
+        # Every subscriber the graph knows of must also be matched by our data writers.
+        for pub in (self.pub_tip, self.pub_sensor, self.pub_state):
             if pub is not None:
                 known = len(self.get_subscriptions_info_by_topic(pub.topic_name))
                 if pub.get_subscription_count() < known:
-                    return False
-        return True
+                    return (f'{known - pub.get_subscription_count()} known subscriber(s) of '
+                            f'{pub.topic_name} to match')
+        return None
 
     def _try_start(self) -> None:
         now = time.monotonic()
         if self.settle_until is None:
-            if self._peers_ready():
+            missing = self._peers_missing()
+            if missing is None:
                 self.settle_until = now + SETTLE_S
             elif now - self.t_wait_start > self.p['start_timeout']:
                 self.get_logger().error(
-                    f'peers not matched within start_timeout = {self.p["start_timeout"]} s')
+                    f'peers not matched within start_timeout = {self.p["start_timeout"]} s: '
+                    f'still waiting for {missing}')
                 self.exit_code = 1
                 self.wants_exit = True
+            elif now - self.t_wait_start > self.next_wait_report:
+                self.next_wait_report += 10.0
+                self.get_logger().info(f'waiting for {missing}')
             return
         if now < self.settle_until:
             return
