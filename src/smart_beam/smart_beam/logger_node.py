@@ -223,7 +223,7 @@ class LoggerNode(Node):
             if t_ns is None or paused:
                 if seg.first_tip_ns == 0 and t_ns is None:
                     t_ns = 0
-                else:  # no tip yet in this segment: /clock (0 before the first message)
+                else:  # the latest tip; before any tip of this segment, /clock
                     latest = (self.last_tip_ns if seg.first_tip_ns is not None
                               else self.get_clock().now().nanoseconds)
                     t_ns = (latest + STAMP_TOLERANCE_NS) // step_ns * step_ns

@@ -139,7 +139,6 @@ class PlantNode(Node):
                           if self.duration > 0 else 0)
         install_runtime_validation(self, PARAMS, self._on_params)
 
-        qos = data_qos()
         # A writer keeps each sample until every reader acknowledged it, within its depth:
         # a deep history rides out a logger that is descheduled for seconds.
         out_qos = data_qos(PUBLISH_DEPTH)
@@ -173,7 +172,6 @@ class PlantNode(Node):
         self.ticks = diag.RateMeter()
         self.step_meter = diag.RateMeter()
         self.overruns = 0
-        self.steps_per_tick = 1
         self.max_lag_s = 0.0
         self.wall_start = None
         self.wall_end = None
@@ -269,7 +267,6 @@ class PlantNode(Node):
         else:
             self._publish_sample()
             tick = self.p['tick_period'] or self.period / self.p['real_time_factor']
-            self.steps_per_tick = max(1, int(round(tick * self.p['real_time_factor'] / self.dt)))
             self.tick_timer = self.create_timer(tick, self._realtime_tick, clock=self._steady)
 
     # ------------------------------------------------------------------ publishing
@@ -303,8 +300,8 @@ class PlantNode(Node):
     def _publish_sample(self) -> None:
         """Publish the control-instant sample: state, sensor voltage, then ``/clock``.
 
-        The sample goes first because it is what the controller answers: its executor
-        takes events in order of arrival, so the clock update does not delay the answer.
+        In realtime the ``/clock`` message is what makes the controller update, with the
+        latest sample it holds: so that sample must be this instant's, sent before it.
         """
         self._publish_state()
         self._publish_sensor()
