@@ -7,7 +7,6 @@ Assertions are of the form "n messages within a (generous) timeout": this VM sta
 """
 from __future__ import annotations
 
-import os
 import pathlib
 import time
 from typing import Callable, Dict, List, Optional
@@ -50,11 +49,8 @@ class Probe:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from smart_beam.supervisor import ros_env
-        env = ros_env(domain_id)
-        for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTDDS_BUILTIN_TRANSPORTS'):
-            os.environ[key] = env[key]
-        os.environ.pop('ROS_LOCALHOST_ONLY', None)
+        from smart_beam.supervisor import use_ros_env_in_this_process
+        use_ros_env_in_this_process()  # the nodes' transport: see supervisor.ros_env
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node(name, namespace=NS, context=self.context)
@@ -168,10 +164,19 @@ def probe(domain_id):
     p.close()
 
 
-def node_logs(sup) -> str:
-    """All node logs of a supervisor, for assertion messages."""
-    return '\n'.join(f'--- {n} (status {p.returncode})\n{p.output()[-3000:]}'
-                     for n, p in sup.procs.items())
+def node_logs(sup, diag: Optional[List] = None) -> str:
+    """All node logs of a supervisor, for assertion messages; with ``diag`` (a store of
+    :meth:`Probe.diagnostics`) also the newest diagnostic values of each node."""
+    text = '\n'.join(f'--- {n} (status {p.returncode})\n{p.output()[-3000:]}'
+                      for n, p in sup.procs.items())
+    if diag:
+        newest = {}
+        for wall, st in diag:
+            newest[st.name] = (wall, st)
+        now = time.monotonic()
+        text += ''.join(f'\n--- newest {name} status, {now - wall:.1f} s ago: {st.message}\n'
+                        f'{values(st)}' for name, (wall, st) in sorted(newest.items()))
+    return text
 
 
 def wait_process(proc, timeout: float) -> Optional[int]:

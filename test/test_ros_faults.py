@@ -51,13 +51,13 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     diag = probe.diagnostics()
     ok = status_where(probe, diag, 'plant',
                       lambda v: v['watchdog'] == 'ok' and int(v['commands']) > 100, 60.0)
-    assert ok is not None, node_logs(supervisor)
+    assert ok is not None, node_logs(supervisor, diag)
     trips = int(values(ok)['watchdog_trips'])  # a VM stall may already have tripped it
     supervisor.procs['controller'].kill()
     t_kill = time.monotonic()
     tripped = status_where(probe, diag, 'plant', lambda v: v['watchdog'] == 'tripped' and
                            int(v['watchdog_trips']) > trips, 20.0)
-    assert tripped is not None, node_logs(supervisor)
+    assert tripped is not None, node_logs(supervisor, diag)
     assert tripped.level == tripped.WARN
     assert float(values(tripped)['applied_voltage_V']) == 0.0
     n = int(values(status_where(probe, diag, 'logger', lambda v: True, 10.0))['tip_samples'])
@@ -77,15 +77,19 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
         probe, diag, 'plant',
         lambda v: v['watchdog'] == 'ok' and int(v['watchdog_trips']) > trips, 60.0,
         after=t_restart)
-    assert cleared is not None, node_logs(supervisor)
+    assert cleared is not None, node_logs(supervisor, diag)
     t_closed = float(values(cleared)['sim_time_s'])
     assert status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > t_closed + 3.2,
-                        60.0), node_logs(supervisor)
+                        60.0), node_logs(supervisor, diag)
     ctrl = status_where(probe, diag, 'controller', lambda v: int(v['updates']) > 100, 10.0,
                         after=t_restart)
     assert ctrl is not None and int(values(ctrl)['restarts']) == 0  # a fresh process
+    # A loaded logger lags the plant: stop it once it has logged the window judged below.
+    assert status_where(probe, diag, 'logger',
+                        lambda v: float(v['last_tip_stamp_s']) > t_closed + 3.05, 60.0), \
+        node_logs(supervisor, diag)
     logger.send_signal(signal.SIGINT)
-    assert logger.wait(60.0) == 0, node_logs(supervisor)
+    assert logger.wait(60.0) == 0, node_logs(supervisor, diag)
 
     tip = read_csv(out / 'log.csv')['tip_displacement']
     t, z = np.array(tip['t']), np.array(tip['value'])

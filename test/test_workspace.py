@@ -45,6 +45,7 @@ def test_colcon_build_installs_both_packages_and_the_executables_run(tmp_path):
     assert os.access(install / 'smart_beam_core' / 'lib' / 'smart_beam_core' / 'smart-beam', os.X_OK)
     assert (install / 'smart_beam' / 'share' / 'smart_beam' / 'package.xml').is_file()
     assert (install / 'smart_beam' / 'share' / 'smart_beam' / 'config' / 'smart_beam.yaml').is_file()
+    assert list(install.glob('smart_beam/lib/python*/site-packages/smart_beam/fastdds_loopback_udp.xml'))
     # What `ros2 run smart_beam plant` executes: it starts and refuses a bad parameter.
     run = subprocess.run([str(install / 'smart_beam' / 'lib' / 'smart_beam' / 'plant'),
                           '--ros-args', '-p', 'mode:=fast'],

@@ -23,6 +23,7 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    package_data={PACKAGE: ['fastdds_loopback_udp.xml']},  # the runs' transport profile
     data_files=data_files,
     install_requires=['setuptools'],
     zip_safe=True,

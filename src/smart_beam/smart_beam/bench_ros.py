@@ -351,10 +351,9 @@ def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
     """Run plant, controller and logger for ``duration`` s of sim time; return the measures."""
     from .bringup import default_params_file
     from .recorder import read_csv, sim_wall_drift
-    from .supervisor import Supervisor
+    from .supervisor import Supervisor, use_ros_env_in_this_process
 
-    os.environ['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    use_ros_env_in_this_process()
     watch = DiagWatch(domain_id)
     res: dict = {'mode': mode, 'duration_s': duration}
     bare_proc: Optional[subprocess.Popen] = None

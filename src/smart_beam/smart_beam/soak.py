@@ -149,13 +149,10 @@ def run_soak(domain_id: int, out: pathlib.Path, duration_s: float, sample_period
     """Run the three nodes in real time for ``duration_s`` of sim time; return the measures."""
     from .bench_ros import DiagWatch
     from .bringup import default_params_file
-    from .supervisor import Supervisor, ros_env
+    from .supervisor import Supervisor, use_ros_env_in_this_process
 
     # The probe joins the nodes' graph: it needs their transport and discovery range.
-    env = ros_env(domain_id)
-    for key in ('FASTDDS_BUILTIN_TRANSPORTS', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):
-        os.environ[key] = env[key]
-    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    use_ros_env_in_this_process()
     out.mkdir(parents=True, exist_ok=True)
     (out / 'summary.json').unlink(missing_ok=True)
     watch = DiagWatch(domain_id)

@@ -5,10 +5,11 @@ session (so a signal to the supervisor's terminal does not reach it twice), with
 output in a log file. :meth:`NodeProcess.stop` sends SIGINT, escalates to SIGKILL after a
 timeout, and always waits, so no zombie or orphan outlives a run.
 
-The ROS environment of a run: ``ROS_DOMAIN_ID`` (see :func:`allocate_domain_id`),
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (nothing leaves the machine) and
-``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (a killed participant then leaves no shared-memory
-files behind).
+The ROS environment of a run (:func:`ros_env`): ``ROS_DOMAIN_ID`` (see
+:func:`allocate_domain_id`) and the Fast DDS profile ``fastdds_loopback_udp.xml`` beside
+this module: UDP on 127.0.0.1 only (nothing leaves the machine) and no shared memory (a
+participant killed with SIGKILL then leaves nothing behind that a restarted node would
+trip over; the file says more).
 """
 from __future__ import annotations
 
@@ -35,15 +36,42 @@ DOMAIN_MIN, DOMAIN_MAX = 0, 101
 _LOCK_DIR = pathlib.Path(tempfile.gettempdir()) / 'smart_beam_domain_locks'
 
 
+FASTDDS_PROFILE = pathlib.Path(__file__).resolve().with_name('fastdds_loopback_udp.xml')
+
+#: Transport and discovery of every smart_beam run: see :data:`FASTDDS_PROFILE`.
+#: SYSTEM_DEFAULT, because rmw_fastrtps replaces the profile's transports for LOCALHOST.
+MIDDLEWARE_ENV = {
+    'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
+    'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
+    'FASTRTPS_DEFAULT_PROFILES_FILE': str(FASTDDS_PROFILE),  # Fast DDS 2.x (Jazzy)
+    'FASTDDS_DEFAULT_PROFILES_FILE': str(FASTDDS_PROFILE),   # Fast DDS 3.x
+}
+# ROS_LOCALHOST_ONLY is deprecated and would override the range; the profile would make
+# FASTDDS_BUILTIN_TRANSPORTS moot, but a stale value should not confuse whoever reads env.
+_DROPPED = ('ROS_LOCALHOST_ONLY', 'FASTDDS_BUILTIN_TRANSPORTS')
+
+
 def ros_env(domain_id: int, base: Optional[Dict[str, str]] = None) -> Dict[str, str]:
     """Return an environment for nodes on ``domain_id``, restricted to this machine."""
     env = dict(os.environ if base is None else base)
+    for key in _DROPPED:
+        env.pop(key, None)
+    env.update(MIDDLEWARE_ENV)
     env['ROS_DOMAIN_ID'] = str(domain_id)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated, and it would override the range
-    env['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
     env['PYTHONUNBUFFERED'] = '1'
     return env
+
+
+def use_ros_env_in_this_process() -> None:
+    """Give this process the middleware settings of :func:`ros_env` (not the domain id).
+
+    For an in-process node (a test probe, a benchmark's watcher) that joins the nodes'
+    graph; call it before the process's first ``rclpy.init``, when Fast DDS reads its
+    profile.
+    """
+    for key in _DROPPED:
+        os.environ.pop(key, None)
+    os.environ.update(MIDDLEWARE_ENV)
 
 
 class DomainLease:

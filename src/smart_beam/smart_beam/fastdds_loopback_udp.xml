@@ -1,0 +1,38 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Fast DDS participant profile of the smart_beam runs (supervisor.ros_env): UDPv4 on the
+  loopback interface only, no shared memory, discovery by unicast to the local ports.
+
+  Why not ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: for that range rmw_fastrtps replaces the
+  transports with its own shared-memory + UDP pair (FASTDDS_BUILTIN_TRANSPORTS is then
+  ignored), and a participant killed with SIGKILL leaves its shared-memory port behind. A
+  controller restarted after a SIGKILL could then stay deaf to the plant for a whole
+  minute (seen once in CI). The runs set the range to SYSTEM_DEFAULT, so that rmw leaves
+  this profile as it is.
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>smart_beam_udp_loopback</transport_id>
+        <type>UDPv4</type>
+        <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
+        <!-- participants per host that unicast discovery reaches (rmw_fastrtps uses 32) -->
+        <maxInitialPeersRange>32</maxInitialPeersRange>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="smart_beam_udp_loopback" is_default_profile="true">
+      <rtps>
+        <userTransports><transport_id>smart_beam_udp_loopback</transport_id></userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <builtin>
+          <!-- a unicast metatraffic locator, so that no multicast one is created -->
+          <metatrafficUnicastLocatorList><locator/></metatrafficUnicastLocatorList>
+          <initialPeersList>
+            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+          </initialPeersList>
+        </builtin>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
