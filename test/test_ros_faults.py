@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from ros_harness import (Probe, domain_id, node_logs, probe, requires_ros,  # noqa: F401
+from ros_harness import (NS, Probe, domain_id, node_logs, probe, requires_ros,  # noqa: F401
                          status_where, supervisor, values)
 
 pytestmark = requires_ros
@@ -60,6 +60,11 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     assert tripped is not None, node_logs(supervisor, diag)
     assert tripped.level == tripped.WARN
     assert float(values(tripped)['applied_voltage_V']) == 0.0
+    # The dead reader leaves the graph when its 3 s lease ends (Fast DDS's default is 20 s,
+    # during which the plant's writers grow costly: see fastdds_loopback_udp.xml).
+    sensor_topic = f'{NS}/sensor_voltage'
+    assert probe.spin_until(lambda: probe.node.count_subscribers(sensor_topic) == 1, 10.0), \
+        f'{probe.node.count_subscribers(sensor_topic)} subscribers of {sensor_topic} 10 s after the kill'
     n = int(values(status_where(probe, diag, 'logger', lambda v: True, 10.0))['tip_samples'])
     assert status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > n + 1000,
                         30.0), 'the plant keeps publishing'
@@ -382,3 +387,38 @@ def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
     v = np.array([m.data for _, m in y])[-1000:]
     d2 = np.diff(v, 2)
     assert np.std(d2) == pytest.approx(np.sqrt(6.0) * sigma, rel=0.1)
+
+
+# ---------------------------------------------------------------------------- 8. supervisor
+
+def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_id, tmp_path):
+    """A supervisor (smart-beam run, a test) killed without running its clean-up must not
+    leave its nodes behind: they get SIGINT from the kernel, and the logger closes its files."""
+    import os
+    import subprocess
+    import sys
+    from smart_beam.recorder import read_csv
+    out = tmp_path / 'log'
+    script = (
+        'import os, sys, time\n'
+        'from smart_beam.supervisor import Supervisor\n'
+        f'sup = Supervisor({domain_id}, {str(tmp_path / "logs")!r})\n'
+        f'p = sup.start("logger", {{"output_dir": {str(out)!r}}})\n'
+        'print(p.pid, flush=True)\n'
+        'time.sleep(float(sys.argv[1]))\n'
+        'os._exit(9)\n')
+    proc = subprocess.run([sys.executable, '-c', script, '5'], capture_output=True, text=True,
+                          timeout=60)
+    pid = int(proc.stdout.split()[0])
+    end = time.monotonic() + 20.0
+    while time.monotonic() < end:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(pid, signal.SIGKILL)
+        pytest.fail(f'the logger (pid {pid}) outlived its supervisor by 20 s')
+    assert (out / 'summary.json').is_file(), (tmp_path / 'logs' / 'logger.log').read_text()
+    read_csv(out / 'log.csv')  # complete and parseable

@@ -220,3 +220,34 @@ def test_bag_split_by_message_time_reads_as_one_bag_and_recovers_after_a_kill(tm
     with AnyReader([tmp_path / 'cut']) as reader:
         values = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()]
     assert values == [i * 1.0 for i in range(6200)]
+
+
+def test_realtime_pacer_catches_up_in_chunks_and_reports_a_hopeless_backlog_as_a_slip():
+    from smart_beam.pacing import RealtimePacer
+    period = 0.0025
+    pacer = RealtimePacer(period, 1.0, max_catch_up_s=0.1, max_lag_s=1.0)
+    # On time: one period behind the wall clock, whatever the tick's jitter.
+    assert pacer.due(wall_s=0.0049, periods_done=0) == 1      # floor(1.96 - 0.5) = 1
+    assert pacer.due(wall_s=0.0074, periods_done=1) == 1
+    assert pacer.overruns == 0
+    # A 0.5 s stall: caught up, in chunks of 0.1 s (40 periods), no drift, no slip.
+    done, wall = 2, 0.0074 + 0.5
+    chunks = []
+    while True:
+        n = pacer.due(wall, done)
+        if n == 0:
+            break
+        chunks.append(n)
+        done += n
+    assert max(chunks) == 40 and len(chunks) > 1
+    assert pacer.slips == 0 and pacer.drift_s(done * period, wall) == pytest.approx(0.0, abs=period)
+    # A 3 s backlog (the machine cannot keep up): given up, counted, pacing goes on from it.
+    wall += 3.0
+    assert pacer.due(wall, done) == 1
+    assert pacer.slips == 1 and pacer.slipped_s == pytest.approx(3.0, abs=period)
+    done += 1
+    assert pacer.due(wall, done) == 0
+    assert pacer.drift_s(done * period, wall) == pytest.approx(0.0, abs=period)
+    # A run of n periods never goes past them.
+    short = RealtimePacer(period, 1.0, 0.1, 10.0, n_periods=3)
+    assert short.due(5.0, 0) == 3

@@ -9,6 +9,14 @@
   controller restarted after a SIGKILL could then stay deaf to the plant for a whole
   minute (seen once in CI). The runs set the range to SYSTEM_DEFAULT, so that rmw leaves
   this profile as it is.
+
+  Lease of 3 s instead of Fast DDS's 20 s: a participant killed without saying goodbye
+  stays matched until its lease expires, and a RELIABLE writer keeps every sample it has
+  not acknowledged. Measured (a 50000-deep writer at 4 kHz, its reader stopped): the CPU
+  cost of one publish grew from 51 us to 157, 432, then 1336 us over 20 s, until the lease
+  ran out; with this lease: 70 us over the first 5 s, then 31 us (the reader dropped).
+  A plant that had lost its controller could not keep real time for those 20 s, and on a
+  loaded machine fell behind for good.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -28,6 +36,10 @@
         <builtin>
           <!-- a unicast metatraffic locator, so that no multicast one is created -->
           <metatrafficUnicastLocatorList><locator/></metatrafficUnicastLocatorList>
+          <discovery_config>
+            <leaseDuration><sec>3</sec></leaseDuration>
+            <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+          </discovery_config>
           <initialPeersList>
             <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
           </initialPeersList>

@@ -16,7 +16,8 @@ realtime
     A steady-clock timer ticks every control period (``tick_period``) of wall time; each
     tick advances the whole control periods (in plant steps) that bring sim time to one
     period behind ``(wall - wall_start) * real_time_factor``, so a stall of the VM is
-    caught up instead of turning into drift. ``tip_displacement`` and ``sensor_voltage``
+    caught up instead of turning into drift (:mod:`smart_beam.pacing`: in chunks of
+    ``max_catch_up``; a backlog beyond ``max_lag`` is given up and reported as a slip). ``tip_displacement`` and ``sensor_voltage``
     go out at every plant step, ``/clock`` at every control instant (2.5 ms of sim time).
 lockstep
     The plant publishes the sample of control instant ``t_k`` (``state`` if enabled,
@@ -45,6 +46,7 @@ from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, CONTROLLER_NODE, LOGGER_NODE,
                          NAMESPACE, PLANT_NODE, SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT,
                          clock_qos, data_qos, time_from_seconds)
+from .pacing import RealtimePacer
 from .params import (ParameterError, ParamSpec, declare_all, existing_file_or_empty, in_range,
                      install_runtime_validation, non_negative, one_of, positive,
                      resolve_config_path)
@@ -66,6 +68,12 @@ PARAMS = [
     ParamSpec('tick_period', 0.0, 'realtime mode: wall time between ticks, s; each tick '
               'advances the control periods that are due; 0 = the control period / '
               'real_time_factor', in_range(0.0, 1.0)),
+    ParamSpec('max_catch_up', 0.1, 'realtime mode: most sim time one tick advances, s; a '
+              'longer backlog (after a stall) is worked off over several ticks, with '
+              'commands and diagnostics served in between', in_range(1e-4, 10.0)),
+    ParamSpec('max_lag', 1.0, 'realtime mode: a backlog of more sim time than this (the '
+              'machine cannot keep real time) is given up, and counted as a slip of sim '
+              'time behind wall time, s', in_range(0.01, 3600.0)),
     ParamSpec('watchdog_periods', 8.0, 'control periods of sim time without a valid command '
               'after which the plant applies 0 V and reports WARN, dimensionless',
               in_range(1.0, 1e6), read_only=False),
@@ -171,8 +179,8 @@ class PlantNode(Node):
         self.steps = 0
         self.ticks = diag.RateMeter()
         self.step_meter = diag.RateMeter()
-        self.overruns = 0
-        self.max_lag_s = 0.0
+        self.pacer = RealtimePacer(self.period, p['real_time_factor'], p['max_catch_up'],
+                                   p['max_lag'], self.n_periods)
         self.wall_start = None
         self.wall_end = None
         self.drift_s = 0.0
@@ -372,11 +380,9 @@ class PlantNode(Node):
     def _realtime_tick(self) -> None:
         """Advance the whole control periods that wall time has made due.
 
-        The plant runs one period behind the wall clock (``k = floor(wall / period - 0.5)``):
-        a tick then ends on a control instant whatever the timer's jitter, publishes that
-        sample last, and the controller has a whole period to answer before the command
-        is needed. Being late only means more periods are due: a stall is caught up, and
-        counted, instead of becoming drift.
+        :class:`smart_beam.pacing.RealtimePacer` decides how many: one period behind the
+        wall clock, stalls caught up in chunks, a hopeless backlog given up as a slip.
+        Each period ends by publishing its control-instant sample.
         """
         if self.finished:
             return
@@ -386,17 +392,17 @@ class PlantNode(Node):
         if self.prev_tick_wall is not None and (now - self.prev_tick_wall) * rtf > self.watchdog_s:
             self.plant_resumed_wall = now  # the plant was out longer than the watchdog window
         self.prev_tick_wall = now
-        wall = now - self.wall_start
-        k_due = int(math.floor(wall * rtf / self.period - 0.5))
-        if self.n_periods:
-            k_due = min(k_due, self.n_periods)
-        due = k_due - self.steps // self.n_sub
+        slips = self.pacer.slips
+        due = self.pacer.due(now - self.wall_start, self.steps // self.n_sub)
+        if self.pacer.slips > slips:
+            self.plant_resumed_wall = now  # the controller could not answer either
+            self.get_logger().warn(
+                f'more than max_lag = {self.p["max_lag"]} s behind wall time: this machine '
+                f'cannot keep real time; sim time now {self.pacer.slipped_s:.3f} s behind '
+                f'({self.pacer.slips} slips)')
         if due <= 0:
             return
         t0 = time.perf_counter()
-        if due > 1:
-            self.overruns += 1
-            self.max_lag_s = max(self.max_lag_s, (due - 1) * self.period)
         for _ in range(due):
             for _ in range(self.n_sub):
                 self._step()
@@ -408,8 +414,7 @@ class PlantNode(Node):
             # costs a callback in each), and the controller needs no finer one.
             self._publish_sample()
         self.work.add(time.perf_counter() - t0)
-        # Deviation from the nominal one-period lag behind the wall clock.
-        self.drift_s = self.plant.t + self.period - (time.monotonic() - self.wall_start) * rtf
+        self.drift_s = self.pacer.drift_s(self.plant.t, time.monotonic() - self.wall_start)
         self.max_abs_drift_s = max(self.max_abs_drift_s, abs(self.drift_s))
         if self.n_periods and self.steps >= self.n_periods * self.n_sub:
             self._finish()
@@ -499,8 +504,10 @@ class PlantNode(Node):
             'steps': self.steps,
             'step_rate_hz': self.step_meter.roll(),
             'tick_rate_hz': self.ticks.roll(),
-            'overruns': self.overruns,
-            'max_lag_s': self.max_lag_s,
+            'overruns': self.pacer.overruns,
+            'max_lag_s': self.pacer.max_backlog_s,
+            'slips': self.pacer.slips,
+            'slipped_s': self.pacer.slipped_s,
             'commands': self.commands.total,
             'command_rate_hz': self.commands.roll(),
             'commands_clamped': self.clamped,

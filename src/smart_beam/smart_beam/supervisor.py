@@ -180,8 +180,32 @@ def node_command(node: str, params_file: Optional[str] = None,
     return cmd
 
 
+def _stop_with_parent(parent_pid: int):
+    """Return a ``preexec_fn`` that has the child get SIGINT when its parent dies (Linux).
+
+    Nodes run in sessions of their own, so a supervisor killed without its clean-up (a
+    SIGKILL, a SIGTERM to pytest) used to leave them running: three orphans once took
+    1.2 cores for 35 minutes and failed every later realtime test on the machine. SIGINT,
+    not SIGKILL: the logger still closes its files. The kernel ties this to the *thread*
+    that started the child: start nodes from a thread that outlives them (the main one).
+    """
+    def preexec() -> None:
+        try:
+            import ctypes
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGINT, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # not Linux: the supervisor's stop() only
+            return
+        if os.getppid() != parent_pid:  # the parent died before prctl took effect
+            os.kill(os.getpid(), signal.SIGINT)
+    return preexec
+
+
 class NodeProcess:
-    """One node process; its stdout and stderr go to ``log_path``."""
+    """One node process; its stdout and stderr go to ``log_path``.
+
+    The node gets SIGINT if the process that started it dies (see :func:`_stop_with_parent`).
+    """
 
     def __init__(self, name: str, cmd: Sequence[str], env: Dict[str, str],
                  log_path: Optional[os.PathLike] = None, cwd: Optional[str] = None) -> None:
@@ -191,7 +215,8 @@ class NodeProcess:
         self._log: Optional[IO] = open(self.log_path, 'wb') if self.log_path else None
         out = self._log if self._log is not None else subprocess.DEVNULL
         self.popen = subprocess.Popen(self.cmd, env=env, cwd=cwd, stdout=out,
-                                      stderr=subprocess.STDOUT, start_new_session=True)
+                                      stderr=subprocess.STDOUT, start_new_session=True,
+                                      preexec_fn=_stop_with_parent(os.getpid()))
         self.pid = self.popen.pid
 
     @property

@@ -1,0 +1,85 @@
+"""Real-time pacing of the plant: how many control periods a tick advances.
+
+Kept apart from the node (no ROS here) so that the rules can be tested with made-up wall
+times:
+
+* The plant runs one period behind the wall clock: ``k_due = floor(wall * rtf / period -
+  0.5)``. A tick then ends on a control instant whatever the timer's jitter, and the
+  controller has a whole period to answer before its command is needed.
+* Being late only means more periods are due: a stall of the VM (tens of ms here) is
+  caught up, and counted as an overrun, instead of becoming drift.
+* A long backlog is worked off in chunks of at most ``max_catch_up_s`` of sim time per
+  tick, so that the node's executor serves commands and diagnostics in between (one
+  catch-up of 8 s once kept a starved plant deaf for 11 s).
+* When the machine cannot keep real time at all and the backlog exceeds ``max_lag_s``,
+  the backlog is given up: sim time *slips* behind wall time by it, and the slip is
+  counted (``slips``, ``slipped_s``) rather than hidden. Without this a starved plant
+  fell further behind with every catch-up, a spiral it never left.
+"""
+from __future__ import annotations
+
+import math
+
+
+class RealtimePacer:
+    """Decide, at each realtime tick, how many control periods the plant advances.
+
+    Parameters
+    ----------
+    period : float
+        Control period, s of sim time.
+    real_time_factor : float
+        Sim seconds per wall second.
+    max_catch_up_s : float
+        Most sim time one tick advances, s (at least one period is always allowed).
+    max_lag_s : float
+        Backlog of sim time beyond which it is given up (a slip), s.
+    n_periods : int
+        Periods of the whole run (0 = unlimited): never advance past them.
+    """
+
+    def __init__(self, period: float, real_time_factor: float, max_catch_up_s: float,
+                 max_lag_s: float, n_periods: int = 0) -> None:
+        self.period = float(period)
+        self.rtf = float(real_time_factor)
+        self.max_chunk = max(1, int(math.floor(max_catch_up_s / self.period + 1e-9)))
+        self.max_lag_s = float(max_lag_s)
+        self.n_periods = int(n_periods)
+        self.slips = 0
+        self.slipped_s = 0.0      # sim time given up in slips, s
+        self.overruns = 0         # ticks that found more than one period due
+        self.max_backlog_s = 0.0  # largest backlog caught up (not slipped), s
+
+    def paced_sim_time(self, wall_s: float) -> float:
+        """Sim time the wall clock calls for, s, after ``wall_s`` s since the start."""
+        return wall_s * self.rtf - self.slipped_s
+
+    def due(self, wall_s: float, periods_done: int) -> int:
+        """Return the periods to advance now, ``wall_s`` wall seconds after the start.
+
+        Parameters
+        ----------
+        wall_s : float
+            Wall time since the run started, s.
+        periods_done : int
+            Control periods the plant has advanced so far.
+        """
+        k_due = int(math.floor(self.paced_sim_time(wall_s) / self.period - 0.5))
+        if self.n_periods:
+            k_due = min(k_due, self.n_periods)
+        due = k_due - periods_done
+        if due <= 0:
+            return 0
+        backlog_s = (due - 1) * self.period
+        if backlog_s > self.max_lag_s:
+            self.slips += 1
+            self.slipped_s += backlog_s
+            return 1
+        if due > 1:
+            self.overruns += 1
+            self.max_backlog_s = max(self.max_backlog_s, backlog_s)
+        return min(due, self.max_chunk)
+
+    def drift_s(self, sim_t: float, wall_s: float) -> float:
+        """Deviation of ``sim_t`` from the nominal one-period lag behind the paced clock, s."""
+        return sim_t + self.period - self.paced_sim_time(wall_s)
