@@ -7,7 +7,10 @@ within a generous timeout", because this VM stalls for tens of ms at times.
 """
 import json
 import math
+import os
 import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -394,9 +397,6 @@ def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
 def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_id, tmp_path):
     """A supervisor (smart-beam run, a test) killed without running its clean-up must not
     leave its nodes behind: they get SIGINT from the kernel, and the logger closes its files."""
-    import os
-    import subprocess
-    import sys
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     script = (

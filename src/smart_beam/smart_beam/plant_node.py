@@ -17,8 +17,9 @@ realtime
     tick advances the whole control periods (in plant steps) that bring sim time to one
     period behind ``(wall - wall_start) * real_time_factor``, so a stall of the VM is
     caught up instead of turning into drift (:mod:`smart_beam.pacing`: in chunks of
-    ``max_catch_up``; a backlog beyond ``max_lag`` is given up and reported as a slip). ``tip_displacement`` and ``sensor_voltage``
-    go out at every plant step, ``/clock`` at every control instant (2.5 ms of sim time).
+    ``max_catch_up``; a backlog beyond ``max_lag`` is given up and reported as a slip).
+    ``tip_displacement`` and ``sensor_voltage`` go out at every plant step, ``/clock`` at
+    every control instant (2.5 ms of sim time).
 lockstep
     The plant publishes the sample of control instant ``t_k`` (``state`` if enabled,
     ``sensor_voltage``, then ``/clock``), waits for the next ``actuator_voltage`` message
