@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.smart_beam-installed
 OUT    ?= out/run
 
-.PHONY: setup run simulate test bench bench-ros soak build clean
+.PHONY: setup run simulate test bench bench-ros bench-dead-reader soak build clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,10 @@ bench: setup
 
 bench-ros: setup
 	$(PY) -m smart_beam.bench_ros
+
+# CPU per publish of a RELIABLE writer whose reader is stopped, Fast DDS's lease vs ours.
+bench-dead-reader: setup
+	$(PY) -m smart_beam.bench_dead_reader
 
 # 600 s real-time closed loop: RSS per node, drift, gaps (python -m smart_beam.soak --help).
 soak: setup

@@ -12,9 +12,10 @@
 
   Lease of 3 s instead of Fast DDS's 20 s: a participant killed without saying goodbye
   stays matched until its lease expires, and a RELIABLE writer keeps every sample it has
-  not acknowledged. Measured (a 50000-deep writer at 4 kHz, its reader stopped): the CPU
-  cost of one publish grew from 51 us to 157, 432, then 1336 us over 20 s, until the lease
-  ran out; with this lease: 70 us over the first 5 s, then 31 us (the reader dropped).
+  not acknowledged. Measured (python -m smart_beam.bench_dead_reader: a 50000-deep writer
+  at 4 kHz, its reader stopped): the CPU cost of one publish grew from 80 us to 3.6, 8.0,
+  11.2 and 21.2 times that in successive 5 s windows until the lease ran out; with this
+  lease, 1.7 times in the first window, then below the live-reader cost.
   A plant that had lost its controller could not keep real time for those 20 s, and on a
   loaded machine fell behind for good.
 -->
