@@ -164,6 +164,16 @@ def probe(domain_id):
     p.close()
 
 
+def offline_simulation(duration: float, feedback: str = 'observer'):
+    """The core's offline run of the default configuration at the plant's 0.5 ms step."""
+    from smart_beam_core.config import default_config_path, load_controller_config, load_model_config
+    from smart_beam_core.experiment import simulate
+    from smart_beam_core.model import build_beam_model
+    model = build_beam_model(load_model_config(default_config_path('beam.yaml')))
+    cfg = load_controller_config(default_config_path('controller.yaml')).replace(feedback=feedback)
+    return simulate(model, cfg, duration=duration, plant_dt=0.0005)
+
+
 def node_logs(sup, diag: Optional[List] = None) -> str:
     """All node logs of a supervisor, for assertion messages; with ``diag`` (a store of
     :meth:`Probe.diagnostics`) also the newest diagnostic values of each node."""

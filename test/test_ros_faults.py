@@ -16,8 +16,8 @@ import time
 import numpy as np
 import pytest
 
-from ros_harness import (NS, Probe, domain_id, node_logs, probe, requires_ros,  # noqa: F401
-                         status_where, supervisor, values)
+from ros_harness import (NS, Probe, domain_id, node_logs, offline_simulation,  # noqa: F401
+                         probe, requires_ros, status_where, supervisor, values)
 
 pytestmark = requires_ros
 
@@ -426,3 +426,30 @@ def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_i
         pytest.fail(f'the logger (pid {pid}) outlived its supervisor by 20 s')
     assert (out / 'summary.json').is_file(), (tmp_path / 'logs' / 'logger.log').read_text()
     read_csv(out / 'log.csv')  # complete and parseable
+
+
+def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(supervisor, probe,
+                                                                             tmp_path):
+    """Lockstep is deterministic across a restart: the controller must see the restart
+    (/clock going back) before it answers the first sample of the new run, so that the
+    new segment equals the offline simulation as a first run does."""
+    from smart_beam.recorder import read_csv
+    out = tmp_path / 'log'
+    lock = {'mode': 'lockstep'}
+    logger = supervisor.start('logger', dict(lock, output_dir=str(out)))
+    supervisor.start('controller', lock)
+    first = supervisor.start('plant', dict(lock, duration=0.5))
+    assert first.wait(60.0) == 0, node_logs(supervisor)
+    second = supervisor.start('plant', dict(lock, duration=1.0), name='plant_2')
+    assert second.wait(60.0) == 0, node_logs(supervisor)
+    logger.send_signal(signal.SIGINT)
+    assert logger.wait(60.0) == 0, node_logs(supervisor)
+
+    ref = offline_simulation(1.0)
+    log = read_csv(out / 'segment_1' / 'log.csv')
+    t = np.array(log['tip_displacement']['t'])
+    np.testing.assert_allclose(t, ref.t, rtol=0, atol=1e-9)
+    tip = np.array(log['tip_displacement']['value'])
+    assert np.max(np.abs(tip - ref.tip)) <= 1e-9 * np.max(np.abs(ref.tip))
+    np.testing.assert_allclose(log['actuator_voltage']['value'], ref.u_control,
+                               rtol=1e-9, atol=1e-9 * 200)

@@ -15,22 +15,13 @@ import numpy as np
 import pytest
 import yaml
 
-from ros_harness import (domain_id, node_logs, probe, requires_ros, supervisor,  # noqa: F401
-                         status_where, values)
+from ros_harness import (domain_id, node_logs, offline_simulation, probe,  # noqa: F401
+                         requires_ros, supervisor, status_where, values)
 
 pytestmark = requires_ros
 
 # Parameters of nodes started alone (no peers to wait for).
 ALONE = {'wait_for_controller': False, 'wait_for_logger': False}
-
-
-def _offline(duration, feedback='observer'):
-    from smart_beam_core.config import default_config_path, load_controller_config, load_model_config
-    from smart_beam_core.experiment import simulate
-    from smart_beam_core.model import build_beam_model
-    model = build_beam_model(load_model_config(default_config_path('beam.yaml')))
-    cfg = load_controller_config(default_config_path('controller.yaml')).replace(feedback=feedback)
-    return simulate(model, cfg, duration=duration, plant_dt=0.0005)
 
 
 def _bringup(capsys, *args):
@@ -120,7 +111,7 @@ def test_lockstep_run_matches_the_offline_simulation_and_the_bag_is_complete(
                 'saturation_fraction', 'gaps'):
         assert key in summary
 
-    ref = _offline(2.5)
+    ref = offline_simulation(2.5)
     log = read_csv(out / 'log.csv')
     t = np.array(log['tip_displacement']['t'])
     tip = np.array(log['tip_displacement']['value'])

@@ -21,8 +21,8 @@ realtime
     ``tip_displacement`` and ``sensor_voltage`` go out at every plant step, ``/clock`` at
     every control instant (2.5 ms of sim time).
 lockstep
-    The plant publishes the sample of control instant ``t_k`` (``state`` if enabled,
-    ``sensor_voltage``, then ``/clock``), waits for the next ``actuator_voltage`` message
+    The plant publishes the sample of control instant ``t_k`` (``/clock``, then ``state``
+    if enabled and ``sensor_voltage``), waits for the next ``actuator_voltage`` message
     (the controller answers every sample), then advances one control period in
     ``period / plant_step`` sub-steps, publishing ``tip_displacement`` at each. In this
     mode ``sensor_voltage`` is published only at control instants, because a bare
@@ -307,14 +307,21 @@ class PlantNode(Node):
         self.pub_clock.publish(msg)
 
     def _publish_sample(self) -> None:
-        """Publish the control-instant sample: state, sensor voltage, then ``/clock``.
+        """Publish the control-instant sample (state, sensor voltage) and ``/clock``.
 
-        In realtime the ``/clock`` message is what makes the controller update, with the
-        latest sample it holds: so that sample must be this instant's, sent before it.
+        Realtime: sample first. The ``/clock`` message is what makes the controller update,
+        with the latest sample it holds: so that sample must be this instant's, sent
+        before it. Lockstep: ``/clock`` first. The controller answers the sample itself
+        and reads ``/clock`` only to see a restart (sim time going back), which must reach
+        it before the first sample of the new run: else that sample was answered by the
+        observer of the old run.
         """
+        if self.lockstep:
+            self._publish_clock()
         self._publish_state()
         self._publish_sensor()
-        self._publish_clock()
+        if not self.lockstep:
+            self._publish_clock()
         self._mark_control_instant()
 
     def _mark_control_instant(self) -> None:
