@@ -113,3 +113,15 @@ def build_beam_model_scaled(model, stiffness_scale, damping_scale=1.0):
     from smart_beam_core.model import build_beam_model
 
     return build_beam_model(model.config, stiffness_scale=stiffness_scale, damping_scale=damping_scale)
+
+
+def test_the_papers_first_set_at_a_1e_5_s_hold_settles_nearly_as_at_2p5_ms(model, ctrl_cfg, runs):
+    """The paper's first set (a 1e-5 s hold) "required about 2.5 second" and the 2.5 ms set
+    is "nearly the same". So it is here in settling time (to 0.2 mm: 2.57 s against 2.43 s),
+    not in the peak over 2.4-2.6 s (0.77 against 0.23 mm): that window lies at the very end
+    of the saturated reaching phase, where 0.1 s of settling is a factor of three in |tip|."""
+    fast = simulate(model, ctrl_cfg.replace(feedback="state", switching="atan", period=1e-5), 3.0)
+    t_fast = fast.summary()["settling_time_0p2mm_s"]
+    t_slow = runs["state_atan"].summary()["settling_time_0p2mm_s"]
+    assert t_fast <= 2.7
+    assert abs(t_fast - t_slow) < 0.2
