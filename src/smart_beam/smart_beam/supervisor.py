@@ -51,12 +51,16 @@ MIDDLEWARE_ENV = {
 _DROPPED = ('ROS_LOCALHOST_ONLY', 'FASTDDS_BUILTIN_TRANSPORTS')
 
 
-def ros_env(domain_id: int, base: Optional[Dict[str, str]] = None) -> Dict[str, str]:
-    """Return an environment for nodes on ``domain_id``, restricted to this machine."""
-    env = dict(os.environ if base is None else base)
+def _apply_middleware(env) -> None:
     for key in _DROPPED:
         env.pop(key, None)
     env.update(MIDDLEWARE_ENV)
+
+
+def ros_env(domain_id: int, base: Optional[Dict[str, str]] = None) -> Dict[str, str]:
+    """Return an environment for nodes on ``domain_id``, restricted to this machine."""
+    env = dict(os.environ if base is None else base)
+    _apply_middleware(env)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env['PYTHONUNBUFFERED'] = '1'
     return env
@@ -69,9 +73,7 @@ def use_ros_env_in_this_process() -> None:
     graph; call it before the process's first ``rclpy.init``, when Fast DDS reads its
     profile.
     """
-    for key in _DROPPED:
-        os.environ.pop(key, None)
-    os.environ.update(MIDDLEWARE_ENV)
+    _apply_middleware(os.environ)
 
 
 class DomainLease:
@@ -194,7 +196,7 @@ def _stop_with_parent(parent_pid: int):
             import ctypes
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(1, signal.SIGINT, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
-        except (OSError, AttributeError):  # not Linux: the supervisor's stop() only
+        except (OSError, AttributeError):  # not Linux: only the supervisor's stop() ends it
             return
         if os.getppid() != parent_pid:  # the parent died before prctl took effect
             os.kill(os.getpid(), signal.SIGINT)
