@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from ros_harness import (NS, Probe, domain_id, node_logs, offline_simulation,  # noqa: F401
-                         probe, requires_ros, status_where, supervisor, values)
+                         probe, realtime_bar, requires_ros, status_where, supervisor, values)
 
 pytestmark = requires_ros
 
@@ -39,6 +39,7 @@ def _latest_stamp(tips) -> float:
 
 # ---------------------------------------------------------------------------- 1. controller
 
+@realtime_bar
 def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervisor, probe,
                                                                        tmp_path):
     """SIGKILL: the plant holds 0 V with WARN and keeps publishing; a new controller
@@ -111,6 +112,7 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
 
 # ---------------------------------------------------------------------------- 2. plant
 
+@realtime_bar
 def test_plant_restart_resets_the_controller_and_starts_a_new_log_segment(supervisor, probe,
                                                                          tmp_path):
     from smart_beam.recorder import read_csv
@@ -158,6 +160,7 @@ def test_plant_restart_resets_the_controller_and_starts_a_new_log_segment(superv
 
 # ---------------------------------------------------------------------------- 3. garbage
 
+@realtime_bar
 def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pace(
         supervisor, probe):
     """10 kHz from a second publisher: random values, NaN, +-inf, +-1e9, for 3 s."""

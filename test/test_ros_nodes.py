@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from ros_harness import (domain_id, node_logs, offline_simulation, probe,  # noqa: F401
-                         requires_ros, supervisor, status_where, values)
+                         realtime_bar, requires_ros, supervisor, status_where, values)
 
 pytestmark = requires_ros
 
@@ -140,6 +140,7 @@ def test_lockstep_run_matches_the_offline_simulation_and_the_bag_is_complete(
         assert (out / fig).stat().st_size > 1000
 
 
+@realtime_bar
 def test_realtime_run_with_observer_feedback_suppresses_the_vibration(capsys, domain_id, tmp_path):
     from smart_beam.recorder import read_csv, sim_wall_drift
     out = tmp_path / 'run'
