@@ -456,3 +456,14 @@ def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(su
     assert np.max(np.abs(tip - ref.tip)) <= 1e-9 * np.max(np.abs(ref.tip))
     np.testing.assert_allclose(log['actuator_voltage']['value'], ref.u_control,
                                rtol=1e-9, atol=1e-9 * 200)
+
+
+def test_the_control_loop_nodes_run_at_a_higher_priority_than_the_logger(supervisor):
+    """Plant and controller at nice -10 (best effort), the logger at 0: with a CPU hog
+    beside a 3 s realtime run, 0.36-0.42 mm at 2.4-2.6 s against 0.46-1.93 mm without."""
+    if os.geteuid() != 0:
+        pytest.skip('lowering the nice value needs root (CAP_SYS_NICE) here')
+    procs = {n: supervisor.start(n) for n in ('logger', 'controller', 'plant')}
+    time.sleep(1.0)
+    assert {n: os.getpriority(os.PRIO_PROCESS, p.pid) for n, p in procs.items()} == \
+        {'logger': 0, 'controller': -10, 'plant': -10}

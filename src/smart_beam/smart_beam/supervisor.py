@@ -182,8 +182,16 @@ def node_command(node: str, params_file: Optional[str] = None,
     return cmd
 
 
-def _stop_with_parent(parent_pid: int):
-    """Return a ``preexec_fn`` that has the child get SIGINT when its parent dies (Linux).
+#: Nice value of each node, best effort (needs CAP_SYS_NICE to go below 0; else the node
+#: runs at the default). The plant and controller are the control loop: a controller
+#: descheduled for 20 ms while the plant runs trips the watchdog (0 V), and on two cores
+#: they share the CPU with the logger and whatever else runs (a test, a probe).
+NODE_NICE = {'plant': -10, 'controller': -10, 'logger': 0}
+
+
+def _stop_with_parent(parent_pid: int, nice: int = 0):
+    """Return a ``preexec_fn`` that has the child get SIGINT when its parent dies (Linux),
+    and sets its nice value (best effort).
 
     Nodes run in sessions of their own, so a supervisor killed without its clean-up (a
     SIGKILL, a SIGTERM to pytest) used to leave them running: three orphans once took
@@ -192,6 +200,11 @@ def _stop_with_parent(parent_pid: int):
     that started the child: start nodes from a thread that outlives them (the main one).
     """
     def preexec() -> None:
+        if nice:
+            try:
+                os.setpriority(os.PRIO_PROCESS, 0, nice)
+            except OSError:
+                pass  # not permitted: the default priority
         try:
             import ctypes
             libc = ctypes.CDLL(None, use_errno=True)
@@ -210,7 +223,8 @@ class NodeProcess:
     """
 
     def __init__(self, name: str, cmd: Sequence[str], env: Dict[str, str],
-                 log_path: Optional[os.PathLike] = None, cwd: Optional[str] = None) -> None:
+                 log_path: Optional[os.PathLike] = None, cwd: Optional[str] = None,
+                 nice: int = 0) -> None:
         self.name = name
         self.cmd = list(cmd)
         self.log_path = pathlib.Path(log_path) if log_path else None
@@ -218,7 +232,7 @@ class NodeProcess:
         out = self._log if self._log is not None else subprocess.DEVNULL
         self.popen = subprocess.Popen(self.cmd, env=env, cwd=cwd, stdout=out,
                                       stderr=subprocess.STDOUT, start_new_session=True,
-                                      preexec_fn=_stop_with_parent(os.getpid()))
+                                      preexec_fn=_stop_with_parent(os.getpid(), nice))
         self.pid = self.popen.pid
 
     @property
@@ -295,7 +309,8 @@ class Supervisor:
         name = name or node
         cmd = node_command(node, self.params_file, overrides, self.namespace,
                            override_file=self.log_dir / f'{name}.params.yaml')
-        proc = NodeProcess(name, cmd, self.env, self.log_dir / f'{name}.log', cwd=self.cwd)
+        proc = NodeProcess(name, cmd, self.env, self.log_dir / f'{name}.log', cwd=self.cwd,
+                           nice=NODE_NICE.get(node, 0))
         self.procs[name] = proc
         return proc
 
