@@ -189,7 +189,7 @@ def node_command(node: str, params_file: Optional[str] = None,
 NODE_NICE = {'plant': -10, 'controller': -10, 'logger': 0}
 
 
-def _stop_with_parent(parent_pid: int, nice: int = 0):
+def _child_setup(parent_pid: int, nice: int = 0):
     """Return a ``preexec_fn`` that has the child get SIGINT when its parent dies (Linux),
     and sets its nice value (best effort).
 
@@ -219,7 +219,8 @@ def _stop_with_parent(parent_pid: int, nice: int = 0):
 class NodeProcess:
     """One node process; its stdout and stderr go to ``log_path``.
 
-    The node gets SIGINT if the process that started it dies (see :func:`_stop_with_parent`).
+    The node gets SIGINT if the process that started it dies, and its nice value from
+    :data:`NODE_NICE` (see :func:`_child_setup`).
     """
 
     def __init__(self, name: str, cmd: Sequence[str], env: Dict[str, str],
@@ -232,7 +233,7 @@ class NodeProcess:
         out = self._log if self._log is not None else subprocess.DEVNULL
         self.popen = subprocess.Popen(self.cmd, env=env, cwd=cwd, stdout=out,
                                       stderr=subprocess.STDOUT, start_new_session=True,
-                                      preexec_fn=_stop_with_parent(os.getpid(), nice))
+                                      preexec_fn=_child_setup(os.getpid(), nice))
         self.pid = self.popen.pid
 
     @property
