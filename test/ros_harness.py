@@ -32,11 +32,12 @@ except ImportError as exc:  # pragma: no cover - depends on the environment
 
 requires_ros = pytest.mark.skipif(not ROS_AVAILABLE, reason='rclpy or smart_beam not importable')
 
-#: For tests with a bar in real time (a tip peak over a window, a pace): a VM stall of the
-#: wrong tens of milliseconds can break one with nothing wrong in the code (seen: a
-#: controller stall near 2.2 s put a restarted run at 0.49 mm). One rerun, with fresh
-#: nodes, domain and probe; pytest reports it (R in the progress line, "rerun" in the
-#: summary). Deterministic tests (lockstep, parameters, files) get no rerun.
+#: For tests with a bar in real time (a tip peak over a window, a pace, what a logger
+#: behind a running plant had flushed when it was killed, a loop closed again within a
+#: timeout): a VM stall of the wrong tens of milliseconds can break one with nothing wrong
+#: in the code (seen: a controller stall near 2.2 s put a restarted run at 0.49 mm). One
+#: rerun, with fresh nodes, domain and probe; pytest reports it (R in the progress line,
+#: "rerun" in the summary). Deterministic tests (lockstep, parameters, files) get no rerun.
 realtime_bar = pytest.mark.flaky(reruns=1, reruns_delay=2)
 
 

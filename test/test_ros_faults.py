@@ -219,6 +219,7 @@ def rclpy_duration(seconds: float):
     return Duration(nanoseconds=int(seconds * 1e9))
 
 
+@realtime_bar
 def test_messages_of_the_wrong_type_crash_no_node(supervisor, probe, tmp_path):
     from geometry_msgs.msg import PointStamped
     from std_msgs.msg import Float64, String
@@ -248,8 +249,13 @@ def test_messages_of_the_wrong_type_crash_no_node(supervisor, probe, tmp_path):
     assert all(p.running() for p in supervisor.procs.values()), node_logs(supervisor)
     assert all(math.isfinite(m.point.z) and abs(m.point.z) < 0.02 for _, m in tips)
     assert all(abs(m.data) <= 200.0 for _, m in u)
-    plant = status_where(probe, diag, 'plant', lambda v: True, 10.0)
-    assert plant is not None and values(plant)['watchdog'] == 'ok'
+    # The loop is closed again after the garbage: a status from after it says so. (Not the
+    # newest status alone: a VM stall of the controller > 20 ms trips the watchdog for a
+    # moment, as it should, and CI once caught one in the single status it read.)
+    t_clean = time.monotonic()
+    plant = status_where(probe, diag, 'plant', lambda v: v['watchdog'] == 'ok' and
+                         v['state_finite'] == 'True', 15.0, after=t_clean)
+    assert plant is not None, node_logs(supervisor, diag)
 
 
 # ---------------------------------------------------------------------------- 4. parameters
@@ -323,6 +329,7 @@ def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(sup
 
 # ---------------------------------------------------------------------------- 5. logger
 
+@realtime_bar
 def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_the_bag(
         supervisor, probe, tmp_path):
     from geometry_msgs.msg import PointStamped

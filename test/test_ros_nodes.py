@@ -57,7 +57,9 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
     from std_msgs.msg import Float64, Float64MultiArray
-    supervisor.start('plant', dict(ALONE, publish_state=True))
+    # A long watchdog window: this test is about clamping, and a stall of the test process
+    # > 20 ms between its commands would otherwise put 0 V in the statuses it reads.
+    supervisor.start('plant', dict(ALONE, publish_state=True, watchdog_periods=400.0))
     diag = probe.diagnostics()
     states = probe.subscribe('state', Float64MultiArray)
     cmd = probe.publisher('actuator_voltage', Float64)
