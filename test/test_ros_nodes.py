@@ -53,6 +53,44 @@ def test_controller_answers_a_sensor_sample(supervisor, probe):
     assert probe.spin_until(lambda: len(sliding) >= 4, 10.0)  # one s per valid sample
 
 
+def test_a_realtime_controller_answers_the_first_sample_of_a_restarted_run(supervisor, probe):
+    """The plant publishes each sample before its /clock. At a restart the new run's t = 0
+    sample therefore arrives before the /clock that shows the restart, and the controller
+    must answer it after its reset, as it answered t = 0 of the first run (it used to drop
+    it, and the restarted run's first command came one period late)."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+
+    from smart_beam.interfaces import time_from_seconds
+    supervisor.start('controller', {'mode': 'realtime', 'feedback': 'observer'})
+    diag = probe.diagnostics()
+    y = probe.publisher('sensor_voltage', Float64)
+    clock = probe.publisher('/clock', Clock)
+    answers = probe.subscribe('actuator_voltage', Float64)
+    assert probe.spin_until(lambda: y.get_subscription_count() >= 1 and
+                            clock.get_subscription_count() >= 1 and
+                            len(probe.node.get_publishers_info_by_topic(
+                                '/smart_beam/actuator_voltage')) >= 1, 60.0), \
+        node_logs(supervisor)
+    probe.spin_for(0.5)
+
+    def sample_then_clock(value, t_s):
+        n = len(answers)
+        y.publish(Float64(data=value))
+        probe.spin_for(0.2)  # the sample is in before its clock, as from the plant
+        sec, nanosec = time_from_seconds(t_s)
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = sec, nanosec
+        clock.publish(msg)
+        assert probe.spin_until(lambda: len(answers) > n, 10.0), (t_s, node_logs(supervisor))
+        return answers[-1][1].data
+    first = sample_then_clock(1.5, 0.0)
+    sample_then_clock(0.7, 0.0025)
+    again = sample_then_clock(1.5, 0.0)  # the plant restarted
+    assert again == first, 'the reset observer answers the same first sample alike'
+    assert status_where(probe, diag, 'controller', lambda v: int(v['restarts']) == 1, 10.0)
+
+
 def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supervisor, probe):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters

@@ -107,6 +107,7 @@ class ControllerNode(Node):
 
         self.last_k = None          # index of the last control instant updated at
         self.last_clock_ns = None   # newest /clock received, sim ns
+        self.sample_since_clock = False  # a sample came after the newest /clock
         # The sim-time "timer" is /clock itself, on a subscription of our own: each
         # message that reaches a new control instant triggers one update (realtime), and
         # one that goes back means the plant restarted (both modes). Not an rclpy timer on
@@ -127,6 +128,7 @@ class ControllerNode(Node):
         self.last_sample_wall = time.monotonic()
         self.latest = value
         self.fresh = True
+        self.sample_since_clock = True
         return True
 
     def _on_sensor(self, msg: Float64) -> None:
@@ -160,6 +162,7 @@ class ControllerNode(Node):
         if self.last_clock_ns is not None and t_ns < self.last_clock_ns:
             self._on_restart()
         self.last_clock_ns = t_ns
+        self.sample_since_clock = False
         if self.lockstep:
             return  # every sample is answered as it comes
         k = int(math.floor(t_ns * 1e-9 / self.period + 1e-6))
@@ -193,7 +196,12 @@ class ControllerNode(Node):
         """Sim time went back: the plant restarted, so start the observer afresh."""
         self.restarts += 1
         self.ctrl.reset()
-        self.latest = None
+        # In realtime the plant publishes a sample before its /clock, so a sample that came
+        # after the old run's last /clock is the new run's t = 0 one: keep it, and answer it
+        # at this clock as the first run's t = 0 was. (In lockstep the plant sends /clock
+        # first, so nothing of the new run has come yet.)
+        if not self.sample_since_clock:
+            self.latest = None
         self.last_k = None
         self.get_logger().warn('sim time jumped back (plant restart): controller reset')
 
