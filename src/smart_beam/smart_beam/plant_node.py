@@ -513,7 +513,7 @@ class PlantNode(Node):
             'step_rate_hz': self.step_meter.roll(),
             'tick_rate_hz': self.ticks.roll(),
             'overruns': self.pacer.overruns,
-            'max_lag_s': self.pacer.max_backlog_s,
+            'max_backlog_s': self.pacer.max_backlog_s,
             'slips': self.pacer.slips,
             'slipped_s': self.pacer.slipped_s,
             'commands': self.commands.total,
