@@ -220,6 +220,38 @@ def rclpy_duration(seconds: float):
 
 
 @realtime_bar
+@pytest.mark.parametrize('catch_up', ['answered', 'held'])
+def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
+        supervisor, probe, catch_up):
+    """SIGSTOP the plant for 0.3 s (a VM stall, 120 control periods): with ``answered`` the
+    controller answers every period of the backlog, with ``held`` the backlog runs on the
+    last command; either way sim time catches up with wall time."""
+    supervisor.start('controller')
+    plant = supervisor.start('plant', {'wait_for_logger': False, 'catch_up': catch_up})
+    diag = probe.diagnostics()
+    before = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.0, 60.0)
+    assert before is not None, node_logs(supervisor)
+    v0 = values(before)
+    os.kill(plant.pid, signal.SIGSTOP)
+    time.sleep(0.3)
+    os.kill(plant.pid, signal.SIGCONT)
+    resumed = time.monotonic()
+    after = status_where(probe, diag, 'plant', lambda v: True, 10.0, after=resumed + 1.0)
+    assert after is not None, node_logs(supervisor, diag)
+    v1 = values(after)
+    answered = int(v1['caught_up_answered']) - int(v0['caught_up_answered'])
+    held = int(v1['caught_up_held']) - int(v0['caught_up_held'])
+    assert answered + held >= 100, (answered, held, v1)  # 0.3 s = 120 periods behind
+    if catch_up == 'answered':
+        assert held <= 0.1 * answered, (answered, held, v1)
+    else:
+        assert answered == 0, (answered, held, v1)
+    assert abs(float(v1['drift_s'])) < 0.02, v1  # caught up: within 8 periods of the wall
+    print(f'{catch_up}: answered {answered}, held {held}, drift {v1["drift_s"]} s, '
+          f'max backlog {v1["max_backlog_s"]} s')
+
+
+@realtime_bar
 def test_messages_of_the_wrong_type_crash_no_node(supervisor, probe, tmp_path):
     from geometry_msgs.msg import PointStamped
     from std_msgs.msg import Float64, String

@@ -72,6 +72,14 @@ PARAMS = [
     ParamSpec('max_catch_up', 0.1, 'realtime mode: most sim time one tick advances, s; a '
               'longer backlog (after a stall) is worked off over several ticks, with '
               'commands and diagnostics served in between', in_range(1e-4, 10.0)),
+    ParamSpec('catch_up', 'answered', 'realtime mode, after a stall of the plant: answered '
+              '(one control period per command, so the controller answers every sample of '
+              'the backlog, as a rig whose controller did not share the stall) or held (the '
+              'backlog runs on the last command, in max_catch_up chunks)',
+              one_of('answered', 'held')),
+    ParamSpec('catch_up_wait', 0.0025, 'realtime mode, answered catch-up: wall time to '
+              'wait for the answer to a sample before the next period goes on without it, s',
+              in_range(1e-5, 1.0)),
     ParamSpec('max_lag', 1.0, 'realtime mode: a backlog of more sim time than this (the '
               'machine cannot keep real time) is given up, and counted as a slip of sim '
               'time behind wall time, s', in_range(0.01, 3600.0)),
@@ -196,6 +204,9 @@ class PlantNode(Node):
         self.sample_wall = None
         self.answered = True
         self.missed_commands = 0
+        self.catching_up = False     # answered catch-up waits for the answer to a sample
+        self.caught_up_answered = 0  # backlog periods advanced on an answer
+        self.caught_up_held = 0      # backlog periods advanced on the last command
         self.latency = diag.LatencyHistogram()
         self.work = diag.LatencyHistogram()  # wall time of one tick / one lockstep period
 
@@ -349,6 +360,9 @@ class PlantNode(Node):
             if not self.answered and self.sample_wall is not None:
                 self.latency.add(time.monotonic() - self.sample_wall)
                 self.answered = True
+            if self.catching_up:
+                self.catching_up = False
+                self._realtime_tick()  # the next period of the backlog, at once
         if self.lockstep and self.waiting:
             self.waiting = False
             t0 = time.perf_counter()
@@ -410,6 +424,10 @@ class PlantNode(Node):
                 f'({self.pacer.slips} slips)')
         if due <= 0:
             return
+        if due > 1:
+            due = self._catch_up_periods(due, now)
+            if due == 0:
+                return
         t0 = time.perf_counter()
         for _ in range(due):
             for _ in range(self.n_sub):
@@ -426,6 +444,34 @@ class PlantNode(Node):
         self.max_abs_drift_s = max(self.max_abs_drift_s, abs(self.drift_s))
         if self.n_periods and self.steps >= self.n_periods * self.n_sub:
             self._finish()
+
+    def _catch_up_periods(self, due: int, now: float) -> int:
+        """Return how many of ``due`` backlog periods to advance now (0 = wait).
+
+        After a stall of the plant (of the VM) the backlog runs one period per answer
+        (``catch_up: answered``): sample, command, next period, as fast as the round trip
+        (2.5-3.4 periods per period of wall time here), so that the controller sees every
+        sample and the beam gets every command, as on a rig whose controller did not share
+        the stall. Run on the last command instead (``held``), a VM stall of 160 ms once
+        left the beam 65 periods without control and put a 3 s run at 0.79 mm. An answer
+        that does not come within ``catch_up_wait`` lets the period go on without it, and a
+        tripped watchdog (no controller) or an open loop falls back to held chunks.
+        """
+        answered = (self.p['catch_up'] == 'answered' and self.p['wait_for_controller']
+                    and not self.watchdog_tripped)
+        if not answered:
+            self.caught_up_held += due - 1
+            return due
+        if not self.answered and self.sample_wall is not None and \
+                now - self.sample_wall < self.p['catch_up_wait']:
+            self.catching_up = True  # _on_command resumes when the answer comes
+            return 0
+        if self.answered:
+            self.caught_up_answered += 1
+        else:
+            self.caught_up_held += 1
+        self.catching_up = True
+        return 1
 
     def _advance_period(self) -> None:
         """Lockstep: advance one control period in sub-steps, then publish the next sample.
@@ -521,6 +567,8 @@ class PlantNode(Node):
             'commands_clamped': self.clamped,
             'commands_rejected': self.rejected,
             'missed_commands': self.missed_commands,
+            'caught_up_answered': self.caught_up_answered,
+            'caught_up_held': self.caught_up_held,
             'lockstep_timeouts': self.lockstep_timeouts,
             'applied_voltage_V': self.u,
             'voltage_limit_V': self.voltage_limit,
