@@ -456,8 +456,10 @@ def table(rt: dict, ls: dict, ls_coarse: Optional[dict] = None,
         ('drift from the log (receive-time envelope)', f"{rt['log_drift_s'] * 1e3:.2f} ms",
          f"over {rt['log_elapsed_s']:.1f} s"),
         ('plant ticks caught up (overruns)', f"{p['overruns']}",
-         f"max backlog {float(p['max_backlog_s']) * 1e3:.1f} ms; slips (backlog given up) "
-         f"{p.get('slips', '0')}, {float(p.get('slipped_s', 0.0)) * 1e3:.1f} ms"),
+         f"max backlog {float(p['max_backlog_s']) * 1e3:.1f} ms; backlog periods answered "
+         f"{p.get('caught_up_answered', '-')}, held {p.get('caught_up_held', '-')}; slips "
+         f"(backlog given up) {p.get('slips', '0')}, "
+         f"{float(p.get('slipped_s', 0.0)) * 1e3:.1f} ms"),
         ('CPU per node (% of one core)', f"plant {cpu['plant']:.0f}, controller "
                                          f"{cpu['controller']:.0f}, logger {cpu['logger']:.0f}",
          '2-core VM'),

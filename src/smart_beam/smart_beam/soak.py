@@ -33,7 +33,8 @@ from typing import Dict, List, Optional
 NODES = ('plant', 'controller', 'logger')
 # Keys of the plant's status kept with every sample (see PlantNode._collect).
 PLANT_KEYS = ('sim_time_s', 'wall_elapsed_s', 'drift_s', 'max_abs_drift_s', 'overruns',
-              'max_backlog_s', 'slips', 'slipped_s', 'missed_commands', 'latency_p50_ms',
+              'max_backlog_s', 'caught_up_answered', 'caught_up_held', 'slips', 'slipped_s',
+              'missed_commands', 'latency_p50_ms',
               'latency_p99_ms', 'latency_max_ms', 'watchdog_trips')
 
 
@@ -239,7 +240,9 @@ def table(res: dict) -> str:
         ('drift of the logged tip series', f"{log.get('log_drift_s', math.nan) * 1e3:+.2f} ms",
          f"over {log.get('log_elapsed_s', math.nan):.0f} s; per minute (ms): {trend}"),
         ('plant ticks caught up (overruns)', f"{p.get('overruns')}",
-         f"max backlog {_float(p.get('max_backlog_s')) * 1e3:.1f} ms; slips (backlog given up) "
+         f"max backlog {_float(p.get('max_backlog_s')) * 1e3:.1f} ms; backlog periods "
+         f"answered {_float(p.get('caught_up_answered')):.0f}, held "
+         f"{_float(p.get('caught_up_held')):.0f}; slips (backlog given up) "
          f"{_float(p.get('slips')):.0f}, {_float(p.get('slipped_s')) * 1e3:.1f} ms"),
         ('periods without a fresh command (plant)', f"{p.get('missed_commands')}",
          f"{100.0 * _float(p.get('missed_commands')) / (res['duration_s'] / 0.0025):.2f} % "
