@@ -251,3 +251,34 @@ def test_realtime_pacer_catches_up_in_chunks_and_reports_a_hopeless_backlog_as_a
     # A run of n periods never goes past them.
     short = RealtimePacer(period, 1.0, 0.1, 10.0, n_periods=3)
     assert short.due(5.0, 0) == 3
+
+
+def test_pacer_counts_one_overrun_per_backlog_and_reports_the_whole_backlog():
+    from smart_beam.pacing import RealtimePacer
+    pacer = RealtimePacer(0.0025, 1.0, max_catch_up_s=0.1, max_lag_s=1.0)
+    assert pacer.due(0.3 + 0.0049, 0) == 40        # chunk limit: 40 periods of 0.1 s
+    assert pacer.backlog == 121 and pacer.overruns == 1
+    assert pacer.due(0.3 + 0.0049, 1, new_backlog=False) == 40
+    assert pacer.backlog == 120 and pacer.overruns == 1  # the same backlog, asked again
+
+
+def test_answered_catch_up_advances_one_period_per_answer_and_falls_back_to_held():
+    from smart_beam.pacing import AnsweredCatchUp
+    c = AnsweredCatchUp(wait_s=0.002)
+    # A backlog of 120 periods, loop closed: one period per answer, a wait between.
+    assert c.periods(40, 120, closed=True, answered=True, waited_s=0.0) == 1
+    assert c.in_backlog() and c.answered == 1
+    assert c.periods(40, 119, closed=True, answered=False, waited_s=0.0005) == 0  # wait
+    assert c.periods(40, 119, closed=True, answered=True, waited_s=0.0006) == 1
+    # An answer later than wait_s: the rest of this chunk runs held, the backlog ends.
+    assert c.periods(40, 118, closed=True, answered=False, waited_s=0.002) == 40
+    assert c.held == 39 and not c.in_backlog()
+    # A backlog that grows (answers slower than the wall clock): held, never further behind.
+    c = AnsweredCatchUp(wait_s=0.002)
+    assert c.periods(5, 5, closed=True, answered=True, waited_s=0.0) == 1
+    assert c.periods(5, 6, closed=True, answered=True, waited_s=0.0) == 5
+    assert (c.answered, c.held, c.in_backlog()) == (1, 4, False)
+    # No closed loop (open loop, no command yet, watchdog tripped): held at once.
+    c = AnsweredCatchUp(wait_s=0.002)
+    assert c.periods(3, 3, closed=False, answered=True, waited_s=0.0) == 3
+    assert (c.answered, c.held) == (0, 2)

@@ -49,12 +49,13 @@ class RealtimePacer:
         self.slipped_s = 0.0      # sim time given up in slips, s
         self.overruns = 0         # ticks that found more than one period due
         self.max_backlog_s = 0.0  # largest backlog caught up (not slipped), s
+        self.backlog = 0          # periods due at the last call, before the chunk limit
 
     def paced_sim_time(self, wall_s: float) -> float:
         """Sim time the wall clock calls for, s, after ``wall_s`` s since the start."""
         return wall_s * self.rtf - self.slipped_s
 
-    def due(self, wall_s: float, periods_done: int) -> int:
+    def due(self, wall_s: float, periods_done: int, new_backlog: bool = True) -> int:
         """Return the periods to advance now, ``wall_s`` wall seconds after the start.
 
         Parameters
@@ -63,11 +64,15 @@ class RealtimePacer:
             Wall time since the run started, s.
         periods_done : int
             Control periods the plant has advanced so far.
+        new_backlog : bool
+            False while a backlog found earlier is still being worked off (the plant's
+            answered catch-up asks once per period): it is not counted as another overrun.
         """
         k_due = int(math.floor(self.paced_sim_time(wall_s) / self.period - 0.5))
         if self.n_periods:
             k_due = min(k_due, self.n_periods)
         due = k_due - periods_done
+        self.backlog = max(due, 0)
         if due <= 0:
             return 0
         backlog_s = (due - 1) * self.period
@@ -76,10 +81,71 @@ class RealtimePacer:
             self.slipped_s += backlog_s
             return 1
         if due > 1:
-            self.overruns += 1
+            self.overruns += new_backlog
             self.max_backlog_s = max(self.max_backlog_s, backlog_s)
         return min(due, self.max_chunk)
 
     def drift_s(self, sim_t: float, wall_s: float) -> float:
         """Deviation of ``sim_t`` from the nominal one-period lag behind the paced clock, s."""
         return sim_t + self.period - self.paced_sim_time(wall_s)
+
+
+class AnsweredCatchUp:
+    """Decide how a backlog of control periods is caught up: one period per answer, or held.
+
+    After a stall of the plant (of the VM) the backlog runs one period per answer: sample,
+    command, next period, as fast as the round trip, so that the controller sees every
+    sample and the beam gets every command, as on a rig whose controller did not share the
+    stall. The rest of the backlog runs *held*, on the last command, in the chunk the pacer
+    allows, when the loop is not closed (open loop, no command yet, tripped watchdog), when
+    an answer is later than ``wait_s``, or when the backlog has grown since it was found
+    (answers slower than the wall clock). So a catch-up never falls further behind than a
+    held one would.
+
+    Parameters
+    ----------
+    wait_s : float
+        Wall time to wait for the answer to a sample, s.
+    """
+
+    def __init__(self, wait_s: float) -> None:
+        self.wait_s = float(wait_s)
+        self.found = 0     # periods behind when the current backlog was found; 0 = none
+        self.answered = 0  # backlog periods advanced on an answer
+        self.held = 0      # backlog periods advanced on the last command
+
+    def in_backlog(self) -> bool:
+        """True while a backlog found earlier is being worked off."""
+        return self.found > 0
+
+    def end(self) -> None:
+        """No backlog (at most one period due): the next one starts afresh."""
+        self.found = 0
+
+    def periods(self, due: int, backlog: int, closed: bool, answered: bool,
+                waited_s: float) -> int:
+        """Return the periods to advance now; 0 = wait for the answer to the last sample.
+
+        Parameters
+        ----------
+        due : int
+            Periods the pacer allows now (> 1: a backlog, possibly cut to a chunk).
+        backlog : int
+            Periods due in all, before the chunk limit.
+        closed : bool
+            A controller answers (answered mode, closed loop, commands coming).
+        answered : bool
+            The last sample published has been answered.
+        waited_s : float
+            Wall time since the last sample was published, s.
+        """
+        if not self.found:
+            self.found = backlog
+        if not closed or (not answered and waited_s >= self.wait_s) or backlog > self.found:
+            self.held += due - 1
+            self.found = 0
+            return due
+        if not answered:
+            return 0
+        self.answered += 1
+        return 1

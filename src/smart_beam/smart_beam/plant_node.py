@@ -47,7 +47,7 @@ from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, CONTROLLER_NODE, LOGGER_NODE,
                          NAMESPACE, PLANT_NODE, SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT,
                          clock_qos, data_qos, time_from_seconds)
-from .pacing import RealtimePacer
+from .pacing import AnsweredCatchUp, RealtimePacer
 from .params import (ParameterError, ParamSpec, declare_all, existing_file_or_empty, in_range,
                      install_runtime_validation, non_negative, one_of, positive,
                      resolve_config_path)
@@ -77,8 +77,9 @@ PARAMS = [
               'the backlog, as a rig whose controller did not share the stall) or held (the '
               'backlog runs on the last command, in max_catch_up chunks)',
               one_of('answered', 'held')),
-    ParamSpec('catch_up_wait', 0.0025, 'realtime mode, answered catch-up: wall time to '
-              'wait for the answer to a sample before the next period goes on without it, s',
+    ParamSpec('catch_up_wait', 0.002, 'realtime mode, answered catch-up: wall time to wait '
+              'for the answer to a sample; a later one lets the rest of the backlog run on '
+              'the last command, s',
               in_range(1e-5, 1.0)),
     ParamSpec('max_lag', 1.0, 'realtime mode: a backlog of more sim time than this (the '
               'machine cannot keep real time) is given up, and counted as a slip of sim '
@@ -204,9 +205,8 @@ class PlantNode(Node):
         self.sample_wall = None
         self.answered = True
         self.missed_commands = 0
-        self.catching_up = False     # answered catch-up waits for the answer to a sample
-        self.caught_up_answered = 0  # backlog periods advanced on an answer
-        self.caught_up_held = 0      # backlog periods advanced on the last command
+        self.catch_up = AnsweredCatchUp(p['catch_up_wait'])
+        self.catching_up = False     # the answer to the last sample asks for the next period
         self.latency = diag.LatencyHistogram()
         self.work = diag.LatencyHistogram()  # wall time of one tick / one lockstep period
 
@@ -362,7 +362,7 @@ class PlantNode(Node):
                 self.answered = True
             if self.catching_up:
                 self.catching_up = False
-                self._realtime_tick()  # the next period of the backlog, at once
+                self._realtime_tick(from_timer=False)  # the next period of the backlog, now
         if self.lockstep and self.waiting:
             self.waiting = False
             t0 = time.perf_counter()
@@ -399,35 +399,38 @@ class PlantNode(Node):
         self.steps += 1
         self.step_meter.tick()
 
-    def _realtime_tick(self) -> None:
+    def _realtime_tick(self, from_timer: bool = True) -> None:
         """Advance the whole control periods that wall time has made due.
 
         :class:`smart_beam.pacing.RealtimePacer` decides how many: one period behind the
-        wall clock, stalls caught up in chunks, a hopeless backlog given up as a slip.
-        Each period ends by publishing its control-instant sample.
+        wall clock, stalls caught up (see :meth:`_catch_up_periods`), a hopeless backlog
+        given up as a slip. Each period ends by publishing its control-instant sample.
+        Called by the tick timer, and by a command that answers a period of a backlog.
         """
         if self.finished:
             return
-        self.ticks.tick()
+        if from_timer:
+            self.ticks.tick()
         rtf = self.p['real_time_factor']
         now = time.monotonic()
         if self.prev_tick_wall is not None and (now - self.prev_tick_wall) * rtf > self.watchdog_s:
             self.plant_resumed_wall = now  # the plant was out longer than the watchdog window
         self.prev_tick_wall = now
         slips = self.pacer.slips
-        due = self.pacer.due(now - self.wall_start, self.steps // self.n_sub)
+        due = self.pacer.due(now - self.wall_start, self.steps // self.n_sub,
+                             new_backlog=not self.catch_up.in_backlog())
         if self.pacer.slips > slips:
             self.plant_resumed_wall = now  # the controller could not answer either
             self.get_logger().warn(
                 f'more than max_lag = {self.p["max_lag"]} s behind wall time: this machine '
                 f'cannot keep real time; sim time now {self.pacer.slipped_s:.3f} s behind '
                 f'({self.pacer.slips} slips)')
+        if due <= 1:
+            self.catch_up.end()
+        else:
+            due = self._catch_up_periods(due, now)
         if due <= 0:
             return
-        if due > 1:
-            due = self._catch_up_periods(due, now)
-            if due == 0:
-                return
         t0 = time.perf_counter()
         for _ in range(due):
             for _ in range(self.n_sub):
@@ -446,32 +449,20 @@ class PlantNode(Node):
             self._finish()
 
     def _catch_up_periods(self, due: int, now: float) -> int:
-        """Return how many of ``due`` backlog periods to advance now (0 = wait).
+        """Return how many of ``due`` backlog periods to advance now (0 = wait for an answer).
 
-        After a stall of the plant (of the VM) the backlog runs one period per answer
-        (``catch_up: answered``): sample, command, next period, as fast as the round trip
-        (2.5-3.4 periods per period of wall time here), so that the controller sees every
-        sample and the beam gets every command, as on a rig whose controller did not share
-        the stall. Run on the last command instead (``held``), a VM stall of 160 ms once
-        left the beam 65 periods without control and put a 3 s run at 0.79 mm. An answer
-        that does not come within ``catch_up_wait`` lets the period go on without it, and a
-        tripped watchdog (no controller) or an open loop falls back to held chunks.
+        :class:`smart_beam.pacing.AnsweredCatchUp` decides: one period per answer, so the
+        controller answers every sample of the backlog (held instead, a VM stall of 160 ms
+        once left the beam 65 periods without control and put a 3 s run at 0.79 mm), or the
+        rest held. Float64 commands name no sample: any valid command counts as the answer
+        (a second publisher would pace the catch-up).
         """
-        answered = (self.p['catch_up'] == 'answered' and self.p['wait_for_controller']
-                    and not self.watchdog_tripped)
-        if not answered:
-            self.caught_up_held += due - 1
-            return due
-        if not self.answered and self.sample_wall is not None and \
-                now - self.sample_wall < self.p['catch_up_wait']:
-            self.catching_up = True  # _on_command resumes when the answer comes
-            return 0
-        if self.answered:
-            self.caught_up_answered += 1
-        else:
-            self.caught_up_held += 1
-        self.catching_up = True
-        return 1
+        closed = (self.p['catch_up'] == 'answered' and self.p['wait_for_controller']
+                  and self.last_cmd_sim_t is not None and not self.watchdog_tripped)
+        waited = (now - self.sample_wall) if self.sample_wall is not None else math.inf
+        n = self.catch_up.periods(due, self.pacer.backlog, closed, self.answered, waited)
+        self.catching_up = n <= 1 and self.catch_up.in_backlog()
+        return n
 
     def _advance_period(self) -> None:
         """Lockstep: advance one control period in sub-steps, then publish the next sample.
@@ -567,8 +558,8 @@ class PlantNode(Node):
             'commands_clamped': self.clamped,
             'commands_rejected': self.rejected,
             'missed_commands': self.missed_commands,
-            'caught_up_answered': self.caught_up_answered,
-            'caught_up_held': self.caught_up_held,
+            'caught_up_answered': self.catch_up.answered,
+            'caught_up_held': self.catch_up.held,
             'lockstep_timeouts': self.lockstep_timeouts,
             'applied_voltage_V': self.u,
             'voltage_limit_V': self.voltage_limit,
