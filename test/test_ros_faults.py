@@ -331,6 +331,8 @@ def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(sup
         ('plant', {'real_time_factor': 0.0}, "'real_time_factor'"),
         ('plant', {'sensor_noise_std': -0.1}, "'sensor_noise_std'"),
         ('plant', {'plant_stepp': 0.001}, "'plant_stepp'"),  # misspelt: not silently ignored
+        ('plant', {'catch_up': 'sometimes'}, "'catch_up'"),
+        ('plant', {'catch_up_wait': 0.0}, "'catch_up_wait'"),
         ('controller', {'feedback': 'telepathy'}, "'feedback'"),
         ('controller', {'controller_config': _broken_controller(tmp_path)}, 'period'),
         ('logger', {'flush_period': 5.0}, "'flush_period'"),
@@ -358,7 +360,7 @@ def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(sup
         assert errors[0].startswith(f'{node}: error: '), errors[0]
         assert 'Traceback' not in out, out
     other.stop_all()
-    assert len(procs) >= 15
+    assert len(procs) >= 17
 
 
 # ---------------------------------------------------------------------------- 5. logger
