@@ -249,8 +249,6 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
     else:
         assert answered == 0, (answered, held, v1)
     assert abs(float(v1['drift_s'])) < 0.02, v1  # caught up: within 8 periods of the wall
-    print(f'{catch_up}: answered {answered}, held {held}, drift {v1["drift_s"]} s, '
-          f'max backlog {v1["max_backlog_s"]} s')
 
 
 @realtime_bar

@@ -11,6 +11,8 @@ times:
 * A long backlog is worked off in chunks of at most ``max_catch_up_s`` of sim time per
   tick, so that the node's executor serves commands and diagnostics in between (one
   catch-up of 8 s once kept a starved plant deaf for 11 s).
+* :class:`AnsweredCatchUp` decides whether the periods of a backlog run one per answer of
+  the controller or held on the last command.
 * When the machine cannot keep real time at all and the backlog exceeds ``max_lag_s``,
   the backlog is given up: sim time *slips* behind wall time by it, and the slip is
   counted (``slips``, ``slipped_s``) rather than hidden. Without this a starved plant
@@ -47,7 +49,7 @@ class RealtimePacer:
         self.n_periods = int(n_periods)
         self.slips = 0
         self.slipped_s = 0.0      # sim time given up in slips, s
-        self.overruns = 0         # ticks that found more than one period due
+        self.overruns = 0         # backlogs found: more than one period due
         self.max_backlog_s = 0.0  # largest backlog caught up (not slipped), s
         self.backlog = 0          # periods due at the last call, before the chunk limit
 
@@ -81,7 +83,8 @@ class RealtimePacer:
             self.slipped_s += backlog_s
             return 1
         if due > 1:
-            self.overruns += new_backlog
+            if new_backlog:
+                self.overruns += 1
             self.max_backlog_s = max(self.max_backlog_s, backlog_s)
         return min(due, self.max_chunk)
 

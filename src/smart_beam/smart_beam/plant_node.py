@@ -16,8 +16,9 @@ realtime
     A steady-clock timer ticks every control period (``tick_period``) of wall time; each
     tick advances the whole control periods (in plant steps) that bring sim time to one
     period behind ``(wall - wall_start) * real_time_factor``, so a stall of the VM is
-    caught up instead of turning into drift (:mod:`smart_beam.pacing`: in chunks of
-    ``max_catch_up``; a backlog beyond ``max_lag`` is given up and reported as a slip).
+    caught up instead of turning into drift (:mod:`smart_beam.pacing`: one period per
+    answer of the controller, or held on the last command in chunks of ``max_catch_up``; a
+    backlog beyond ``max_lag`` is given up and reported as a slip).
     ``tip_displacement`` and ``sensor_voltage`` go out at every plant step, ``/clock`` at
     every control instant (2.5 ms of sim time).
 lockstep
@@ -206,7 +207,6 @@ class PlantNode(Node):
         self.answered = True
         self.missed_commands = 0
         self.catch_up = AnsweredCatchUp(p['catch_up_wait'])
-        self.catching_up = False     # the answer to the last sample asks for the next period
         self.latency = diag.LatencyHistogram()
         self.work = diag.LatencyHistogram()  # wall time of one tick / one lockstep period
 
@@ -360,8 +360,7 @@ class PlantNode(Node):
             if not self.answered and self.sample_wall is not None:
                 self.latency.add(time.monotonic() - self.sample_wall)
                 self.answered = True
-            if self.catching_up:
-                self.catching_up = False
+            if self.catch_up.in_backlog():
                 self._realtime_tick(from_timer=False)  # the next period of the backlog, now
         if self.lockstep and self.waiting:
             self.waiting = False
@@ -460,9 +459,7 @@ class PlantNode(Node):
         closed = (self.p['catch_up'] == 'answered' and self.p['wait_for_controller']
                   and self.last_cmd_sim_t is not None and not self.watchdog_tripped)
         waited = (now - self.sample_wall) if self.sample_wall is not None else math.inf
-        n = self.catch_up.periods(due, self.pacer.backlog, closed, self.answered, waited)
-        self.catching_up = n <= 1 and self.catch_up.in_backlog()
-        return n
+        return self.catch_up.periods(due, self.pacer.backlog, closed, self.answered, waited)
 
     def _advance_period(self) -> None:
         """Lockstep: advance one control period in sub-steps, then publish the next sample.
