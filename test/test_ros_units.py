@@ -8,7 +8,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from smart_beam import diagnostics, params, recorder  # noqa: E402
+from smart_beam import meters, params, recorder  # noqa: E402
 from smart_beam.supervisor import node_command, write_override_file  # noqa: E402
 
 
@@ -97,7 +97,7 @@ def test_every_node_parameter_has_a_unit_or_type_in_its_description():
 
 
 def test_latency_histogram_percentiles():
-    h = diagnostics.LatencyHistogram()
+    h = meters.LatencyHistogram()
     for i in range(1, 1001):
         h.add(i * 1e-5)  # 10 us .. 10 ms
     assert h.percentile(50) == pytest.approx(5e-3, abs=4e-5)
@@ -160,7 +160,7 @@ def test_recover_bag_keeps_every_flushed_message_of_a_killed_writer(tmp_path):
 
 
 def test_the_next_logger_moves_a_killed_run_aside_and_reports_it(tmp_path):
-    from smart_beam.logger_node import preserve_interrupted_run
+    from smart_beam.recorder import preserve_interrupted_run
     out = tmp_path / 'log'
     _killed_run(out, 6000, 100)  # 3 s of tips flushed, then the kill
     report = preserve_interrupted_run(out, 200.0)

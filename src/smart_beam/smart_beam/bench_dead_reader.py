@@ -25,8 +25,7 @@ import tempfile
 import time
 from typing import Dict, List
 
-from .interfaces import data_qos
-from .plant_node import PUBLISH_DEPTH
+from .interfaces import PLANT_PUBLISH_DEPTH as PUBLISH_DEPTH, data_qos
 from .supervisor import FASTDDS_PROFILE, allocate_domain_id, ros_env
 
 MODULE = 'smart_beam.bench_dead_reader'

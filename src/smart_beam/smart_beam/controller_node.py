@@ -32,29 +32,13 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, CONTROLLER_NODE, NAMESPACE, SENSOR_VOLTAGE,
-                         SLIDING_VARIABLE, STATE, clock_qos, data_qos)
-from .params import (ParamSpec, declare_all, existing_file_or_empty, install_runtime_validation,
-                     one_of, resolve_config_path)
+from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, CONTROLLER_NODE, CONTROLLER_SAMPLE_DEPTH,
+                         NAMESPACE, SENSOR_VOLTAGE, SLIDING_VARIABLE, STATE, ControllerStatus,
+                         clock_qos, data_qos)
+from .meters import LatencyHistogram, RateMeter
+from .node_config import CONTROLLER_PARAMS as PARAMS, load_node_config
+from .params import install_runtime_validation
 from .runner import run_node
-
-PARAMS = [
-    ParamSpec('beam_config', '', 'beam model file of smart_beam_core (YAML) the controller is '
-              "designed on (the nominal model); \"\" = the repository's config/beam.yaml",
-              existing_file_or_empty),
-    ParamSpec('controller_config', '', 'controller file of smart_beam_core (YAML): period '
-              '(s), voltage limit (V), gains; "" = config/controller.yaml',
-              existing_file_or_empty),
-    ParamSpec('feedback', '', 'observer (estimate from the sensor voltage, V) or state (the '
-              '24 states from the plant); "" = as in the controller file',
-              one_of('', 'observer', 'state')),
-    ParamSpec('mode', 'realtime', 'realtime (sim-time timer, zero-order hold) or lockstep '
-              '(one answer per sample)', one_of('realtime', 'lockstep')),
-]
-
-# Depth of the sample subscription: only the newest sample matters, so a short queue
-# spares a catch-up burst of stale samples after a stall.
-SAMPLE_DEPTH = 10
 
 
 class ControllerNode(Node):
@@ -63,30 +47,28 @@ class ControllerNode(Node):
     def __init__(self, context=None, cli_args=None) -> None:
         # /smart_beam unless remapped (-r __ns:=...), also under a bare `ros2 run`.
         super().__init__(CONTROLLER_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args)
-        from smart_beam_core.config import load_controller_config, load_model_config
         from smart_beam_core.controller import build_controller
         from smart_beam_core.model import build_beam_model
 
-        p = declare_all(self, PARAMS)
-        self.p = p
-        model_cfg = load_model_config(resolve_config_path(p['beam_config'], 'beam.yaml'))
-        cfg = load_controller_config(resolve_config_path(p['controller_config'], 'controller.yaml'))
-        if p['feedback']:
-            cfg = cfg.replace(feedback=p['feedback'])
+        config = load_node_config(self, PARAMS)
+        self.params = params = config.params
+        cfg = config.controller
+        if params['feedback']:
+            cfg = cfg.replace(feedback=params['feedback'])
         self.cfg = cfg
         self.feedback = cfg.feedback
         self.period = float(cfg.period)
         t0 = time.monotonic()
-        self.model = build_beam_model(model_cfg)
+        self.model = build_beam_model(config.beam)
         self.ctrl = build_controller(self.model, cfg)
         self.design_time_s = time.monotonic() - t0
-        self.lockstep = p['mode'] == 'lockstep'
+        self.lockstep = params['mode'] == 'lockstep'
         install_runtime_validation(self, PARAMS, lambda changed: None)
 
         out_qos = data_qos()
         self.pub_u = self.create_publisher(Float64, ACTUATOR_VOLTAGE, out_qos)
         self.pub_s = self.create_publisher(Float64, SLIDING_VARIABLE, out_qos)
-        in_qos = data_qos(SAMPLE_DEPTH)
+        in_qos = data_qos(CONTROLLER_SAMPLE_DEPTH)
         if self.feedback == 'state':
             self.sub = self.create_subscription(Float64MultiArray, STATE, self._on_state, in_qos)
         else:
@@ -94,15 +76,15 @@ class ControllerNode(Node):
 
         self.latest = None          # newest sample (float V, or state ndarray)
         self.fresh = False          # a sample arrived since the last update
-        self.samples = diag.RateMeter()
-        self.updates = diag.RateMeter()
+        self.samples = RateMeter()
+        self.updates = RateMeter()
         self.rejected_samples = 0
         self.saturated = 0
         self.deadline_misses = 0
         self.stale_updates = 0
         self.restarts = 0
         self.last_out = None
-        self.compute = diag.LatencyHistogram()
+        self.compute = LatencyHistogram()
         self.last_sample_wall = None
 
         self.last_k = None          # index of the last control instant updated at
@@ -119,7 +101,8 @@ class ControllerNode(Node):
         self.sub_clock = self.create_subscription(ClockMsg, CLOCK, self._on_clock, clock_qos())
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.get_logger().info(
-            f'{p["mode"]} controller ready: {self.feedback} feedback, period {self.period} s, '
+            f'{params["mode"]} controller ready: {self.feedback} feedback, '
+            f'period {self.period} s, '
             f'design {self.design_time_s:.3f} s')
 
     # ------------------------------------------------------------------ samples
@@ -215,28 +198,28 @@ class ControllerNode(Node):
             level, message = diag.OK, 'waiting for samples'
         else:
             level, message = diag.OK, 'running'
-        n = self.updates.total
+        n, K = self.updates.total, ControllerStatus
         return level, message, {
-            'mode': self.p['mode'],
-            'feedback': self.feedback,
-            'period_s': self.period,
-            'sim_time_s': self.get_clock().now().nanoseconds * 1e-9,
-            'samples': self.samples.total,
-            'sample_rate_hz': self.samples.roll(),
-            'updates': n,
-            'update_rate_hz': self.updates.roll(),
-            'deadline_misses': self.deadline_misses,
-            'stale_updates': self.stale_updates,
-            'rejected_samples': self.rejected_samples,
-            'saturated': self.saturated,
-            'saturation_fraction': self.saturated / n if n else 0.0,
-            'last_voltage_V': self.last_out.voltage if self.last_out is not None else 0.0,
-            'last_sliding_variable': (self.last_out.sliding_variable
+            K.MODE: self.params['mode'],
+            K.FEEDBACK: self.feedback,
+            K.PERIOD_S: self.period,
+            K.SIM_TIME_S: self.get_clock().now().nanoseconds * 1e-9,
+            K.SAMPLES: self.samples.total,
+            K.SAMPLE_RATE_HZ: self.samples.roll(),
+            K.UPDATES: n,
+            K.UPDATE_RATE_HZ: self.updates.roll(),
+            K.DEADLINE_MISSES: self.deadline_misses,
+            K.STALE_UPDATES: self.stale_updates,
+            K.REJECTED_SAMPLES: self.rejected_samples,
+            K.SATURATED: self.saturated,
+            K.SATURATION_FRACTION: self.saturated / n if n else 0.0,
+            K.LAST_VOLTAGE_V: self.last_out.voltage if self.last_out is not None else 0.0,
+            K.LAST_SLIDING_VARIABLE: (self.last_out.sliding_variable
                                       if self.last_out is not None else 0.0),
-            'compute_p50_ms': self.compute.percentile(50) * 1e3,
-            'compute_p99_ms': self.compute.percentile(99) * 1e3,
-            'restarts': self.restarts,
-            'design_time_s': self.design_time_s,
+            K.COMPUTE_P50_MS: self.compute.percentile(50) * 1e3,
+            K.COMPUTE_P99_MS: self.compute.percentile(99) * 1e3,
+            K.RESTARTS: self.restarts,
+            K.DESIGN_TIME_S: self.design_time_s,
         }
 
 

@@ -1,4 +1,4 @@
-"""Diagnostics helpers: rate meters, a latency histogram and the 1 Hz publisher.
+"""The 1 Hz diagnostics publisher of every node (the meters are in :mod:`smart_beam.meters`).
 
 Every node publishes one ``diagnostic_msgs/DiagnosticStatus`` named
 ``smart_beam/<node>`` on ``/diagnostics`` about once per wall-clock second, with its
@@ -6,9 +6,6 @@ achieved rates and counters as key/value pairs (numbers as strings, units in the
 """
 from __future__ import annotations
 
-import bisect
-import math
-import time
 from typing import Callable, Dict, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -20,65 +17,6 @@ OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
 HARDWARE_ID = 'smart_beam'
-
-
-class RateMeter:
-    """Count events and report the achieved rate over the last report interval (wall clock)."""
-
-    def __init__(self) -> None:
-        self.total = 0
-        self._window = 0
-        self._t0 = time.monotonic()
-        self.rate_hz = 0.0
-
-    def tick(self, n: int = 1) -> None:
-        """Record ``n`` events."""
-        self.total += n
-        self._window += n
-
-    def roll(self) -> float:
-        """Close the current window; return and remember its rate in Hz."""
-        now = time.monotonic()
-        dt = now - self._t0
-        self.rate_hz = self._window / dt if dt > 0 else 0.0
-        self._window = 0
-        self._t0 = now
-        return self.rate_hz
-
-
-class LatencyHistogram:
-    """Fixed-bin histogram of durations (s), so cumulative percentiles cost O(1) memory.
-
-    Bins are 20 us wide up to 20 ms, then geometric (5 % wide) up to 10 s.
-    """
-
-    def __init__(self) -> None:
-        edges = [i * 20e-6 for i in range(1001)]
-        while edges[-1] < 10.0:
-            edges.append(edges[-1] * 1.05)
-        self._edges = edges
-        self._counts = [0] * (len(edges) + 1)
-        self.count = 0
-        self.max_s = 0.0
-
-    def add(self, seconds: float) -> None:
-        """Record one duration in seconds."""
-        self._counts[bisect.bisect_right(self._edges, seconds)] += 1
-        self.count += 1
-        if seconds > self.max_s:
-            self.max_s = seconds
-
-    def percentile(self, q: float) -> float:
-        """Return the ``q``-th percentile (0-100) in seconds (upper bin edge), NaN if empty."""
-        if self.count == 0:
-            return math.nan
-        rank = q / 100.0 * self.count
-        seen = 0
-        for i, c in enumerate(self._counts):
-            seen += c
-            if seen >= rank and c:
-                return self._edges[min(i, len(self._edges) - 1)]
-        return self.max_s
 
 
 def fmt(value) -> str:
@@ -102,8 +40,8 @@ class DiagnosticsPublisher:
         The node; its (sim) clock stamps the array.
     collect : callable
         ``collect() -> (level, message, values)``; ``level`` is one of :data:`OK`,
-        :data:`WARN`, :data:`ERROR` (bytes, as in the message); ``values`` is a dict of key to number
-        or string. Called from the timer and by :meth:`publish_now`.
+        :data:`WARN`, :data:`ERROR` (bytes, as in the message); ``values`` is a dict of key
+        to number or string. Called from the timer and by :meth:`publish_now`.
     period_s : float
         Wall-clock period in s. A steady clock drives it so that diagnostics also flow
         before the first ``/clock`` message and when sim time stops.
@@ -121,9 +59,9 @@ class DiagnosticsPublisher:
     def publish_now(self) -> None:
         """Collect and publish one status now."""
         level, message, values = self._collect()
+        pairs = [KeyValue(key=k, value=fmt(v)) for k, v in values.items()]
         status = DiagnosticStatus(level=level, name=self._name, message=message,
-                                  hardware_id=HARDWARE_ID,
-                                  values=[KeyValue(key=k, value=fmt(v)) for k, v in values.items()])
+                                  hardware_id=HARDWARE_ID, values=pairs)
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._node.get_clock().now().to_msg()
         self._pub.publish(array)

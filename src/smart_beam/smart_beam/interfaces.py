@@ -1,11 +1,9 @@
-"""Topic names, QoS profiles and small message helpers shared by the nodes.
+"""What the nodes share with each other and with tools: names, queue depths, QoS, status keys.
 
 Topic names are relative so that ``-r __ns:=/smart_beam`` (the default namespace) and
 ordinary remapping work; ``/clock`` and ``/diagnostics`` are global as in any ROS system.
+Importing this module does not import rclpy (the QoS helpers do, when called).
 """
-import math
-
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 NAMESPACE = '/smart_beam'
 
@@ -27,9 +25,22 @@ CLAMP_FRAME = 'beam_clamp'
 # Depth 1 lost up to thousands of samples during this VM's stalls; a deep reliable
 # queue lets a subscriber that was descheduled for ~0.5 s catch up without loss.
 DATA_DEPTH = 1000
+# The plant's writers: acknowledgements come back about once per heartbeat period, so at
+# the lock-step rate (up to 10 k samples/s) a shallow history would overwrite samples not
+# yet acknowledged.
+PLANT_PUBLISH_DEPTH = 50_000
+# The plant's command reader: commands queued while the plant is busy or descheduled
+# (10 kHz for a 100 ms stall = 1000); every command of a flood is taken and counted.
+PLANT_COMMAND_DEPTH = 20_000
+# The controller's sample reader: only the newest sample matters, so a short queue spares
+# a catch-up burst of stale samples after a stall.
+CONTROLLER_SAMPLE_DEPTH = 10
+# The logger's readers: it may be descheduled for seconds (or lag behind a lock-step
+# run); the reader cache holds the backlog instead of dropping it.
+LOGGER_DEPTH = 200_000
 
 
-def data_qos(depth: int = DATA_DEPTH) -> QoSProfile:
+def data_qos(depth: int = DATA_DEPTH):
     """Return the reliable, volatile, keep-last QoS used on every data topic.
 
     Parameters
@@ -37,17 +48,18 @@ def data_qos(depth: int = DATA_DEPTH) -> QoSProfile:
     depth : int
         History depth in messages.
     """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def clock_qos() -> QoSProfile:
+def clock_qos():
     """Return the QoS of ``/clock``: reliable, so it also matches best-effort readers."""
     return data_qos(depth=100)
 
 
-def diagnostics_qos() -> QoSProfile:
+def diagnostics_qos():
     """Return the QoS of ``/diagnostics``."""
     return data_qos(depth=100)
 
@@ -67,6 +79,85 @@ def seconds_from_stamp(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def is_finite(value: float) -> bool:
-    """Return True when ``value`` is a finite real number."""
-    return math.isfinite(value)
+class PlantStatus:
+    """Keys of the plant's status on ``/diagnostics`` (values are strings; units in the keys)."""
+
+    MODE = 'mode'
+    STARTED = 'started'
+    FINISHED = 'finished'
+    SIM_TIME_S = 'sim_time_s'
+    WALL_ELAPSED_S = 'wall_elapsed_s'
+    SIM_PER_WALL = 'sim_per_wall'
+    DRIFT_S = 'drift_s'
+    MAX_ABS_DRIFT_S = 'max_abs_drift_s'
+    STEPS = 'steps'
+    STEP_RATE_HZ = 'step_rate_hz'
+    TICK_RATE_HZ = 'tick_rate_hz'
+    OVERRUNS = 'overruns'
+    MAX_BACKLOG_S = 'max_backlog_s'
+    SLIPS = 'slips'
+    SLIPPED_S = 'slipped_s'
+    COMMANDS = 'commands'
+    COMMAND_RATE_HZ = 'command_rate_hz'
+    COMMANDS_CLAMPED = 'commands_clamped'
+    COMMANDS_REJECTED = 'commands_rejected'
+    MISSED_COMMANDS = 'missed_commands'
+    CAUGHT_UP_ANSWERED = 'caught_up_answered'
+    CAUGHT_UP_HELD = 'caught_up_held'
+    LOCKSTEP_TIMEOUTS = 'lockstep_timeouts'
+    APPLIED_VOLTAGE_V = 'applied_voltage_V'
+    VOLTAGE_LIMIT_V = 'voltage_limit_V'
+    WATCHDOG = 'watchdog'
+    WATCHDOG_TRIPS = 'watchdog_trips'
+    LATENCY_P50_MS = 'latency_p50_ms'
+    LATENCY_P99_MS = 'latency_p99_ms'
+    LATENCY_MAX_MS = 'latency_max_ms'
+    LATENCY_SAMPLES = 'latency_samples'
+    WORK_P50_MS = 'work_p50_ms'
+    WORK_P99_MS = 'work_p99_ms'
+    TIP_M = 'tip_m'
+    STATE_FINITE = 'state_finite'
+
+
+class ControllerStatus:
+    """Keys of the controller's status on ``/diagnostics``."""
+
+    MODE = 'mode'
+    FEEDBACK = 'feedback'
+    PERIOD_S = 'period_s'
+    SIM_TIME_S = 'sim_time_s'
+    SAMPLES = 'samples'
+    SAMPLE_RATE_HZ = 'sample_rate_hz'
+    UPDATES = 'updates'
+    UPDATE_RATE_HZ = 'update_rate_hz'
+    DEADLINE_MISSES = 'deadline_misses'
+    STALE_UPDATES = 'stale_updates'
+    REJECTED_SAMPLES = 'rejected_samples'
+    SATURATED = 'saturated'
+    SATURATION_FRACTION = 'saturation_fraction'
+    LAST_VOLTAGE_V = 'last_voltage_V'
+    LAST_SLIDING_VARIABLE = 'last_sliding_variable'
+    COMPUTE_P50_MS = 'compute_p50_ms'
+    COMPUTE_P99_MS = 'compute_p99_ms'
+    RESTARTS = 'restarts'
+    DESIGN_TIME_S = 'design_time_s'
+
+
+class LoggerStatus:
+    """Keys of the logger's status on ``/diagnostics``."""
+
+    OUTPUT_DIR = 'output_dir'
+    SEGMENT = 'segment'
+    MESSAGES = 'messages'
+    MESSAGE_RATE_HZ = 'message_rate_hz'
+    TIP_SAMPLES = 'tip_samples'
+    LAST_TIP_STAMP_S = 'last_tip_stamp_s'
+    GAPS = 'gaps'
+    MISSING_SAMPLES = 'missing_samples'
+    FLUSHES = 'flushes'
+    CSV_ROWS = 'csv_rows'
+
+
+def status_keys(keys_class) -> tuple:
+    """Return every key a status class such as :class:`PlantStatus` names, in order."""
+    return tuple(v for k, v in vars(keys_class).items() if k.isupper())

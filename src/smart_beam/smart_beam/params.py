@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import pathlib
-from typing import Any, Callable, Dict, List, Optional, Sequence
+from typing import Any, Callable, Collection, Dict, Optional, Sequence
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
@@ -76,8 +76,11 @@ def validate(spec: ParamSpec, value: Any) -> Any:
     return value
 
 
-def declare_all(node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
+def declare_all(node, specs: Sequence[ParamSpec], known: Collection[str]) -> Dict[str, Any]:
     """Declare and validate ``specs`` on ``node``; return ``{name: value}``.
+
+    ``known`` holds every parameter name a smart_beam node takes (a shared ``/**`` section
+    of a parameter file may give any of them): any other given name is refused.
 
     Raises
     ------
@@ -92,7 +95,7 @@ def declare_all(node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
             dynamic_typing=True)
         param = node.declare_parameter(spec.name, spec.default, descriptor)
         values[spec.name] = validate(spec, param.value)
-    reject_unknown(node, specs)
+    reject_unknown(node, specs, known)
     return values
 
 
@@ -100,16 +103,7 @@ def declare_all(node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
 ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
-def known_parameter_names() -> set:
-    """Names declared by any smart_beam node (a shared ``/**`` section may give any of them)."""
-    from . import controller_node, logger_node, plant_node
-    names = set(ROS_PARAMETERS)
-    for module in (plant_node, controller_node, logger_node):
-        names.update(s.name for s in module.PARAMS)
-    return names
-
-
-def reject_unknown(node, specs: Sequence[ParamSpec]) -> None:
+def reject_unknown(node, specs: Sequence[ParamSpec], known: Collection[str]) -> None:
     """Raise ``ParameterError`` for a given parameter that no smart_beam node declares.
 
     rclpy ignores overrides of undeclared parameters, so a misspelt name in a parameter
@@ -117,7 +111,6 @@ def reject_unknown(node, specs: Sequence[ParamSpec]) -> None:
     """
     # rclpy keeps the overrides (files and -p) of a node only in this private dict.
     given = getattr(node, '_parameter_overrides', {})
-    known = known_parameter_names()
     for name in sorted(given):
         if name not in known and not name.startswith('qos_overrides.'):
             raise ParameterError(
@@ -207,8 +200,3 @@ def resolve_config_path(value: str, default_name: str) -> pathlib.Path:
     if path.is_absolute() or path.exists():
         return path
     return pathlib.Path(default_config_path(default_name)).parent / path
-
-
-def spec_names(specs: List[ParamSpec]) -> List[str]:
-    """Return the names of ``specs`` (for documentation and tests)."""
-    return [s.name for s in specs]

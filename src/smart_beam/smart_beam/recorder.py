@@ -1,8 +1,9 @@
-"""Writers for the logger: a long-format CSV and a rosbag2-style MCAP bag.
+"""The logger's files: a long-format CSV, a rosbag2-style MCAP bag, summaries and figures.
 
-Neither writer needs a running ROS graph: the bag writer takes messages already
-serialised to CDR (``rclpy.serialization.serialize_message``, implemented in C, far
-cheaper than encoding in Python), so this module is testable on its own.
+Nothing here needs ROS: the bag writer takes messages already serialised to CDR
+(``rclpy.serialization.serialize_message``, implemented in C, far cheaper than encoding in
+Python), so this module is testable on its own. A run's files are a :class:`Segment`;
+:func:`preserve_interrupted_run` recovers the files of a logger that was killed.
 
 CSV layout
     ``stamp_s,wall_s,topic,value``, one row per message; ``stamp_s`` is sim time (s),
@@ -18,13 +19,17 @@ Bag layout
 from __future__ import annotations
 
 import csv
+import json
 import os
 import pathlib
+import shutil
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import yaml
 from mcap.writer import CompressionType, Writer as McapWriter
+
+from .interfaces import ACTUATOR_VOLTAGE, SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT
 
 CSV_HEADER = ['stamp_s', 'wall_s', 'topic', 'value']
 
@@ -390,10 +395,215 @@ def recover_bag(directory) -> Dict[str, int]:
     return {'messages': len(messages), 'bytes_total': size, 'bytes_unread': unread}
 
 
+# ----------------------------------------------------------------------------- runs
+
+class Segment:
+    """The files of one run (one plant start): CSV, bag and gap counter.
+
+    Parameters
+    ----------
+    directory : pathlib.Path
+        Where ``log.csv``, ``bag/`` and ``summary.json`` go (created if missing).
+    topics : sequence of (str, str)
+        Topic names and their ROS types, registered in the bag.
+    plant_step_s : float
+        Expected sim time between tip samples, s (a longer step is a gap).
+    bag_split_s : float
+        Sim time per bag file, s; 0 = one file.
+    """
+
+    def __init__(self, directory: pathlib.Path, topics: Sequence[Tuple[str, str]],
+                 plant_step_s: float, bag_split_s: float = 0.0) -> None:
+        self.dir = directory
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.csv = CsvLog(self.dir / 'log.csv')
+        self.bag = BagWriter(self.dir / 'bag', split_duration_s=bag_split_s)
+        for topic, msg_type in topics:
+            self.bag.add_topic(topic, msg_type)
+        self.gaps = GapCounter(plant_step_s)
+        self.counts = {t: 0 for t, _ in topics}
+        self.first_tip_ns = None  # sim ns: 0 when the logger saw the run start
+        self.next_ns = {}         # per Float64 topic: stamp of its next message, sim ns
+        self.closed = False
+
+    def flush(self) -> None:
+        """Hand the buffered rows and messages to the OS."""
+        self.csv.flush()
+        self.bag.flush()
+
+    def close(self) -> None:
+        """Close the CSV and the bag; idempotent."""
+        if not self.closed:
+            self.csv.close()
+            self.bag.close()
+            self.closed = True
+
+    def close_and_summarize(self, voltage_limit_V: float, extra: Dict[str, object]) -> dict:
+        """Close the files and write ``summary.json``: :func:`summarize_log` plus ``extra``."""
+        self.close()
+        summary = summarize_log(self.dir, voltage_limit_V)
+        summary.update({
+            'gaps': self.gaps.gaps,
+            'missing_samples': self.gaps.missing,
+            'expected_step_s': self.gaps.step,
+            'bag_messages': self.bag.count,
+            'csv_rows': self.csv.rows,
+        })
+        summary.update(extra)
+        write_summary(self.dir / 'summary.json', summary)
+        return summary
+
+
+def summarize_log(directory, voltage_limit_V: float) -> dict:
+    """Summarise the CSV of a segment with :func:`smart_beam_core.experiment.summarize`.
+
+    Parameters
+    ----------
+    directory : path-like
+        Segment directory holding ``log.csv``.
+    voltage_limit_V : float
+        Actuator limit, V.
+
+    Returns
+    -------
+    dict
+        The core's summary keys plus per-topic sample counts (``samples``).
+    """
+    import numpy as np
+    from smart_beam_core.experiment import summarize
+
+    data = read_csv(pathlib.Path(directory) / 'log.csv')
+    empty = {'t': [], 'value': []}
+    tip = data.get(TIP_DISPLACEMENT, empty)
+    u = data.get(ACTUATOR_VOLTAGE, empty)
+    s = data.get(SLIDING_VARIABLE, empty)
+    t_tip = np.asarray(tip['t'], dtype=float)
+    out = {'samples': {k: len(v['t']) for k, v in data.items()}}
+    if t_tip.size:
+        t_u = np.asarray(u['t'], dtype=float)
+        u_v = np.asarray(u['value'], dtype=float)
+        if not t_u.size:  # open loop: the plant held 0 V throughout
+            t_u, u_v = t_tip, np.zeros_like(t_tip)
+        s_v = np.asarray(s['value'], dtype=float) if s['t'] else None
+        summary = summarize(t_tip, np.asarray(tip['value'], dtype=float), t_u, u_v, s_v,
+                            voltage_limit=voltage_limit_V)
+        out.update({k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
+                    for k, v in summary.items()})
+    return out
+
+
+def write_summary(path: pathlib.Path, summary: dict) -> None:
+    """Write a summary as sorted, indented JSON."""
+    path.write_text(json.dumps(summary, indent=2, sort_keys=True) + '\n')
+
+
+def _segment_dirs(directory: pathlib.Path):
+    """The run in ``directory``: itself, then ``segment_1``, ``segment_2``, ..."""
+    extra = [d for d in directory.glob('segment_*') if d.name[8:].isdigit()]
+    return [directory] + sorted(extra, key=lambda d: int(d.name[8:]))
+
+
+def preserve_interrupted_run(out: pathlib.Path, voltage_limit_V: float) -> Optional[dict]:
+    """Move a run whose logger was killed out of ``out`` and make its files readable.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The logger's output directory, possibly holding an earlier run.
+    voltage_limit_V : float
+        Actuator limit, V, for the recovered summary.
+
+    Returns
+    -------
+    dict or None
+        None when ``out`` holds no run or one that was closed cleanly (it is replaced:
+        its extra segment directories are removed so that runs never mix). Otherwise
+        ``directory`` (where the run now is), ``csv_rows`` and ``bag_messages`` (what was
+        recovered, over all its segments) and ``last_tip_stamp_s`` (sim time, s, of the
+        last tip sample kept; rows after the last flush before the kill are lost).
+    """
+    segs = [d for d in _segment_dirs(out) if (d / 'log.csv').exists()]
+    if not segs:
+        return None
+    if all((d / 'summary.json').exists() and bag_is_closed(d / 'bag') for d in segs):
+        for d in segs[1:]:
+            shutil.rmtree(d)
+        return None
+    n = 1
+    while (out / f'interrupted_{n}').exists():
+        n += 1
+    dest = out / f'interrupted_{n}'
+    dest.mkdir()
+    for d in segs[1:]:
+        shutil.move(str(d), str(dest / d.name))
+    for name in ('log.csv', 'bag', 'summary.json', 'tip.png', 'voltage.png', 'sliding.png'):
+        if (out / name).exists():
+            shutil.move(str(out / name), str(dest / name))
+    report = {'directory': str(dest), 'csv_rows': 0, 'bag_messages': 0,
+              'last_tip_stamp_s': None}
+    for d in _segment_dirs(dest):
+        if not (d / 'log.csv').exists():
+            continue
+        bag = None
+        if (d / 'bag').is_dir() and not bag_is_closed(d / 'bag'):
+            try:
+                bag = recover_bag(d / 'bag')
+            except (OSError, ValueError) as exc:
+                bag = {'error': str(exc), 'messages': 0}
+        summary_path = d / 'summary.json'
+        if summary_path.exists():
+            summary = json.loads(summary_path.read_text())
+        else:
+            summary = summarize_log(d, voltage_limit_V)
+            summary['csv_rows'] = sum(summary['samples'].values())
+            summary['recovered_after_kill'] = True
+        if bag is not None:
+            summary['bag_messages'] = bag['messages']
+            summary['bag_recovery'] = bag
+        write_summary(summary_path, summary)
+        report['csv_rows'] += int(summary.get('csv_rows', 0))
+        report['bag_messages'] += int(summary.get('bag_messages', 0))
+        tip = read_csv(d / 'log.csv').get(TIP_DISPLACEMENT)
+        if tip and tip['t']:
+            report['last_tip_stamp_s'] = tip['t'][-1]
+    return report
+
+
+def write_figures(directory) -> None:
+    """Write ``tip.png``, ``voltage.png`` and ``sliding.png`` of a segment's CSV."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    directory = pathlib.Path(directory)
+    data = read_csv(directory / 'log.csv')
+    panels = [
+        ('tip.png', [(TIP_DISPLACEMENT, 1e3, 'tip deflection')], 'tip deflection, mm'),
+        ('voltage.png', [(ACTUATOR_VOLTAGE, 1.0, 'actuator'), (SENSOR_VOLTAGE, 1.0, 'sensor')],
+         'voltage, V'),
+        ('sliding.png', [(SLIDING_VARIABLE, 1.0, 's')], 'sliding variable s'),
+    ]
+    for name, series, ylabel in panels:
+        fig, ax = plt.subplots(figsize=(7, 3.2), dpi=110)
+        for key, scale, label in series:
+            if key in data:
+                ax.plot(data[key]['t'], [v * scale for v in data[key]['value']], lw=0.7,
+                        label=label)
+        ax.set_xlabel('sim time, s')
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        if len(series) > 1:
+            ax.legend(loc='upper right')
+        fig.tight_layout()
+        fig.savefig(directory / name)
+        plt.close(fig)
+
+
 def wall_time() -> float:
     """Wall clock, s since the epoch (the CSV's ``wall_s``)."""
     return time.time()
 
 
-__all__ = ['BagWriter', 'CsvLog', 'GapCounter', 'MSG_DEFINITIONS', 'bag_is_closed', 'read_csv',
-           'recover_bag', 'sim_wall_drift']
+__all__ = ['BagWriter', 'CsvLog', 'GapCounter', 'MSG_DEFINITIONS', 'Segment', 'bag_is_closed',
+           'preserve_interrupted_run', 'read_csv', 'recover_bag', 'sim_wall_drift',
+           'summarize_log', 'write_figures', 'write_summary']

@@ -1,0 +1,456 @@
+"""What the plant node does, without ROS: the start handshake, stepping, pacing, publishing order.
+
+The plant node (:mod:`smart_beam.plant_node`) owns the publishers, the subscription and the
+timers; it forwards their callbacks to a :class:`PlantLoop`, which steps
+:class:`smart_beam_core.plant.BeamPlant` and says what to publish through a
+:class:`PlantOutputs`. The rules kept here:
+
+* Start: the run begins :data:`SETTLE_S` after every peer is matched
+  (:func:`missing_peer`, :class:`StartHandshake`), or the node gives up after
+  ``start_timeout``.
+* Real time: each tick advances the control periods the wall clock has made due
+  (:class:`smart_beam.pacing.RealtimePacer`); a backlog after a stall runs one period per
+  answer of the controller or held on the last command
+  (:class:`smart_beam.pacing.AnsweredCatchUp`).
+* Lock-step: publish the sample of a control instant, wait for the command that answers
+  it, advance one period; a command that does not come within ``lockstep_timeout``
+  trips the watchdog and the run goes on.
+* Commands go through a :class:`smart_beam.watchdog.CommandWatchdog`: checked, clamped,
+  0 V when they stop.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Dict, Iterable, Optional, Protocol
+
+from .meters import LatencyHistogram, RateMeter
+from .pacing import AnsweredCatchUp, RealtimePacer
+from .watchdog import CommandWatchdog
+
+#: Extra wall time after all peers are matched, s: matching is reported per endpoint, and
+#: the other direction (reader to writer) of the handshake can lag by a few milliseconds.
+SETTLE_S = 0.3
+#: Wall time between two "waiting for ..." lines while the start waits, s.
+WAIT_REPORT_S = 10.0
+#: Lock-step open loop: periods advanced per timer callback (nothing else paces the run).
+OPEN_LOOP_BATCH = 4
+
+
+class Log(Protocol):
+    """What the logic writes to (an rclpy logger in the node)."""
+
+    def info(self, message: str) -> None:
+        """Log an informational line."""
+
+    def warn(self, message: str) -> None:
+        """Log a warning."""
+
+    def error(self, message: str) -> None:
+        """Log an error."""
+
+
+class PlantOutputs(Protocol):
+    """The plant's publishers, as the logic calls them (the node builds the messages)."""
+
+    def tip(self, t_s: float, z_m: float) -> None:
+        """Publish the tip deflection ``z_m`` (m) at sim time ``t_s`` (s)."""
+
+    def sensor(self, voltage_V: float) -> None:
+        """Publish the sensor voltage, V."""
+
+    def state(self, x) -> None:
+        """Publish the model states (only called when state publishing is on)."""
+
+    def clock(self, t_s: float) -> None:
+        """Publish ``/clock`` at sim time ``t_s``."""
+
+
+# ----------------------------------------------------------------------------- start
+
+def missing_peer(subscriber_nodes: Callable[[str], Iterable[str]],
+                 publisher_nodes: Callable[[str], Iterable[str]], topics: Dict[str, object],
+                 matched: Dict[str, int], wait_for_logger: bool, wait_for_controller: bool,
+                 logger_node: str = 'logger', controller_node: str = 'controller'
+                 ) -> Optional[str]:
+    """Return what the start still waits for, or None when every peer is matched.
+
+    Parameters
+    ----------
+    subscriber_nodes, publisher_nodes : callable
+        Names of the nodes the ROS graph knows on a topic (fully qualified name).
+    topics : dict
+        Our topics: ``tip``, ``feedback`` (sensor voltage, or state with state feedback),
+        ``command``, ``clock``, and ``data``, a list of every data topic we write.
+    matched : dict
+        Per topic of ``data``, the readers our writer has matched; for ``command``, the
+        writers our reader has matched.
+    wait_for_logger, wait_for_controller : bool
+        Which peers the run needs.
+    """
+    if wait_for_logger and logger_node not in subscriber_nodes(topics['tip']):
+        return f'the logger on {topics["tip"]}'
+    if wait_for_controller:
+        if controller_node not in subscriber_nodes(topics['feedback']):
+            return f'the controller on {topics["feedback"]}'
+        if (controller_node not in publisher_nodes(topics['command'])
+                or matched[topics['command']] < 1):
+            return f'the controller on {topics["command"]}'
+        # The controller's hold runs on /clock: without it the first commands wait
+        # (once for 0.975 s of sim time).
+        if controller_node not in subscriber_nodes(topics['clock']):
+            return f'the controller on {topics["clock"]}'
+    # Every subscriber the graph knows of must also be matched by our data writers.
+    for topic in topics['data']:
+        known = len(list(subscriber_nodes(topic)))
+        if matched[topic] < known:
+            return f'{known - matched[topic]} known subscriber(s) of {topic} to match'
+    return None
+
+
+class StartHandshake:
+    """Decide when the run starts: :data:`SETTLE_S` after every peer is matched.
+
+    Parameters
+    ----------
+    timeout_s : float
+        Wall time to wait for the peers before giving up, s.
+    now : float
+        Wall time at which the wait begins, s.
+    log : Log
+        Where the waiting and the giving up are reported.
+    """
+
+    WAIT, START, TIMEOUT = 'wait', 'start', 'timeout'
+
+    def __init__(self, timeout_s: float, now: float, log: Log) -> None:
+        self.timeout_s = float(timeout_s)
+        self.since = now
+        self.log = log
+        self.settle_until: Optional[float] = None
+        self.next_report = WAIT_REPORT_S  # s after `since`
+
+    def poll(self, now: float, find_missing: Callable[[], Optional[str]]) -> str:
+        """Return :attr:`WAIT`, :attr:`START` (once) or :attr:`TIMEOUT`.
+
+        ``find_missing()`` says what is still missing (see :func:`missing_peer`); it is not
+        asked again once every peer was matched.
+        """
+        if self.settle_until is None:
+            missing = find_missing()
+            if missing is None:
+                self.settle_until = now + SETTLE_S
+            elif now - self.since > self.timeout_s:
+                self.log.error(f'peers not matched within start_timeout = {self.timeout_s} s: '
+                               f'still waiting for {missing}')
+                return self.TIMEOUT
+            elif now - self.since > self.next_report:
+                self.next_report += WAIT_REPORT_S
+                self.log.info(f'waiting for {missing}')
+            return self.WAIT
+        return self.WAIT if now < self.settle_until else self.START
+
+
+# ----------------------------------------------------------------------------- the run
+
+class PlantLoop:
+    """Step the beam, apply the commands, and publish, in real time or lock-step.
+
+    The node calls :meth:`start` once the handshake allows, then :meth:`tick` from its
+    real-time timer or :meth:`poll_lockstep` from its lock-step timer, and
+    :meth:`command` for every message on ``actuator_voltage``.
+
+    Parameters
+    ----------
+    plant : smart_beam_core.plant.BeamPlant
+        The beam; its sensor voltage carries the configured noise at each read.
+    outputs : PlantOutputs
+        Publishers.
+    log : Log
+        Where trips, slips and the end of the run are reported.
+    period : float
+        Control period, s.
+    plant_step : float
+        Integration step, s; divides ``period`` (the node checks it).
+    voltage_limit : float
+        Command limit, V.
+    lockstep : bool
+        Lock-step pacing, else real time.
+    duration : float
+        Sim time of the run, s; 0 = until stopped. Rounded up to whole control periods, as
+        the core's offline simulation.
+    watchdog_periods : float
+        Control periods of sim time without a valid command before 0 V.
+    real_time_factor, max_catch_up, max_lag, catch_up, catch_up_wait
+        Real-time pacing (see the node's parameters).
+    wait_for_controller : bool
+        False: open loop, nothing waits for commands.
+    lockstep_timeout : float
+        Lock-step: wall time to wait for an answer, s.
+    publish_state : bool
+        Publish the model states beside the sensor voltage.
+    on_finished : callable
+        Called once when the run has covered ``duration``.
+    clock : callable
+        Wall clock in s (``time.monotonic``); tests pass made-up times.
+    """
+
+    def __init__(self, plant, outputs: PlantOutputs, log: Log, *, period: float,
+                 plant_step: float, voltage_limit: float, lockstep: bool, duration: float,
+                 watchdog_periods: float, real_time_factor: float, max_catch_up: float,
+                 max_lag: float, catch_up: str, catch_up_wait: float,
+                 wait_for_controller: bool, lockstep_timeout: float, publish_state: bool,
+                 on_finished: Callable[[], None] = lambda: None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.plant = plant
+        self.out = outputs
+        self.log = log
+        self.period = float(period)
+        self.step_s = float(plant_step)
+        self.steps_per_period = int(round(self.period / self.step_s))
+        self.lockstep = lockstep
+        self.rtf = float(real_time_factor)
+        self.answered_catch_up = catch_up == 'answered'
+        self.wait_for_controller = wait_for_controller
+        self.lockstep_timeout_s = float(lockstep_timeout)
+        self.publish_state = publish_state
+        self.on_finished = on_finished
+        self.clock = clock
+        self.n_periods = math.ceil(duration / self.period - 1e-9) if duration > 0 else 0
+        self.commands = CommandWatchdog(voltage_limit, watchdog_periods * self.period,
+                                        wall_rate=None if lockstep else self.rtf)
+        self.command_meter = RateMeter()
+        self.pacer = RealtimePacer(self.period, self.rtf, max_catch_up, max_lag, self.n_periods)
+        self.catch_up = AnsweredCatchUp(catch_up_wait)
+        self.latency = LatencyHistogram()  # sample of a control instant -> next command
+        self.work = LatencyHistogram()     # wall time of one tick / one lock-step period
+        self.tick_meter = RateMeter()
+        self.step_meter = RateMeter()
+        self.steps = 0
+        self.started = False
+        self.finished = False
+        self.wall_start: Optional[float] = None
+        self.wall_end: Optional[float] = None
+        self.drift_s = 0.0
+        self.max_abs_drift_s = 0.0
+        # Real time: wall time of the previous tick, and of the end of the plant's last
+        # stall longer than the watchdog window (the watchdog does not count it).
+        self.prev_tick_wall: Optional[float] = None
+        self.resumed_wall = -math.inf
+        # Lock-step: a sample is out and its answer awaited since `waiting_since`.
+        self.waiting = False
+        self.waiting_since = 0.0
+        self.lockstep_timeouts = 0
+        # The last control-instant sample: when it went out, and whether a command came.
+        self.sample_wall: Optional[float] = None
+        self.sample_answered = True
+        self.missed_commands = 0
+
+    @property
+    def watchdog_periods(self) -> float:
+        """Watchdog window in control periods (settable at run time)."""
+        return self.commands.window_s / self.period
+
+    @watchdog_periods.setter
+    def watchdog_periods(self, periods: float) -> None:
+        self.commands.window_s = periods * self.period
+
+    def _run_covered(self) -> bool:
+        return bool(self.n_periods and self.steps >= self.n_periods * self.steps_per_period)
+
+    # ------------------------------------------------------------------ start
+    def start(self) -> None:
+        """Begin the run: publish the t = 0 tip and sample (lock-step: then wait for it)."""
+        self.started = True
+        self.wall_start = self.clock()
+        self._publish_tip()
+        self._publish_sample()
+        if self.lockstep:
+            self._await_answer()
+
+    def _await_answer(self) -> None:
+        if self.wait_for_controller:
+            self.waiting = True
+            self.waiting_since = self.clock()
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_tip(self) -> None:
+        self.out.tip(self.plant.t, float(self.plant.tip_displacement))
+
+    def _publish_sensor(self) -> None:
+        self.out.sensor(float(self.plant.sensor_voltage))
+
+    def _publish_state(self) -> None:
+        if self.publish_state:
+            self.out.state(self.plant.x)
+
+    def _publish_sample(self) -> None:
+        """Publish the control-instant sample (state, sensor voltage) and ``/clock``.
+
+        Real time: sample first. The ``/clock`` message is what makes the controller
+        update, with the latest sample it holds: so that sample must be this instant's,
+        sent before it. Lock-step: ``/clock`` first. The controller answers the sample
+        itself and reads ``/clock`` only to see a restart (sim time going back), which must
+        reach it before the first sample of the new run: else that sample was answered by
+        the observer of the old run.
+        """
+        if self.lockstep:
+            self.out.clock(self.plant.t)
+        self._publish_state()
+        self._publish_sensor()
+        if not self.lockstep:
+            self.out.clock(self.plant.t)
+        if self.sample_wall is not None and not self.sample_answered:
+            self.missed_commands += 1
+        self.sample_wall = self.clock()
+        self.sample_answered = False
+
+    # ------------------------------------------------------------------ commands
+    def command(self, value: float) -> None:
+        """Take one ``actuator_voltage`` message (V).
+
+        A valid command during an answered catch-up runs the next period of the backlog
+        at once; in lock-step any command (valid or not) answers the awaited sample.
+        """
+        now = self.clock()
+        was_tripped = self.commands.tripped
+        if self.commands.take(value, self.plant.t, now):
+            self.command_meter.tick()
+            if was_tripped:
+                self.log.info('commands resumed; watchdog cleared')
+            if not self.sample_answered and self.sample_wall is not None:
+                self.latency.add(now - self.sample_wall)
+                self.sample_answered = True
+            if self.catch_up.in_backlog():
+                self._advance_due(now)
+        if self.lockstep and self.waiting:
+            self.waiting = False
+            t0 = time.perf_counter()
+            self._advance_period()
+            self.work.add(time.perf_counter() - t0)
+
+    # ------------------------------------------------------------------ stepping
+    def _step(self) -> None:
+        since = self.commands.check(self.plant.t, self.clock(), self.resumed_wall)
+        if since is not None:
+            self.log.warn(f'no valid command for {since:.4f} s of sim time: applying 0 V')
+        self.plant.step(self.commands.voltage, self.step_s)
+        self.steps += 1
+        self.step_meter.tick()
+
+    def tick(self) -> None:
+        """Real-time timer: advance the control periods the wall clock has made due."""
+        if self.finished:
+            return
+        self.tick_meter.tick()
+        self._advance_due(self.clock())
+
+    def _advance_due(self, now: float) -> None:
+        """Advance what :class:`~smart_beam.pacing.RealtimePacer` says is due at ``now``.
+
+        One period behind the wall clock; a backlog caught up (:meth:`_catch_up_periods`),
+        a hopeless one given up as a slip. Each period ends by publishing its sample.
+        """
+        if self.finished:
+            return
+        if self.prev_tick_wall is not None and \
+                (now - self.prev_tick_wall) * self.rtf > self.commands.window_s:
+            self.resumed_wall = now  # the plant was out longer than the watchdog window
+        self.prev_tick_wall = now
+        slips = self.pacer.slips
+        due = self.pacer.due(now - self.wall_start, self.steps // self.steps_per_period,
+                             new_backlog=not self.catch_up.in_backlog())
+        if self.pacer.slips > slips:
+            self.resumed_wall = now  # the controller could not answer either
+            self.log.warn(
+                f'more than max_lag = {self.pacer.max_lag_s} s behind wall time: this machine '
+                f'cannot keep real time; sim time now {self.pacer.slipped_s:.3f} s behind '
+                f'({self.pacer.slips} slips)')
+        if due <= 1:
+            self.catch_up.end()
+        else:
+            due = self._catch_up_periods(due, now)
+        if due <= 0:
+            return
+        t0 = time.perf_counter()
+        for _ in range(due):
+            for _ in range(self.steps_per_period):
+                self._step()
+                self._publish_tip()
+                if self.steps % self.steps_per_period:
+                    self._publish_sensor()
+                    self._publish_state()
+            # /clock advances in control periods: every node follows it (each message
+            # costs a callback in each), and the controller needs no finer one.
+            self._publish_sample()
+        self.work.add(time.perf_counter() - t0)
+        self.drift_s = self.pacer.drift_s(self.plant.t, self.clock() - self.wall_start)
+        self.max_abs_drift_s = max(self.max_abs_drift_s, abs(self.drift_s))
+        if self._run_covered():
+            self._finish()
+
+    def _catch_up_periods(self, due: int, now: float) -> int:
+        """Return how many of ``due`` backlog periods to advance now (0 = wait for an answer).
+
+        :class:`~smart_beam.pacing.AnsweredCatchUp` decides: one period per answer, so the
+        controller answers every sample of the backlog, or the rest held. Float64 commands
+        name no sample: any valid command counts as the answer.
+        """
+        closed = (self.answered_catch_up and self.wait_for_controller
+                  and self.commands.last_sim_t is not None and not self.commands.tripped)
+        waited = (now - self.sample_wall) if self.sample_wall is not None else math.inf
+        return self.catch_up.periods(due, self.pacer.backlog, closed, self.sample_answered,
+                                     waited)
+
+    def _advance_period(self) -> None:
+        """Lock-step: advance one control period in sub-steps, then publish the next sample.
+
+        The sub-steps' tip messages go out before the sample, in time order: the logger
+        stamps the (unstamped) Float64 voltages with the latest tip stamp it took, so the
+        sample of t_k must follow the tip of t_k.
+        """
+        for _ in range(self.steps_per_period):
+            self._step()
+            self._publish_tip()
+        if self._run_covered():
+            self.out.clock(self.plant.t)
+            self._finish()
+        else:
+            self._publish_sample()
+            self._await_answer()
+
+    def poll_lockstep(self) -> None:
+        """Lock-step timer: run the open loop, or give up on an answer after the timeout."""
+        if self.finished:
+            return
+        if not self.wait_for_controller:
+            for _ in range(OPEN_LOOP_BATCH):
+                if not self.finished:
+                    self._advance_period()
+            return
+        if self.waiting and self.clock() - self.waiting_since > self.lockstep_timeout_s:
+            self.lockstep_timeouts += 1
+            self.commands.expire()  # trips the watchdog in the next step
+            self.waiting = False
+            self._advance_period()
+
+    def _finish(self) -> None:
+        self.finished = True
+        self.wall_end = self.clock()
+        self.log.info(f'finished: t = {self.plant.t:.4f} s in '
+                      f'{self.wall_end - self.wall_start:.3f} s wall')
+        self.on_finished()
+
+    # ------------------------------------------------------------------ status
+    def wall_elapsed_s(self) -> float:
+        """Wall time since the start (until the end, once finished), s."""
+        if self.wall_start is None:
+            return 0.0
+        return (self.wall_end or self.clock()) - self.wall_start
+
+    def watchdog_state(self) -> str:
+        """``tripped``, ``ok``, ``waiting`` (for the first command) or ``open_loop``."""
+        state = self.commands.state()
+        if state == 'waiting' and not self.wait_for_controller:
+            return 'open_loop'
+        return state

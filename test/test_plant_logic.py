@@ -1,0 +1,335 @@
+"""The plant node's logic without DDS: watchdog, start handshake, lock-step and real-time loop."""
+import math
+
+import numpy as np
+import pytest
+
+from smart_beam.plant_logic import SETTLE_S, PlantLoop, StartHandshake, missing_peer
+from smart_beam.watchdog import CommandWatchdog
+
+PERIOD = 0.0025
+STEP = 0.0005
+
+
+class Clock:
+    """A wall clock the test sets."""
+
+    def __init__(self, now: float = 100.0) -> None:
+        self.now = now
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class Log:
+    """Keep what the logic logs, by level."""
+
+    def __init__(self) -> None:
+        self.lines = []
+
+    def info(self, message):
+        self.lines.append(('info', message))
+
+    def warn(self, message):
+        self.lines.append(('warn', message))
+
+    def error(self, message):
+        self.lines.append(('error', message))
+
+
+class FakePlant:
+    """Sim time and the voltages applied: all the loop needs of a beam."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+        self.applied = []
+        self.x = np.zeros(2)
+
+    tip_displacement = 1e-3
+    sensor_voltage = 0.5
+
+    def step(self, u, dt):
+        self.applied.append(u)
+        self.t += dt
+
+
+class Outputs:
+    """Record every publish as ``(kind, value)``."""
+
+    def __init__(self, plant) -> None:
+        self.plant = plant
+        self.sent = []
+
+    def tip(self, t_s, z_m):
+        self.sent.append(('tip', round(t_s / STEP)))
+
+    def sensor(self, voltage_V):
+        self.sent.append(('sensor', round(self.plant.t / STEP)))
+
+    def state(self, x):
+        self.sent.append(('state', round(self.plant.t / STEP)))
+
+    def clock(self, t_s):
+        self.sent.append(('clock', round(t_s / STEP)))
+
+    def take(self):
+        sent, self.sent = self.sent, []
+        return sent
+
+
+def make_loop(lockstep=True, plant=None, outputs=None, **overrides):
+    plant = plant if plant is not None else FakePlant()
+    outputs = outputs if outputs is not None else Outputs(plant)
+    clock, log, finished = Clock(), Log(), []
+    kwargs = dict(period=PERIOD, plant_step=STEP, voltage_limit=200.0, lockstep=lockstep,
+                  duration=0.0, watchdog_periods=8.0, real_time_factor=1.0, max_catch_up=0.1,
+                  max_lag=1.0, catch_up='answered', catch_up_wait=0.002,
+                  wait_for_controller=True, lockstep_timeout=5.0, publish_state=False)
+    kwargs.update(overrides)
+    loop = PlantLoop(plant, outputs, log, on_finished=lambda: finished.append(clock.now),
+                     clock=clock, **kwargs)
+    return loop, plant, outputs, clock, log, finished
+
+
+# ----------------------------------------------------------------------------- watchdog
+
+def test_commands_are_clamped_or_rejected_and_silence_trips_the_watchdog():
+    wd = CommandWatchdog(voltage_limit=200.0, window_s=8 * PERIOD)
+    assert wd.voltage == 0.0 and wd.state() == 'waiting'
+    assert wd.check(sim_t=1.0, wall=1.0) is None  # no command yet: nothing to miss
+    assert wd.take(1e6, sim_t=0.0, wall=0.0) and wd.voltage == 200.0 and wd.clamped == 1
+    assert wd.take(-250.0, 0.0, 0.0) and wd.voltage == -200.0 and wd.clamped == 2
+    for bad in (math.nan, math.inf, -math.inf):
+        assert not wd.take(bad, 0.0, 0.0)
+    assert wd.rejected == 3 and wd.voltage == -200.0  # the last good value is kept
+    assert wd.check(8 * PERIOD, 0.0) is None  # exactly the window: not yet
+    assert wd.check(8 * PERIOD + 1e-6, 0.0) == pytest.approx(8 * PERIOD + 1e-6)
+    assert wd.voltage == 0.0 and wd.state() == 'tripped' and wd.trips == 1
+    assert wd.check(1.0, 0.0) is None and wd.trips == 1  # tripped once, not per step
+    assert wd.take(12.0, 1.0, 0.0) and wd.voltage == 12.0 and wd.state() == 'ok'
+
+
+def test_real_time_watchdog_counts_wall_time_only_while_the_plant_ran():
+    window = 8 * PERIOD
+    wd = CommandWatchdog(200.0, window, wall_rate=1.0)
+    wd.take(5.0, sim_t=0.0, wall=10.0)
+    # A catch-up: 0.1 s of sim time in 1 ms of wall time after the last command.
+    assert wd.check(sim_t=0.1, wall=10.001) is None
+    # Wall time is long too, but the plant resumed from its own stall 5 ms ago.
+    assert wd.check(sim_t=0.3, wall=10.3, resumed_wall=10.295) is None
+    # Both silent for longer than the window: trips.
+    assert wd.check(sim_t=0.3, wall=10.3) == pytest.approx(0.3)
+
+
+# ----------------------------------------------------------------------------- start
+
+TOPICS = {'tip': '/b/tip', 'feedback': '/b/sensor', 'command': '/b/cmd', 'clock': '/clock',
+          'data': ['/b/tip', '/b/sensor']}
+
+
+def test_the_start_waits_for_logger_controller_and_every_known_reader_in_order():
+    subs, pubs = {}, {}
+    matched = {'/b/tip': 0, '/b/sensor': 0, '/b/cmd': 1}
+
+    def missing(logger=True, controller=True):
+        return missing_peer(lambda t: subs.get(t, []), lambda t: pubs.get(t, []), TOPICS,
+                            matched, logger, controller)
+    assert missing() == 'the logger on /b/tip'
+    subs['/b/tip'] = ['logger']
+    assert missing() == 'the controller on /b/sensor'
+    assert missing(controller=False) == '1 known subscriber(s) of /b/tip to match'
+    subs['/b/sensor'] = ['controller', 'logger']
+    assert missing() == 'the controller on /b/cmd'
+    pubs['/b/cmd'] = ['controller']
+    matched['/b/cmd'] = 0  # in the graph, not matched yet
+    assert missing() == 'the controller on /b/cmd'
+    matched['/b/cmd'] = 1
+    assert missing() == 'the controller on /clock'
+    subs['/clock'] = ['controller']
+    matched.update({'/b/tip': 1, '/b/sensor': 1})
+    assert missing() == '1 known subscriber(s) of /b/sensor to match'
+    matched['/b/sensor'] = 2
+    assert missing() is None
+    subs.clear()
+    assert missing(False, False) is None  # a plant alone starts at once
+
+
+def test_start_handshake_settles_reports_and_times_out():
+    log = Log()
+    hs = StartHandshake(timeout_s=60.0, now=0.0, log=log)
+    assert hs.poll(5.0, lambda: 'the logger') == hs.WAIT and not log.lines
+    assert hs.poll(10.5, lambda: 'the logger') == hs.WAIT
+    assert log.lines == [('info', 'waiting for the logger')]
+    assert hs.poll(11.0, lambda: None) == hs.WAIT  # matched: settling
+    asked = []
+    assert hs.poll(11.0 + SETTLE_S / 2, lambda: asked.append(1)) == hs.WAIT
+    assert hs.poll(11.0 + SETTLE_S, lambda: asked.append(1)) == hs.START
+    assert not asked  # the graph is not asked again once everything was matched
+    late = StartHandshake(timeout_s=2.0, now=0.0, log=log)
+    assert late.poll(2.1, lambda: 'the controller on /clock') == late.TIMEOUT
+    assert log.lines[-1][0] == 'error' and 'still waiting for the controller on /clock' in \
+        log.lines[-1][1]
+
+
+# ----------------------------------------------------------------------------- lock-step
+
+def test_lockstep_publishes_each_sample_waits_for_its_answer_then_steps_a_period():
+    loop, plant, out, clock, log, finished = make_loop(duration=2 * PERIOD)
+    loop.start()
+    # t = 0: the tip, then /clock before the sample (a restart reaches the controller first).
+    assert out.take() == [('tip', 0), ('clock', 0), ('sensor', 0)]
+    loop.poll_lockstep()
+    assert plant.applied == [] and out.take() == []  # no answer: no step
+    clock.now += 0.004
+    loop.command(250.0)
+    assert plant.applied == [200.0] * 5 and loop.commands.clamped == 1
+    assert out.take() == [('tip', k) for k in range(1, 6)] + [('clock', 5), ('sensor', 5)]
+    assert loop.latency.count == 1 and loop.latency.max_s == pytest.approx(0.004)
+    loop.command(-3.0)  # the last period: its tips, then only /clock, and the run is over
+    assert out.take() == [('tip', k) for k in range(6, 11)] + [('clock', 10)]
+    assert loop.finished and finished == [clock.now] and loop.steps == 10
+    loop.command(1.0)
+    loop.poll_lockstep()
+    assert loop.steps == 10 and out.take() == []
+    assert ('info', 'finished: t = 0.0050 s in 0.004 s wall') in log.lines
+
+
+def test_lockstep_without_an_answer_trips_the_watchdog_and_goes_on():
+    loop, plant, out, clock, log, _ = make_loop(lockstep_timeout=5.0)
+    loop.start()
+    loop.command(7.0)
+    assert plant.applied == [7.0] * 5
+    clock.now += 5.01
+    loop.poll_lockstep()
+    assert loop.lockstep_timeouts == 1 and loop.commands.tripped
+    assert plant.applied[5:] == [0.0] * 5 and loop.watchdog_state() == 'tripped'
+    assert any(level == 'warn' and 'applying 0 V' in text for level, text in log.lines)
+    # The sample that went unanswered is counted when the next one goes out.
+    assert loop.missed_commands == 1
+    clock.now += 5.01
+    loop.poll_lockstep()
+    assert loop.missed_commands == 2 and loop.commands.trips == 1  # tripped once
+    loop.command(3.0)  # the controller is back: the watchdog clears
+    assert plant.applied[-5:] == [3.0] * 5 and loop.watchdog_state() == 'ok'
+    assert ('info', 'commands resumed; watchdog cleared') in log.lines
+
+
+def test_lockstep_open_loop_runs_without_commands_to_its_duration():
+    loop, plant, out, clock, _, finished = make_loop(duration=0.0101, wait_for_controller=False)
+    assert loop.watchdog_state() == 'open_loop'
+    loop.start()
+    while not loop.finished:
+        loop.poll_lockstep()
+    # 0.0101 s rounds up to 5 whole periods, as the offline simulation does.
+    assert loop.steps == 25 and plant.applied == [0.0] * 25 and len(finished) == 1
+
+
+def test_lockstep_loop_with_the_core_controller_is_the_offline_simulation(model, ctrl_cfg):
+    """The plant's logic, answered by the core's controller sample by sample, makes the same
+    run as :func:`smart_beam_core.experiment.simulate` (the ROS lock-step test checks the
+    messages on top of this)."""
+    from smart_beam_core.controller import build_controller
+    from smart_beam_core.experiment import simulate
+    from smart_beam_core.plant import BeamPlant
+
+    class Recorder:
+        def __init__(self):
+            self.tips, self.samples = [], []
+
+        def tip(self, t_s, z_m):
+            self.tips.append(z_m)
+
+        def sensor(self, voltage_V):
+            self.samples.append(voltage_V)
+
+        def state(self, x):
+            raise AssertionError('state is off')
+
+        def clock(self, t_s):
+            pass
+
+    cfg = ctrl_cfg.replace(feedback='observer')
+    out = Recorder()
+    loop, *_ = make_loop(plant=BeamPlant(model), outputs=out, duration=0.5,
+                         period=cfg.period)
+    controller = build_controller(model, cfg)
+    loop.start()
+    while not loop.finished:
+        loop.command(controller.update(sensor_voltage=out.samples[-1]).voltage)
+    ref = simulate(model, cfg, duration=0.5, plant_dt=STEP)
+    # Same arithmetic in the same order: equal to rounding (1e-12 of the 15 mm release).
+    np.testing.assert_allclose(out.tips, ref.tip, rtol=0, atol=1e-12 * np.max(np.abs(ref.tip)))
+    assert len(out.samples) == len(ref.t_control)
+
+
+# ----------------------------------------------------------------------------- real time
+
+def _count(sent, kind):
+    return sum(1 for k, _ in sent if k == kind)
+
+
+def test_realtime_tick_steps_one_period_behind_the_wall_clock_in_publishing_order():
+    loop, plant, out, clock, _, _ = make_loop(lockstep=False, publish_state=True)
+    t0 = clock.now
+    loop.start()
+    assert out.take() == [('tip', 0), ('state', 0), ('sensor', 0), ('clock', 0)]
+    clock.now = t0 + 0.0049  # floor(1.96 - 0.5) = 1 period due
+    loop.tick()
+    sent = out.take()
+    # Each plant step: its tip, and between control instants the sensor and the state; at
+    # the control instant the sample, then /clock (the controller updates on it).
+    assert sent[:3] == [('tip', 1), ('sensor', 1), ('state', 1)]
+    assert sent[-4:] == [('tip', 5), ('state', 5), ('sensor', 5), ('clock', 5)]
+    assert _count(sent, 'tip') == 5 and loop.steps == 5
+    # Drift: sim time plus the one-period lag, against the 4.9 ms of wall time.
+    assert loop.drift_s == pytest.approx(2 * PERIOD - 0.0049, abs=1e-12)
+    clock.now = t0 + 0.0060
+    loop.tick()
+    assert out.take() == [] and loop.tick_meter.total == 2  # nothing due yet
+
+
+def test_after_a_stall_the_backlog_runs_one_period_per_answer():
+    loop, plant, out, clock, _, _ = make_loop(lockstep=False)
+    t0 = clock.now
+    loop.start()
+    clock.now = t0 + 0.0049
+    loop.tick()
+    loop.command(1.0)  # the loop is closed
+    out.take()
+    clock.now = t0 + 0.0049 + 0.05  # a 50 ms stall: 20 periods behind
+    loop.tick()
+    assert loop.steps == 10 and loop.catch_up.in_backlog() and loop.pacer.overruns == 1
+    for k in range(19):
+        clock.now += 0.0002  # each answer comes 0.2 ms after its sample
+        loop.command(float(k))
+        assert loop.steps == 15 + 5 * k  # one period per answer, at once
+    assert loop.catch_up.answered == 20 and loop.catch_up.held == 0
+    assert plant.applied[-5:] == [18.0] * 5  # every period ran on the answer to its sample
+    assert loop.pacer.overruns == 1  # one backlog, however many answers it took
+
+
+def test_an_answer_later_than_catch_up_wait_lets_the_rest_run_held():
+    loop, plant, out, clock, _, _ = make_loop(lockstep=False, catch_up_wait=0.002)
+    t0 = clock.now
+    loop.start()
+    clock.now = t0 + 0.0049
+    loop.tick()
+    loop.command(1.0)
+    clock.now = t0 + 0.0049 + 0.05
+    loop.tick()
+    assert loop.steps == 10
+    clock.now += 0.003  # no answer within 2 ms: the next tick runs the rest held
+    loop.tick()
+    assert loop.catch_up.held >= 18 and not loop.catch_up.in_backlog()
+    assert loop.steps // 5 == int(math.floor((clock.now - t0) / PERIOD - 0.5))
+
+
+def test_a_run_that_cannot_keep_real_time_slips_and_says_so():
+    loop, plant, out, clock, log, _ = make_loop(lockstep=False, max_lag=1.0)
+    t0 = clock.now
+    loop.start()
+    clock.now = t0 + 3.0
+    loop.tick()
+    assert loop.pacer.slips == 1 and loop.steps == 5
+    assert any(level == 'warn' and 'cannot keep real time' in text for level, text in log.lines)
+    assert abs(loop.drift_s) < PERIOD
