@@ -1,17 +1,24 @@
 # ROS 2 parameters of the smart_beam nodes (namespace /smart_beam by default).
-# Pass with: --ros-args --params-file config/smart_beam.yaml
+# Pass with: --ros-args --params-file config/smart_beam.yaml [-p name:=value ...]
+#
+# One /** section for all three nodes: each node takes the parameters it declares and
+# ignores the others (a name no smart_beam node declares is an error). Keep it that way:
+# rcl applies `-p name:=value` like a /** entry, so a `-p` after --params-file wins over
+# this section, but a node section (/**/plant:) in any file would win over every `-p`.
+# The values below are the defaults in the code (test_ros_params checks that they agree),
+# except use_sim_time. Every parameter's unit and allowed range: `ros2 param describe`.
 # Config paths: "" = the core's default file in this config/ directory; relative paths are
 # tried against the working directory, then against this config/ directory.
 /**:
   ros__parameters:
-    use_sim_time: true
-    beam_config: beam.yaml              # smart_beam_core beam model file
+    # --- all nodes
+    use_sim_time: true                  # every node follows the plant's /clock
+    beam_config: beam.yaml              # smart_beam_core beam model file (plant, controller)
     controller_config: controller.yaml  # smart_beam_core controller file (period s, limit V)
     mode: realtime                      # realtime | lockstep
     plant_step: 0.0005                  # s, plant integration step (logger: expected tip step)
 
-/**/plant:
-  ros__parameters:
+    # --- plant
     real_time_factor: 1.0     # sim s per wall s (realtime mode)
     tick_period: 0.0          # s wall between realtime ticks; 0 = the control period
     catch_up: answered        # after a plant stall: answered (one period per command) | held
@@ -30,12 +37,10 @@
     start_timeout: 60.0       # s wall
     lockstep_timeout: 5.0     # s wall
 
-/**/controller:
-  ros__parameters:
+    # --- controller
     feedback: ""              # "" = as in controller.yaml; observer | state
 
-/**/logger:
-  ros__parameters:
+    # --- logger
     output_dir: out/ros_log
     flush_period: 0.5         # s wall
     bag_split_duration: 60.0  # s sim per bag file (bag_0.mcap, bag_1.mcap, ...); 0 = one file

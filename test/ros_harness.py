@@ -200,3 +200,48 @@ def node_logs(sup, diag: Optional[List] = None) -> str:
 def wait_process(proc, timeout: float) -> Optional[int]:
     """Wait up to ``timeout`` s for a node process to exit; return its status or None."""
     return proc.wait(timeout)
+
+
+def call_service(probe: Probe, srv_type, name: str, request, timeout: float = 30.0):
+    """Call the service ``name`` from the probe; return the response (asserts it came)."""
+    client = probe.node.create_client(srv_type, name)
+    try:
+        assert client.wait_for_service(timeout_sec=timeout), f'no service {name}'
+        future = client.call_async(request)
+        assert probe.spin_until(future.done, timeout), f'no answer from {name}'
+        return future.result()
+    finally:
+        probe.node.destroy_client(client)
+
+
+def get_parameters(probe: Probe, node: str, names: List[str], namespace: str = NS) -> Dict:
+    """Values of ``names`` on ``node`` through its GetParameters service (``ros2 param get``)."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+    response = call_service(probe, GetParameters, f'{namespace}/{node}/get_parameters',
+                            GetParameters.Request(names=list(names)))
+    return {n: parameter_value_to_python(v) for n, v in zip(names, response.values)}
+
+
+def describe_parameters(probe: Probe, node: str, names: List[str], namespace: str = NS) -> Dict:
+    """Descriptors of ``names`` on ``node`` through DescribeParameters (``ros2 param describe``)."""
+    from rcl_interfaces.srv import DescribeParameters
+    response = call_service(probe, DescribeParameters, f'{namespace}/{node}/describe_parameters',
+                            DescribeParameters.Request(names=list(names)))
+    return dict(zip(names, response.descriptors))
+
+
+def offline_simulation_of_plant(duration: float, feedback: str = 'observer',
+                                stiffness_scale: float = 1.0, damping_scale: float = 1.0):
+    """:func:`offline_simulation` with a mismatched plant (the controller keeps the nominal
+    design), as the plant node builds it from ``stiffness_scale`` and ``damping_scale``."""
+    from smart_beam_core.config import default_config_path, load_controller_config, load_model_config
+    from smart_beam_core.experiment import simulate
+    from smart_beam_core.model import build_beam_model
+    from smart_beam_core.plant import BeamPlant
+    model_cfg = load_model_config(default_config_path('beam.yaml'))
+    nominal = build_beam_model(model_cfg)
+    plant = BeamPlant(build_beam_model(model_cfg, stiffness_scale=stiffness_scale,
+                                       damping_scale=damping_scale))
+    cfg = load_controller_config(default_config_path('controller.yaml')).replace(feedback=feedback)
+    return simulate(nominal, cfg, duration=duration, plant_dt=0.0005, plant=plant)

@@ -6,6 +6,13 @@ are matched, releases the beam from the configured tip deflection, runs ``--dura
 seconds of sim time and exits; then the controller and the logger are stopped with SIGINT
 (the logger drains its queues, closes the CSV and the bag and writes the summary and the
 figures). The summary printed (or ``--json``) is computed from the logged data.
+
+The nodes' ROS parameters come from ``config/smart_beam.yaml``, then each
+``--params-file``, then ``--plant-param NAME:=VALUE`` (and the controller's and logger's)
+with the options, which win (they go into a last parameter file with a node section).
+``--nodes`` starts only some of the nodes on this host and ``--network lan`` lets them
+reach nodes on other hosts (:func:`smart_beam.supervisor.ros_env`; doc/two_hosts.md).
+Without the plant on this host the run lasts until it is stopped (Ctrl-C, SIGTERM).
 """
 from __future__ import annotations
 
@@ -16,9 +23,9 @@ import pathlib
 import signal
 import sys
 import time
-from typing import List, Optional
+from typing import Dict, List, Optional
 
-from .supervisor import Supervisor, allocate_domain_id
+from .supervisor import NETWORKS, Supervisor, allocate_domain_id
 
 SUMMARY_KEYS = ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V',
                 'saturation_fraction')
@@ -37,6 +44,16 @@ def default_params_file() -> pathlib.Path:
     return pathlib.Path(get_package_share_directory('smart_beam')) / 'config' / 'smart_beam.yaml'
 
 
+#: Parameters ``smart-beam run`` sets itself, with the option that sets them.
+MANAGED_PARAMETERS = {
+    'plant': {'mode': '--mode', 'duration': '--duration', 'publish_state': '--feedback',
+              'wait_for_controller': '--open-loop', 'use_sim_time': None},
+    'controller': {'mode': '--mode', 'feedback': '--feedback', 'use_sim_time': None},
+    'logger': {'mode': '--mode', 'output_dir': '--out', 'use_sim_time': None},
+}
+NODES = ('plant', 'controller', 'logger')
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The options of ``smart-beam run``."""
     ap = argparse.ArgumentParser(
@@ -53,10 +70,42 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--open-loop', action='store_true',
                     help='run the plant and the logger only (0 V)')
     ap.add_argument('--domain-id', type=int, default=None,
-                    help='ROS domain id, 0-101 (default: $ROS_DOMAIN_ID, else a free one)')
+                    help='ROS domain id, 0-101 (default: $ROS_DOMAIN_ID, else a free one; '
+                         'give the same id on every host of a --network lan run)')
     ap.add_argument('--out', default=None,
                     help='output directory (default: out/ros_<mode>_<closed|open>)')
     ap.add_argument('--json', action='store_true', help='print the summary as JSON')
+    ros = ap.add_argument_group(
+        'ROS parameters of the nodes',
+        'As on a ros2 run command line: files in the ROS 2 format (/** or per-node '
+        'sections), and NAME:=VALUE as after -p (VALUE read as rcl reads it). Order of '
+        'precedence, lowest first: config/smart_beam.yaml, each --params-file in turn, '
+        'then the --*-param values and the options above, which win over every file. '
+        'Parameters the options above set (mode, duration, feedback, output_dir, ...) are '
+        'refused here: use the option.')
+    ros.add_argument('--params-file', action='append', default=[], metavar='FILE',
+                     help='ROS parameter file for the nodes (repeatable)')
+    for node in NODES:
+        ros.add_argument(f'--{node}-param', action='append', default=[], metavar='NAME:=VALUE',
+                         dest=f'{node}_param',
+                         help=f'a parameter of the {node} (repeatable), e.g. '
+                              + {'plant': 'stiffness_scale:=0.9',
+                                 'controller': 'controller_config:=my_controller.yaml',
+                                 'logger': 'flush_period:=0.2'}[node])
+    net = ap.add_argument_group(
+        'network', 'Where the nodes run: all on this host (loopback), or on several hosts '
+        '(lan): start each host\'s nodes with --nodes, the same --domain-id and --network '
+        'lan; see doc/two_hosts.md.')
+    net.add_argument('--network', choices=NETWORKS, default='loopback',
+                     help='loopback (default): UDP on 127.0.0.1 only, nothing leaves the host; '
+                          'lan: UDP on every interface, ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET')
+    net.add_argument('--static-peers', default=None, metavar='HOST[;HOST...]',
+                     help='lan: the other hosts, for ROS_STATIC_PEERS (default: '
+                          '$ROS_STATIC_PEERS; empty: multicast discovery)')
+    net.add_argument('--nodes', default=','.join(NODES), metavar='NODE[,NODE...]',
+                     help='the nodes to start on this host, of plant, controller, logger '
+                          '(default: all three). Without the plant, runs until stopped '
+                          '(Ctrl-C, SIGTERM)')
     return ap
 
 
@@ -67,6 +116,50 @@ def _default_feedback() -> str:
 
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
+
+
+class UsageError(ValueError):
+    """A bad option of ``smart-beam run``; ``str()`` is the one-line reason."""
+
+
+def node_parameters(node: str, assignments: List[str]) -> Dict[str, object]:
+    """Parse and validate ``NAME:=VALUE`` items for ``node``; raise :class:`UsageError`."""
+    import importlib
+
+    from .params import ParameterError, parse_assignment, validate
+    from .supervisor import NODE_MODULES
+    specs = {s.name: s for s in importlib.import_module(NODE_MODULES[node]).PARAMS}
+    values: Dict[str, object] = {}
+    for item in assignments:
+        where = f'--{node}-param {item}'
+        try:
+            name, value = parse_assignment(item)
+        except ValueError as exc:
+            raise UsageError(f'{where}: {exc}') from None
+        if name in MANAGED_PARAMETERS[node]:
+            option = MANAGED_PARAMETERS[node][name]
+            raise UsageError(f"{where}: '{name}' is set by smart-beam run"
+                             + (f'; use {option}' if option else ''))
+        if name not in specs:
+            raise UsageError(f"{where}: the {node} has no parameter '{name}'; it takes "
+                             f'{sorted(specs)}')
+        try:
+            values[name] = validate(specs[name], value)
+        except ParameterError as exc:
+            raise UsageError(f'{where}: {exc}') from None
+    return values
+
+
+def selected_nodes(text: str, open_loop: bool) -> List[str]:
+    """The nodes of ``--nodes``, in start order (logger, controller, plant)."""
+    names = [n.strip() for n in text.split(',') if n.strip()]
+    unknown = [n for n in names if n not in NODES]
+    if unknown or not names:
+        raise UsageError(f'--nodes {text}: allowed a comma-separated list of {", ".join(NODES)}')
+    if open_loop and 'controller' in names and text != ','.join(NODES):
+        raise UsageError('--nodes: an open-loop run has no controller')
+    order = ['logger'] + ([] if open_loop else ['controller']) + ['plant']
+    return [n for n in order if n in names]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -82,6 +175,20 @@ def run(args: argparse.Namespace) -> int:
             print(f"smart-beam run: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']!r} is not an "
                   'integer', file=sys.stderr)
             return 2
+    try:
+        nodes = selected_nodes(args.nodes, args.open_loop)
+        user_params = {n: node_parameters(n, getattr(args, f'{n}_param')) for n in NODES}
+        params_files = [str(default_params_file())]
+        for path in args.params_file:
+            if not pathlib.Path(path).is_file():
+                raise UsageError(f'--params-file {path}: no such file')
+            params_files.append(str(pathlib.Path(path).resolve()))
+        if args.static_peers is not None and args.network != 'lan':
+            raise UsageError('--static-peers: only with --network lan')
+    except UsageError as exc:
+        print(f'smart-beam run: {exc}', file=sys.stderr)
+        return 2
+    static_peers = None if args.static_peers is None else args.static_peers.split(';')
     feedback = args.feedback or _default_feedback()
     loop = 'open' if args.open_loop else 'closed'
     out = pathlib.Path(args.out or f'out/ros_{args.mode}_{loop}').resolve()
@@ -94,42 +201,56 @@ def run(args: argparse.Namespace) -> int:
         print(f'smart-beam run: {exc}', file=sys.stderr)
         return 2
 
+    managed = {
+        'logger': {'output_dir': str(out), 'mode': args.mode},
+        'controller': {'mode': args.mode, 'feedback': feedback},
+        'plant': {'mode': args.mode, 'duration': args.duration,
+                  'publish_state': feedback == 'state' and not args.open_loop,
+                  'wait_for_controller': not args.open_loop},
+    }
     t_wall = time.monotonic()
     status = 0
     # SIGTERM (a CI timeout, a container stop) must stop the nodes like Ctrl-C does.
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    with lease, Supervisor(lease.domain_id, out / 'logs', str(default_params_file())) as sup:
+    with lease, Supervisor(lease.domain_id, out / 'logs', params_files, network=args.network,
+                           static_peers=static_peers) as sup:
         say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
+        where = (f'network {args.network}, ROS_STATIC_PEERS={sup.env.get("ROS_STATIC_PEERS", "")!r}'
+                 if args.network == 'lan' else 'network loopback')
         say(f'smart-beam run: {args.mode}, {loop} loop, '
             f'{"no" if args.open_loop else feedback} feedback, '
-            f'{args.duration} s, ROS domain {lease.domain_id}, output {out}')
-        sup.start('logger', {'output_dir': str(out), 'mode': args.mode})
-        if not args.open_loop:
-            sup.start('controller', {'mode': args.mode, 'feedback': feedback})
-        plant = sup.start('plant', {'mode': args.mode, 'duration': args.duration,
-                                    'publish_state': feedback == 'state' and not args.open_loop,
-                                    'wait_for_controller': not args.open_loop})
+            f'{args.duration} s, ROS domain {lease.domain_id}, {where}, nodes here: '
+            f'{", ".join(nodes)}, output {out}')
+        for node in nodes:
+            sup.start(node, dict(user_params[node], **managed[node]))
+        plant = sup.procs.get('plant')
         # Generous: the plant gives up by itself after its start_timeout (60 s).
         budget = 90.0 + (3.0 * args.duration if args.mode == 'realtime' else 60.0 * args.duration)
         deadline = time.monotonic() + budget
+        if plant is None:
+            say('smart-beam run: no plant on this host; running until stopped (Ctrl-C)')
         try:
-            while plant.running() and time.monotonic() < deadline:
+            while (plant.running() and time.monotonic() < deadline) if plant else True:
                 failed = {n: c for n, c in sup.failed().items() if n != 'plant'}
                 if failed:
                     break
                 time.sleep(0.1)
         except KeyboardInterrupt:
-            say('smart-beam run: interrupted; stopping the nodes')
-            status = 130
+            if plant is not None:
+                say('smart-beam run: interrupted; stopping the nodes')
+                status = 130
         early = {n: c for n, c in sup.failed().items() if n != 'plant'}
-        if plant.running() and status == 0:
+        if plant is None and early:
+            say(f'smart-beam run: {", ".join(early)} failed')
+            status = 1
+        if plant is not None and plant.running() and status == 0:
             if early:
                 say(f'smart-beam run: {", ".join(early)} failed before the plant finished')
             else:
                 say(f'smart-beam run: the plant did not finish within {budget:.0f} s')
             status = 1
         codes = {}
-        for name in ('plant', 'controller', 'logger'):
+        for name in NODES:
             if name in sup.procs:
                 codes[name] = sup.stop(name, timeout=90.0 if name == 'logger' else 10.0)
         for name, code in codes.items():
@@ -142,6 +263,8 @@ def run(args: argparse.Namespace) -> int:
                 status = status or 1
 
     signal.signal(signal.SIGTERM, previous)
+    if 'logger' not in nodes:
+        return status
     summary_path = out / 'summary.json'
     if not summary_path.exists():
         print(f'smart-beam run: no summary written ({summary_path})', file=sys.stderr)
@@ -149,6 +272,7 @@ def run(args: argparse.Namespace) -> int:
     summary = json.loads(summary_path.read_text())
     summary.update({'mode': args.mode, 'feedback': None if args.open_loop else feedback,
                     'open_loop': args.open_loop, 'domain_id': lease.domain_id,
+                    'network': args.network, 'nodes': nodes,
                     'out': str(out), 'wall_time_s': round(time.monotonic() - t_wall, 3),
                     'exit_codes': codes})
     if args.json:

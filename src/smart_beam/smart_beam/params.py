@@ -11,9 +11,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import pathlib
-from typing import Any, Callable, Dict, List, Optional, Sequence
+import sys
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 
 Check = Callable[[Any], Optional[str]]
 
@@ -76,6 +78,33 @@ def validate(spec: ParamSpec, value: Any) -> Any:
     return value
 
 
+def descriptor_of(spec: ParamSpec) -> ParameterDescriptor:
+    """The ROS descriptor of ``spec``: description, read-only flag, declared range.
+
+    A numeric parameter with a :class:`Range` check declares it (``floating_point_range``
+    or ``integer_range``, step 0: continuous), which ``ros2 param describe`` and
+    rqt_reconfigure show; choices and open ends are spelled out in
+    ``additional_constraints`` and at the end of the description.
+    """
+    integer = type(spec.default) is int
+    descriptor = ParameterDescriptor(
+        description=spec.description, read_only=spec.read_only,
+        # Typing is checked here rather than by rclpy, whose type error is a traceback.
+        dynamic_typing=True)
+    constraint = getattr(spec.check, 'constraint', None)
+    if constraint is not None:
+        descriptor.additional_constraints = constraint(integer)
+        descriptor.description = f'{spec.description}; {descriptor.additional_constraints}'
+    if isinstance(spec.check, Range) and type(spec.default) in (int, float):
+        lo, hi = spec.check.declared(integer)
+        if integer:
+            descriptor.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=0)]
+        else:
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return descriptor
+
+
 def declare_all(node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
     """Declare and validate ``specs`` on ``node``; return ``{name: value}``.
 
@@ -85,12 +114,14 @@ def declare_all(node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
         For the first invalid value, naming the parameter.
     """
     values = {}
+    # rclpy keeps the overrides (files and -p) of a node only in this private dict.
+    given = getattr(node, '_parameter_overrides', {})
     for spec in specs:
-        descriptor = ParameterDescriptor(
-            description=spec.description, read_only=spec.read_only,
-            # Typing is checked here rather than by rclpy, whose type error is a traceback.
-            dynamic_typing=True)
-        param = node.declare_parameter(spec.name, spec.default, descriptor)
+        if spec.name in given:
+            # Before rclpy sees it: rclpy refuses a value outside the declared range with
+            # an exception and a traceback, not the one line that names the rule.
+            validate(spec, given[spec.name].value)
+        param = node.declare_parameter(spec.name, spec.default, descriptor_of(spec))
         values[spec.name] = validate(spec, param.value)
     reject_unknown(node, specs)
     return values
@@ -156,28 +187,96 @@ def install_runtime_validation(node, specs: Sequence[ParamSpec],
 
 # ----------------------------------------------------------------------------- checks
 
-def positive(value) -> Optional[str]:
-    """Check ``value > 0``."""
-    return None if value > 0 else 'must be > 0'
+#: Upper end declared for a range without one (ROS ranges are closed and finite in tools).
+FLOAT_MAX = sys.float_info.max
+INT64_MAX = 2 ** 63 - 1
 
 
-def non_negative(value) -> Optional[str]:
-    """Check ``value >= 0``."""
-    return None if value >= 0 else 'must be >= 0'
+class Range:
+    """A check that a number lies in an interval, which also gives the ROS descriptor range.
+
+    Parameters
+    ----------
+    lo, hi : float
+        Ends of the interval; ``math.inf`` for no upper end.
+    lo_open, hi_open : bool
+        True when the end itself is excluded.
+
+    Notes
+    -----
+    A ROS range (``floating_point_range`` / ``integer_range``) is closed, with step 0 for
+    a continuous one, so an open end is declared closed (``(0, inf)`` as
+    ``[0, FLOAT_MAX]``); the check itself stays exact and refuses the end, and
+    :meth:`constraint` says so in the descriptor's text.
+    """
+
+    def __init__(self, lo: float, hi: float, lo_open: bool = False,
+                 hi_open: bool = False) -> None:
+        self.lo, self.hi = lo, hi
+        self.lo_open, self.hi_open = lo_open, hi_open
+
+    def __call__(self, value) -> Optional[str]:
+        above = value > self.lo if self.lo_open else value >= self.lo
+        below = value < self.hi if self.hi_open else value <= self.hi
+        if above and below:
+            return None
+        if math.isinf(self.hi):
+            return f"must be {'>' if self.lo_open else '>='} {self.lo:g}"
+        return f'must be in {self.interval()}'
+
+    def interval(self) -> str:
+        """The interval in mathematical notation, e.g. ``[0.01, 1]`` or ``(0, inf)``."""
+        hi = 'inf' if math.isinf(self.hi) else f'{self.hi:g}'
+        return (f"{'(' if self.lo_open else '['}{self.lo:g}, {hi}"
+                f"{')' if self.hi_open or math.isinf(self.hi) else ']'}")
+
+    def declared(self, integer: bool) -> Tuple[float, float]:
+        """The closed range declared to ROS: ``(from_value, to_value)``."""
+        if integer:
+            return (int(self.lo), INT64_MAX if math.isinf(self.hi) else int(self.hi))
+        return (float(self.lo), FLOAT_MAX if math.isinf(self.hi) else float(self.hi))
+
+    def constraint(self, integer: bool = False) -> str:
+        """The allowed values in words, for the descriptor's ``additional_constraints``."""
+        text = f'allowed {self.interval()}'
+        notes = []
+        if self.lo_open or self.hi_open:
+            ends = [f'{v:g}' for v, is_open in ((self.lo, self.lo_open), (self.hi, self.hi_open))
+                    if is_open and math.isfinite(v)]
+            notes.append(f"{' and '.join(ends)} refused")
+        if math.isinf(self.hi):
+            notes.append(f'declared up to {"2^63-1" if integer else "the largest double"}')
+        return text + (f" ({'; '.join(notes)})" if notes else '')
 
 
-def in_range(lo: float, hi: float) -> Check:
+class Choices:
+    """A check that a string is one of ``choices``; the choices go into the descriptor text."""
+
+    def __init__(self, *choices: str) -> None:
+        self.choices = choices
+
+    def __call__(self, value) -> Optional[str]:
+        return None if value in self.choices else f'must be one of {list(self.choices)}'
+
+    def constraint(self, integer: bool = False) -> str:
+        """The choices in words, for the descriptor's ``additional_constraints``."""
+        return 'one of ' + ' | '.join(repr(c) if c == '' else c for c in self.choices)
+
+
+#: Check ``value > 0``.
+positive = Range(0.0, math.inf, lo_open=True)
+#: Check ``value >= 0``.
+non_negative = Range(0.0, math.inf)
+
+
+def in_range(lo: float, hi: float) -> Range:
     """Return a check for ``lo <= value <= hi``."""
-    def check(value):
-        return None if lo <= value <= hi else f'must be in [{lo}, {hi}]'
-    return check
+    return Range(lo, hi)
 
 
-def one_of(*choices: str) -> Check:
+def one_of(*choices: str) -> Choices:
     """Return a check that the value is one of ``choices``."""
-    def check(value):
-        return None if value in choices else f'must be one of {list(choices)}'
-    return check
+    return Choices(*choices)
 
 
 def existing_file_or_empty(value: str) -> Optional[str]:
@@ -212,3 +311,42 @@ def resolve_config_path(value: str, default_name: str) -> pathlib.Path:
 def spec_names(specs: List[ParamSpec]) -> List[str]:
     """Return the names of ``specs`` (for documentation and tests)."""
     return [s.name for s in specs]
+
+
+# ----------------------------------------------------------------------------- -p values
+
+_TRUE = ('true', 'True', 'TRUE', 'yes', 'Yes', 'YES', 'on', 'On', 'ON')
+_FALSE = ('false', 'False', 'FALSE', 'no', 'No', 'NO', 'off', 'Off', 'OFF')
+
+
+def parse_ros_value(text: str) -> Any:
+    """Read the value of ``-p name:=VALUE`` as rcl does.
+
+    rcl reads it as a YAML scalar or sequence: a quoted value is a string; unquoted, a
+    boolean word (true, false, yes, no, on, off), an integer, a floating-point number
+    (``1e-3`` included, which plain YAML 1.1 would leave a string), else a string.
+    """
+    import re
+
+    import yaml
+    t = text.strip()
+    if t[:1] in ('"', "'"):
+        return str(yaml.safe_load(t))
+    if t[:1] == '[':
+        return [parse_ros_value(v if isinstance(v, str) else repr(v))
+                for v in yaml.safe_load(t)]
+    if t in _TRUE or t in _FALSE:
+        return t in _TRUE
+    if re.fullmatch(r'[+-]?\d+', t):
+        return int(t)
+    if re.fullmatch(r'[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(inf|nan)', t, re.IGNORECASE):
+        return float(t)
+    return t
+
+
+def parse_assignment(text: str) -> Tuple[str, Any]:
+    """Split ``NAME:=VALUE`` (the form of ``-p``) into ``(name, value)``; ValueError if not."""
+    name, sep, value = text.partition(':=')
+    if not sep or not name.strip():
+        raise ValueError(f'{text!r}: expected NAME:=VALUE, as after -p')
+    return name.strip(), parse_ros_value(value)

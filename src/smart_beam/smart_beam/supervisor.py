@@ -37,8 +37,13 @@ _LOCK_DIR = pathlib.Path(tempfile.gettempdir()) / 'smart_beam_domain_locks'
 
 
 FASTDDS_PROFILE = pathlib.Path(__file__).resolve().with_name('fastdds_loopback_udp.xml')
+FASTDDS_LAN_PROFILE = pathlib.Path(__file__).resolve().with_name('fastdds_lan_udp.xml')
 
-#: Transport and discovery of every smart_beam run: see :data:`FASTDDS_PROFILE`.
+#: ``--network`` choices: ``loopback`` (every node on this host, nothing leaves it) or
+#: ``lan`` (nodes on several hosts, the standard ROS 2 settings: see doc/two_hosts.md).
+NETWORKS = ('loopback', 'lan')
+
+#: Transport and discovery of every smart_beam run on one host: see :data:`FASTDDS_PROFILE`.
 #: SYSTEM_DEFAULT, because rmw_fastrtps replaces the profile's transports for LOCALHOST.
 MIDDLEWARE_ENV = {
     'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
@@ -46,34 +51,81 @@ MIDDLEWARE_ENV = {
     'FASTRTPS_DEFAULT_PROFILES_FILE': str(FASTDDS_PROFILE),  # Fast DDS 2.x (Jazzy)
     'FASTDDS_DEFAULT_PROFILES_FILE': str(FASTDDS_PROFILE),   # Fast DDS 3.x
 }
+#: The same over a network (``--network lan``): UDP on every interface, no shared memory,
+#: the 3 s lease (:data:`FASTDDS_LAN_PROFILE`); discovery by rmw's SUBNET range, which
+#: leaves the profile's transports as they are and adds the hosts of ROS_STATIC_PEERS.
+LAN_MIDDLEWARE_ENV = {
+    'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
+    'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
+    'FASTRTPS_DEFAULT_PROFILES_FILE': str(FASTDDS_LAN_PROFILE),
+    'FASTDDS_DEFAULT_PROFILES_FILE': str(FASTDDS_LAN_PROFILE),
+}
 # ROS_LOCALHOST_ONLY is deprecated and would override the range; the profile would make
 # FASTDDS_BUILTIN_TRANSPORTS moot, but a stale value should not confuse whoever reads env.
 _DROPPED = ('ROS_LOCALHOST_ONLY', 'FASTDDS_BUILTIN_TRANSPORTS')
 
 
-def _apply_middleware(env) -> None:
+def _apply_middleware(env, network: str = 'loopback',
+                      static_peers: Optional[Sequence[str]] = None) -> None:
+    if network not in NETWORKS:
+        raise ValueError(f'network {network!r}: must be one of {list(NETWORKS)}')
     for key in _DROPPED:
         env.pop(key, None)
-    env.update(MIDDLEWARE_ENV)
+    if network == 'loopback':
+        env.pop('ROS_STATIC_PEERS', None)  # unicast to other hosts: not on loopback
+        env.update(MIDDLEWARE_ENV)
+        return
+    env.update(LAN_MIDDLEWARE_ENV)
+    if static_peers is not None:
+        env['ROS_STATIC_PEERS'] = lan_static_peers(static_peers)
 
 
-def ros_env(domain_id: int, base: Optional[Dict[str, str]] = None) -> Dict[str, str]:
-    """Return an environment for nodes on ``domain_id``, restricted to this machine."""
+def lan_static_peers(hosts: Sequence[str]) -> str:
+    """``ROS_STATIC_PEERS`` for ``hosts`` (addresses or names of the other hosts).
+
+    With static peers, Fast DDS sends its discovery to them instead of to the multicast
+    group, so the nodes of this host would no longer find each other: 127.0.0.1 is added.
+    An empty list leaves discovery to multicast.
+    """
+    peers = [h.strip() for h in hosts if h.strip()]
+    if peers and '127.0.0.1' not in peers:
+        peers.append('127.0.0.1')
+    return ';'.join(peers)
+
+
+def ros_env(domain_id: int, base: Optional[Dict[str, str]] = None, network: str = 'loopback',
+            static_peers: Optional[Sequence[str]] = None) -> Dict[str, str]:
+    """Return an environment for nodes on ``domain_id``.
+
+    Parameters
+    ----------
+    domain_id : int
+        ROS domain.
+    base : dict, optional
+        Environment to start from (default: this process's).
+    network : str
+        ``loopback``: restricted to this machine (127.0.0.1, :data:`FASTDDS_PROFILE`).
+        ``lan``: :data:`LAN_MIDDLEWARE_ENV`, for nodes on several hosts.
+    static_peers : sequence of str, optional
+        ``lan`` only: the other hosts, into ``ROS_STATIC_PEERS`` (see :func:`lan_static_peers`);
+        None keeps the ``ROS_STATIC_PEERS`` of ``base``.
+    """
     env = dict(os.environ if base is None else base)
-    _apply_middleware(env)
+    _apply_middleware(env, network, static_peers)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env['PYTHONUNBUFFERED'] = '1'
     return env
 
 
-def use_ros_env_in_this_process() -> None:
+def use_ros_env_in_this_process(network: str = 'loopback',
+                                static_peers: Optional[Sequence[str]] = None) -> None:
     """Give this process the middleware settings of :func:`ros_env` (not the domain id).
 
     For an in-process node (a test probe, a benchmark's watcher) that joins the nodes'
     graph; call it before the process's first ``rclpy.init``, when Fast DDS reads its
     profile.
     """
-    _apply_middleware(os.environ)
+    _apply_middleware(os.environ, network, static_peers)
 
 
 class DomainLease:
@@ -149,7 +201,7 @@ def write_override_file(path: os.PathLike, node: str, overrides: Dict[str, objec
     return str(path)
 
 
-def node_command(node: str, params_file: Optional[str] = None,
+def node_command(node: str, params_file=None,
                  overrides: Optional[Dict[str, object]] = None,
                  namespace: str = NAMESPACE, use_sim_time: bool = True,
                  override_file: Optional[os.PathLike] = None) -> List[str]:
@@ -159,27 +211,35 @@ def node_command(node: str, params_file: Optional[str] = None,
     ----------
     node : str
         ``plant``, ``controller`` or ``logger``.
-    params_file : str, optional
-        ROS parameter file (``config/smart_beam.yaml``).
+    params_file : str or sequence of str, optional
+        ROS parameter file(s) (``config/smart_beam.yaml``, then any a user gave), passed
+        in this order: a later file wins.
     overrides : dict, optional
-        Parameters that win over the file: written to ``override_file`` (passed as a
-        second ``--params-file``) when given, else passed as ``-p name:=value``.
+        Parameters that win over the files: written to ``override_file`` (passed as the
+        last ``--params-file``, in a node section, so it also wins over node sections of
+        the files) when given, else passed as ``-p name:=value``.
     """
     overrides = dict(overrides or {})
     overrides['use_sim_time'] = use_sim_time
     cmd = [sys.executable, '-m', NODE_MODULES[node], '--ros-args', '-r', f'__ns:={namespace}']
-    if params_file:
-        cmd += ['--params-file', str(params_file)]
+    files = [params_file] if isinstance(params_file, (str, os.PathLike)) else (params_file or [])
+    for path in files:
+        cmd += ['--params-file', str(path)]
     if override_file is not None:
         cmd += ['--params-file', write_override_file(override_file, node, overrides)]
         return cmd
     for name, value in overrides.items():
-        if isinstance(value, bool):
-            value = 'true' if value else 'false'
-        elif isinstance(value, str) and value == '':
-            value = '""'
-        cmd += ['-p', f'{name}:={value}']
+        cmd += ['-p', f'{name}:={ros_value_text(value)}']
     return cmd
+
+
+def ros_value_text(value: object) -> str:
+    """``value`` as written after ``-p name:=`` (rcl reads it as YAML)."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, str) and value == '':
+        return '""'
+    return str(value)
 
 
 #: Nice value of each node, best effort (needs CAP_SYS_NICE to go below 0; else the node
@@ -291,12 +351,30 @@ class Supervisor:
     """Start nodes, watch them, and stop them all (last started first).
 
     Use as a context manager so that an exception or Ctrl-C still stops every node.
+
+    Parameters
+    ----------
+    domain_id : int
+        ROS domain of the nodes.
+    log_dir : path-like
+        Where each node's output (``<name>.log``) and override file go.
+    params_file : str or sequence of str, optional
+        ROS parameter file(s) of every node, in order (a later one wins).
+    namespace : str
+        Node namespace.
+    cwd : str, optional
+        Working directory of the nodes.
+    network, static_peers
+        As in :func:`ros_env`.
     """
 
-    def __init__(self, domain_id: int, log_dir: os.PathLike, params_file: Optional[str] = None,
-                 namespace: str = NAMESPACE, cwd: Optional[str] = None) -> None:
+    def __init__(self, domain_id: int, log_dir: os.PathLike, params_file=None,
+                 namespace: str = NAMESPACE, cwd: Optional[str] = None,
+                 network: str = 'loopback',
+                 static_peers: Optional[Sequence[str]] = None) -> None:
         self.domain_id = domain_id
-        self.env = ros_env(domain_id)
+        self.network = network
+        self.env = ros_env(domain_id, network=network, static_peers=static_peers)
         self.log_dir = pathlib.Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.params_file = params_file
@@ -305,12 +383,33 @@ class Supervisor:
         self.procs: Dict[str, NodeProcess] = {}
 
     def start(self, node: str, overrides: Optional[Dict[str, object]] = None,
-              name: Optional[str] = None) -> NodeProcess:
-        """Start ``node`` (plant, controller, logger) with parameter overrides."""
+              name: Optional[str] = None, prefix: Sequence[str] = (),
+              env: Optional[Dict[str, str]] = None) -> NodeProcess:
+        """Start ``node`` (plant, controller, logger) with parameter overrides.
+
+        ``prefix`` goes before the command (``['ip', 'netns', 'exec', 'hostb']``: another
+        network namespace); ``env`` replaces the supervisor's environment for this node.
+        """
         name = name or node
         cmd = node_command(node, self.params_file, overrides, self.namespace,
                            override_file=self.log_dir / f'{name}.params.yaml')
-        proc = NodeProcess(name, cmd, self.env, self.log_dir / f'{name}.log', cwd=self.cwd,
+        return self._spawn(name, node, list(prefix) + cmd, env)
+
+    def start_ros_args(self, node: str, ros_args: Sequence[str], name: Optional[str] = None,
+                       prefix: Sequence[str] = ()) -> NodeProcess:
+        """Start ``node`` with exactly ``--ros-args <ros_args>``, as ``ros2 run`` would.
+
+        No namespace remap, no parameter file and no ``use_sim_time`` are added: the
+        node's defaults and ``ros_args`` decide (the README's commands, run literally).
+        """
+        name = name or node
+        cmd = [sys.executable, '-m', NODE_MODULES[node], '--ros-args', *ros_args]
+        return self._spawn(name, node, list(prefix) + cmd, None)
+
+    def _spawn(self, name: str, node: str, cmd: List[str],
+               env: Optional[Dict[str, str]]) -> NodeProcess:
+        proc = NodeProcess(name, cmd, self.env if env is None else env,
+                           self.log_dir / f'{name}.log', cwd=self.cwd,
                            nice=NODE_NICE.get(node, 0))
         self.procs[name] = proc
         return proc
@@ -349,5 +448,5 @@ def wait_until(predicate, timeout: float, interval: float = 0.05) -> bool:
         time.sleep(interval)
 
 
-__all__ = ['DomainLease', 'NodeProcess', 'Supervisor', 'allocate_domain_id', 'node_command',
-           'ros_env', 'wait_until']
+__all__ = ['DomainLease', 'NETWORKS', 'NodeProcess', 'Supervisor', 'allocate_domain_id',
+           'lan_static_peers', 'node_command', 'ros_env', 'wait_until']

@@ -1,0 +1,298 @@
+"""ROS parameters as ROS tools see them: overrides on the command line, declared ranges.
+
+The README's commands are run literally (``--ros-args --params-file config/smart_beam.yaml
+-p name:=value``, from the repository, no namespace remap: what ``ros2 run`` passes), and
+the values are read back through each node's parameter services, as ``ros2 param get`` and
+``ros2 param describe`` do. The bringup's own parameter options are tested here too.
+"""
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from ros_harness import (PARAMS_FILE, REPO, describe_parameters, domain_id,  # noqa: F401
+                         get_parameters, node_logs, offline_simulation_of_plant, probe,
+                         requires_ros, status_where)
+
+pytestmark = requires_ros
+
+README_ARGS = ['--params-file', 'config/smart_beam.yaml']
+
+
+def _modules():
+    from smart_beam import controller_node, logger_node, plant_node
+    return {'plant': plant_node, 'controller': controller_node, 'logger': logger_node}
+
+
+def _p_args(values):
+    from smart_beam.supervisor import ros_value_text
+    args = []
+    for name, value in values.items():
+        args += ['-p', f'{name}:={ros_value_text(value)}']
+    return args
+
+
+def _readme_supervisor(domain_id, tmp_path):
+    """A supervisor whose nodes run from the repository, as the README's commands do."""
+    from smart_beam.supervisor import Supervisor
+    return Supervisor(domain_id, tmp_path / 'logs', cwd=str(REPO))
+
+
+# ----------------------------------------------------------------------- the parameter file
+
+def test_the_parameter_file_has_one_shared_section_that_agrees_with_the_code():
+    """Only a /** section: rcl applies -p like a /** entry, after the file, so -p wins;
+    a node section (/**/plant:) would win over -p. Its values are the code's defaults."""
+    data = yaml.safe_load(PARAMS_FILE.read_text())
+    assert list(data) == ['/**']
+    given = data['/**']['ros__parameters']
+    specs = {s.name: s for m in _modules().values() for s in m.PARAMS}
+    assert set(given) == set(specs) | {'use_sim_time'}
+    # The files named here and the code's '' both mean the core's default file.
+    same_file = {'beam_config': 'beam.yaml', 'controller_config': 'controller.yaml'}
+    for name, value in given.items():
+        if name == 'use_sim_time':
+            assert value is True
+        elif name in same_file:
+            assert value == same_file[name] and specs[name].default == ''
+        else:
+            assert value == specs[name].default and type(value) is type(specs[name].default), \
+                name
+
+
+# ------------------------------------------------------------------------------- overrides
+
+#: A valid value other than the default for every parameter a user would set (but
+#: wait_for_logger: the plant, started alone, waits for the logger; a long start_timeout
+#: keeps it up meanwhile).
+OVERRIDES = {
+    'plant': {
+        'beam_config': str(REPO / 'config' / 'beam.yaml'),
+        'controller_config': str(REPO / 'config' / 'controller.yaml'),
+        'mode': 'lockstep', 'plant_step': 0.00025, 'real_time_factor': 0.5,
+        'tick_period': 0.005, 'max_catch_up': 0.2, 'catch_up': 'held', 'catch_up_wait': 0.004,
+        'max_lag': 2.0, 'watchdog_periods': 12.0, 'sensor_noise_std': 0.01, 'noise_seed': 7,
+        'stiffness_scale': 0.9, 'damping_scale': 2.0, 'publish_state': True, 'duration': 5.0,
+        'wait_for_controller': False, 'wait_for_logger': True,  # no logger: it waits
+        'start_timeout': 600.0,
+        'lockstep_timeout': 9.0,
+    },
+    'controller': {
+        'beam_config': str(REPO / 'config' / 'beam.yaml'),
+        'controller_config': str(REPO / 'config' / 'controller.yaml'),
+        'feedback': 'state', 'mode': 'lockstep',
+    },
+    'logger': {
+        'output_dir': None,  # the test's directory
+        'flush_period': 0.25, 'plant_step': 0.00025,
+        'controller_config': str(REPO / 'config' / 'controller.yaml'),
+        'drain_timeout': 2.0, 'bag_split_duration': 10.0, 'mode': 'lockstep',
+        'write_figures': False,
+    },
+}
+
+
+def test_every_parameter_given_with_p_after_the_parameter_file_takes_effect(
+        domain_id, probe, tmp_path):
+    """`ros2 param get` of every parameter after `--params-file config/smart_beam.yaml
+    -p name:=value ...`: the -p value, not the file's (the file's node sections used to win)."""
+    sup = _readme_supervisor(domain_id, tmp_path)
+    wanted = {n: dict(v) for n, v in OVERRIDES.items()}
+    wanted['logger']['output_dir'] = str(tmp_path / 'log')
+    with sup:
+        # One node at a time: a plant with its logger beside it would start and finish.
+        for node, module in _modules().items():
+            assert set(wanted[node]) == {s.name for s in module.PARAMS}, node
+            proc = sup.start_ros_args(node, README_ARGS + _p_args(wanted[node]))
+            values = wanted[node]
+            got = get_parameters(probe, node, list(values) + ['use_sim_time'])
+            assert got.pop('use_sim_time') is True, node  # from the file's /** section
+            assert got == values, (node, node_logs(sup))
+            assert all(type(got[k]) is type(v) for k, v in values.items()), got
+            assert proc.running(), node_logs(sup)
+            assert proc.stop() == 0, node_logs(sup)
+
+
+def test_an_integer_given_with_p_for_a_double_parameter_takes_effect(domain_id, probe,
+                                                                     tmp_path):
+    """`-p duration:=5` (YAML reads an integer) for a parameter the file gives as 0.0."""
+    sup = _readme_supervisor(domain_id, tmp_path)
+    with sup:
+        sup.start_ros_args('plant', README_ARGS + ['-p', 'duration:=5', '-p',
+                                                   'watchdog_periods:=12'])
+        got = get_parameters(probe, 'plant', ['duration', 'watchdog_periods'])
+        assert got == {'duration': 5, 'watchdog_periods': 12}, node_logs(sup)
+
+
+def test_the_readme_commands_run_literally_stop_the_plant_at_its_duration(domain_id, probe,
+                                                                          tmp_path):
+    """The README's three commands, with -p duration and -p output_dir: the plant runs
+    its 1.5 s and exits by itself; the logger logs to the given directory."""
+    from smart_beam.recorder import read_csv
+    out = tmp_path / 'log'
+    sup = _readme_supervisor(domain_id, tmp_path)
+    with sup:
+        logger = sup.start_ros_args('logger', README_ARGS + ['-p', f'output_dir:={out}'])
+        sup.start_ros_args('controller', README_ARGS)
+        plant = sup.start_ros_args('plant', README_ARGS + ['-p', 'duration:=1.5'])
+        got = get_parameters(probe, 'logger', ['output_dir', 'use_sim_time'])
+        assert got == {'output_dir': str(out), 'use_sim_time': True}
+        assert plant.wait(120.0) == 0, node_logs(sup)
+        assert 'finished: t = 1.5000 s' in plant.output(), plant.output()
+        assert logger.stop(60.0) == 0, node_logs(sup)
+    tip = read_csv(out / 'log.csv')['tip_displacement']
+    assert tip['t'][0] == 0.0 and tip['t'][-1] == pytest.approx(1.5, abs=1e-9)
+    assert len(tip['t']) == 3001
+    assert json.loads((out / 'summary.json').read_text())['duration_s'] == pytest.approx(1.5)
+
+
+# ---------------------------------------------------------------------------- descriptors
+
+def test_descriptors_unit_tests_without_dds():
+    from rcl_interfaces.msg import ParameterDescriptor  # noqa: F401
+    from smart_beam import params
+    watchdog = next(s for s in _modules()['plant'].PARAMS if s.name == 'watchdog_periods')
+    d = params.descriptor_of(watchdog)
+    assert not d.read_only
+    assert [(r.from_value, r.to_value, r.step) for r in d.floating_point_range] == \
+        [(1.0, 1e6, 0.0)]
+    assert not d.integer_range and d.additional_constraints == 'allowed [1, 1e+06]'
+    timeout = next(s for s in _modules()['plant'].PARAMS if s.name == 'start_timeout')
+    d = params.descriptor_of(timeout)
+    assert d.read_only
+    assert [(r.from_value, r.to_value) for r in d.floating_point_range] == \
+        [(0.0, params.FLOAT_MAX)]
+    assert '(0, inf)' in d.description and '0 refused' in d.description
+    assert params.positive(0.0) == 'must be > 0' and params.positive(1e-300) is None
+    seed = next(s for s in _modules()['plant'].PARAMS if s.name == 'noise_seed')
+    d = params.descriptor_of(seed)
+    assert [(r.from_value, r.to_value, r.step) for r in d.integer_range] == \
+        [(0, 2 ** 63 - 1, 0)]
+    feedback = next(s for s in _modules()['controller'].PARAMS if s.name == 'feedback')
+    d = params.descriptor_of(feedback)
+    assert d.additional_constraints == "one of '' | observer | state"
+    assert d.additional_constraints in d.description
+    assert not d.floating_point_range and not d.integer_range
+
+
+def test_every_range_and_choice_is_declared_where_ros_tools_read_it(domain_id, probe,
+                                                                    tmp_path):
+    """`ros2 param describe` of every parameter: the declared range equals the one the node
+    checks (closed; an open end is declared closed and said so), read-only as specified,
+    the choices in the description."""
+    from smart_beam.params import FLOAT_MAX, INT64_MAX, Choices, Range
+    sup = _readme_supervisor(domain_id, tmp_path)
+    with sup:
+        for node in _modules():
+            sup.start_ros_args(node, README_ARGS + (
+                ['-p', f'output_dir:={tmp_path / "log"}'] if node == 'logger' else []))
+        ranged = 0
+        for node, module in _modules().items():
+            got = describe_parameters(probe, node, [s.name for s in module.PARAMS])
+            for spec in module.PARAMS:
+                d = got[spec.name]
+                assert d.name == spec.name and d.read_only == spec.read_only, spec.name
+                assert spec.description in d.description
+                if isinstance(spec.check, Range):
+                    ranged += 1
+                    ranges = (d.integer_range if type(spec.default) is int
+                              else d.floating_point_range)
+                    assert len(ranges) == 1, spec.name
+                    r = ranges[0]
+                    hi = spec.check.hi
+                    if math.isinf(hi):
+                        hi = INT64_MAX if type(spec.default) is int else FLOAT_MAX
+                    assert (r.from_value, r.to_value, r.step) == (spec.check.lo, hi, 0), \
+                        spec.name
+                    assert spec.check.interval() in d.additional_constraints
+                    if spec.check.lo_open:
+                        assert 'refused' in d.description, spec.name
+                elif isinstance(spec.check, Choices):
+                    for choice in spec.check.choices:
+                        assert (choice or "''") in d.description, spec.name
+                    assert not d.floating_point_range and not d.integer_range
+                else:
+                    assert not d.floating_point_range and not d.integer_range
+        # Every numeric parameter of the nodes has a range.
+        numeric = [s for m in _modules().values() for s in m.PARAMS
+                   if type(s.default) in (int, float)]
+        assert ranged == len(numeric) and all(isinstance(s.check, Range) for s in numeric)
+        assert not sup.failed(), node_logs(sup)
+
+
+def test_a_value_outside_the_declared_range_stops_the_node_with_one_line(domain_id,
+                                                                         tmp_path):
+    """rclpy itself refuses an override outside the declared range, with a traceback;
+    the node checks first, so the error is still one line naming the parameter."""
+    sup = _readme_supervisor(domain_id, tmp_path)
+    with sup:
+        proc = sup.start_ros_args('plant', README_ARGS + ['-p', 'watchdog_periods:=0.5'])
+        assert proc.wait(90.0) == 2, proc.output()
+        out = proc.output()
+        errors = [line for line in out.splitlines() if 'error' in line]
+        assert errors == ["plant: error: parameter 'watchdog_periods' = 0.5: must be in "
+                          '[1, 1e+06]'], out
+        assert 'Traceback' not in out
+
+
+# ----------------------------------------------------------------- parameters of the bringup
+
+def test_ros_values_are_read_as_rcl_reads_them():
+    from smart_beam.params import parse_assignment, parse_ros_value
+    assert parse_ros_value('0.9') == 0.9 and type(parse_ros_value('5')) is int
+    assert parse_ros_value('1e-3') == 1e-3  # YAML 1.1 (PyYAML) would leave a string
+    assert parse_ros_value('true') is True and parse_ros_value('off') is False
+    assert parse_ros_value('""') == '' and parse_ros_value("'5'") == '5'
+    assert parse_ros_value('observer') == 'observer'
+    assert parse_assignment('stiffness_scale:=0.9') == ('stiffness_scale', 0.9)
+    with pytest.raises(ValueError, match='NAME:=VALUE'):
+        parse_assignment('stiffness_scale=0.9')
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--plant-param', 'stiffness_scale=0.9'], 'expected NAME:=VALUE'),
+    (['--plant-param', 'stifness_scale:=0.9'], "the plant has no parameter 'stifness_scale'"),
+    (['--plant-param', 'stiffness_scale:=0.0'], "'stiffness_scale' = 0.0: must be in [0.1, 10]"),
+    (['--plant-param', 'duration:=3'], "'duration' is set by smart-beam run; use --duration"),
+    (['--logger-param', 'output_dir:=x'], 'use --out'),
+    (['--controller-param', 'feedback:=state'], 'use --feedback'),
+    (['--params-file', '/nonexistent/params.yaml'], 'no such file'),
+    (['--nodes', 'plant,simulator'], '--nodes plant,simulator: allowed'),
+    (['--static-peers', '10.0.0.2'], 'only with --network lan'),
+])
+def test_bad_bringup_parameters_are_refused_with_one_line(capsys, args, message):
+    from smart_beam.bringup import main
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('smart-beam run: ') and message in err[0], err
+
+
+def test_a_lockstep_run_with_a_mismatched_plant_through_the_bringup_equals_the_offline_one(
+        capsys, domain_id, tmp_path):
+    """`smart-beam run --plant-param stiffness_scale:=0.9 --params-file F` (F: damping x2 in
+    a /**/plant section) runs the plant the offline simulation of the same mismatch runs."""
+    from smart_beam.bringup import main
+    from smart_beam.recorder import read_csv
+    extra = tmp_path / 'damping.yaml'
+    extra.write_text(yaml.safe_dump({'/**/plant': {'ros__parameters': {
+        'damping_scale': 2.0, 'stiffness_scale': 1.5}}}))  # the --plant-param wins over 1.5
+    out = tmp_path / 'run'
+    code = main(['--mode', 'lockstep', '--duration', '1.0', '--domain-id', str(domain_id),
+                 '--out', str(out), '--params-file', str(extra),
+                 '--plant-param', 'stiffness_scale:=0.9', '--json'])
+    summary = json.loads(capsys.readouterr().out)
+    assert code == 0, summary
+    ref = offline_simulation_of_plant(1.0, stiffness_scale=0.9, damping_scale=2.0)
+    nominal = offline_simulation_of_plant(1.0)
+    log = read_csv(out / 'log.csv')
+    tip = np.array(log['tip_displacement']['value'])
+    assert tip.shape == ref.tip.shape
+    scale = np.max(np.abs(ref.tip))
+    # Lock-step runs the offline loop message for message: equal to rounding.
+    assert np.max(np.abs(tip - ref.tip)) <= 1e-9 * scale
+    np.testing.assert_allclose(log['actuator_voltage']['value'], ref.u_control, rtol=1e-9,
+                               atol=1e-9 * 200)
+    # ... and the mismatch is visible: not the nominal plant's run.
+    assert np.max(np.abs(tip - nominal.tip)) > 1e-2 * scale
