@@ -224,7 +224,7 @@ def get_parameters(probe: Probe, node: str, names: List[str], namespace: str = N
 
 
 def describe_parameters(probe: Probe, node: str, names: List[str], namespace: str = NS) -> Dict:
-    """Descriptors of ``names`` on ``node`` through DescribeParameters (``ros2 param describe``)."""
+    """Descriptors of ``names`` on ``node`` (DescribeParameters: ``ros2 param describe``)."""
     from rcl_interfaces.srv import DescribeParameters
     response = call_service(probe, DescribeParameters, f'{namespace}/{node}/describe_parameters',
                             DescribeParameters.Request(names=list(names)))
@@ -235,7 +235,8 @@ def offline_simulation_of_plant(duration: float, feedback: str = 'observer',
                                 stiffness_scale: float = 1.0, damping_scale: float = 1.0):
     """:func:`offline_simulation` with a mismatched plant (the controller keeps the nominal
     design), as the plant node builds it from ``stiffness_scale`` and ``damping_scale``."""
-    from smart_beam_core.config import default_config_path, load_controller_config, load_model_config
+    from smart_beam_core.config import (default_config_path, load_controller_config,
+                                        load_model_config)
     from smart_beam_core.experiment import simulate
     from smart_beam_core.model import build_beam_model
     from smart_beam_core.plant import BeamPlant

@@ -125,3 +125,56 @@ def test_the_papers_first_set_at_a_1e_5_s_hold_settles_nearly_as_at_2p5_ms(model
     t_slow = runs["state_atan"].summary()["settling_time_0p2mm_s"]
     assert t_fast <= 2.7
     assert abs(t_fast - t_slow) < 0.2
+
+
+def test_a_run_that_never_settles_says_so():
+    """Still above 0.2 mm at the end (the open loop): not settled (None), not the run's
+    length; and a run whose last samples are a zero crossing of a vibrating tip is not
+    settled either (|tip| < 0.2 mm for fewer than SETTLE_HOLD_S before the end)."""
+    from smart_beam_core.experiment import SETTLE_HOLD_S, format_settling
+    t = np.linspace(0, 2, 2001)
+    vibrating = 3e-3 * np.cos(2 * np.pi * 11.9 * t)
+    s = summarize(t, vibrating, t, np.zeros_like(t))
+    assert s['settling_time_0p2mm_s'] is None and s['duration_s'] == 2.0
+    assert format_settling(s['settling_time_0p2mm_s'], s['duration_s']) == '> 2 s (not settled)'
+    t2 = np.linspace(0, 24.25 / 11.9, 4001)  # ends on a zero crossing, 0.5 ms steps
+    z2 = 3e-3 * np.cos(2 * np.pi * 11.9 * t2)
+    assert abs(z2[-1]) < 2e-4 <= abs(z2[-3])  # without the hold: 'settled' 1 ms before the end
+    assert summarize(t2, z2, t2, np.zeros_like(t2))['settling_time_0p2mm_s'] is None
+    # Below the band for the hold and more: settled, at the last time it was above.
+    decayed = 1e-3 * np.exp(-t)
+    settled = summarize(t, decayed, t, np.zeros_like(t))['settling_time_0p2mm_s']
+    assert settled == pytest.approx(np.log(5), abs=1e-3) and 2.0 - settled > SETTLE_HOLD_S
+    assert format_settling(settled, 2.0) == f'{settled:.3f} s'
+
+
+def test_the_offline_open_loop_does_not_settle_and_the_cli_prints_it(tmp_path):
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', 'simulate', '--open-loop',
+                           '--duration', '1', '--no-figures', '--out', str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    line = next(x for x in proc.stdout.splitlines() if 'settling_time_0p2mm_s' in x)
+    assert line.split()[1:] == ['>', '1', 's', '(not', 'settled)'], line
+    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', 'simulate', '--open-loop',
+                           '--duration', '1', '--no-figures', '--json', '--out', str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    import json
+    assert json.loads(proc.stdout)['settling_time_0p2mm_s'] is None
+
+
+def test_the_robustness_table_prints_a_run_that_never_settled_as_such():
+    import itertools
+
+    from smart_beam_core import robustness
+    rows = [{'stiffness_factor': ks, 'damping_factor': ds, 'noise_fraction': nf,
+             'tip_peak_2p4_2p6_mm': 0.1, 'tip_peak_last_second_mm': 0.01, 'ending': 'decays',
+             'spectral_radius': 0.98, 'bounded': True, 'duration_s': 10.0,
+             'settling_time_0p2mm_s': None if (ks, ds, nf) == (0.9, 0.5, 0.0) else 2.5}
+            for ks, ds, nf in itertools.product(robustness.STIFFNESS, robustness.DAMPING,
+                                                robustness.NOISE_FRACTION)]
+    text = robustness.format_table({'peak_sensor_voltage_V': 2.5, 'rows': rows})
+    line = next(x for x in text.splitlines() if 'settling' not in x and '> 10' in x)
+    assert line.startswith('| x0.9 | > 10 (not settled) | 2.50 |'), line
+    assert text.count('(not settled)') == 1

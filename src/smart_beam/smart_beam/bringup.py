@@ -215,8 +215,9 @@ def run(args: argparse.Namespace) -> int:
     with lease, Supervisor(lease.domain_id, out / 'logs', params_files, network=args.network,
                            static_peers=static_peers) as sup:
         say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
-        where = (f'network {args.network}, ROS_STATIC_PEERS={sup.env.get("ROS_STATIC_PEERS", "")!r}'
-                 if args.network == 'lan' else 'network loopback')
+        peers = sup.env.get('ROS_STATIC_PEERS', '')
+        where = (f'network lan, ROS_STATIC_PEERS={peers!r}' if args.network == 'lan'
+                 else 'network loopback')
         say(f'smart-beam run: {args.mode}, {loop} loop, '
             f'{"no" if args.open_loop else feedback} feedback, '
             f'{args.duration} s, ROS domain {lease.domain_id}, {where}, nodes here: '
@@ -290,8 +291,10 @@ def _fmt(value, unit: str, digits: int = 3, general: bool = False) -> str:
 
 def print_summary(summary: dict) -> None:
     """Print the human-readable summary of a run."""
+    from smart_beam_core.experiment import format_settling
     print(f"tip peak 2.4-2.6 s : {_fmt(summary.get('tip_peak_2p4_2p6_mm'), 'mm')}")
-    print(f"settling to 0.2 mm : {_fmt(summary.get('settling_time_0p2mm_s'), 's')}")
+    print('settling to 0.2 mm : '
+          + format_settling(summary.get('settling_time_0p2mm_s'), summary.get('duration_s')))
     print(f"rms voltage 4-5 s  : {_fmt(summary.get('u_rms_4_5_V'), 'V', general=True)}")
     print(f"saturation fraction: {_fmt(summary.get('saturation_fraction'), '', 3)}")
     print(f"tip samples        : {summary.get('samples', {}).get('tip_displacement', 0)}, "

@@ -213,6 +213,7 @@ def run_soak(domain_id: int, out: pathlib.Path, duration_s: float, sample_period
 
 def table(res: dict) -> str:
     """Format the soak results as two markdown tables (per node, then the run)."""
+    from smart_beam_core.experiment import format_settling
     mem, cpu = res['memory'], res['cpu_percent']
     lines = [f"Real-time closed loop, observer feedback, {res['duration_s']:.0f} s; RSS sampled "
              f"every {res['sample_period_s']:.0f} s, start = first sample after "
@@ -261,7 +262,8 @@ def table(res: dict) -> str:
         (f"tip peak 2.4-2.6 s / last {log.get('tip_peak_end_window_s', math.nan):.0f} s",
          f"{_float(s.get('tip_peak_2p4_2p6_mm')):.3f} / "
          f"{_small_mm(log.get('tip_peak_end_mm', math.nan))} mm",
-         f"settling to 0.2 mm {_float(s.get('settling_time_0p2mm_s')):.2f} s"),
+         'settling to 0.2 mm '
+         + format_settling(s.get('settling_time_0p2mm_s'), s.get('duration_s'))),
         ('shutdown (logger drain, summary, figures)', f"{res['shutdown_s']:.1f} s",
          f"exit codes {res['exit_codes']}"),
     ]

@@ -40,7 +40,7 @@ def cmd_design(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from .experiment import simulate, write_csv
+    from .experiment import format_settling, simulate, write_csv
     from .model import build_beam_model
 
     model_cfg, ctrl_cfg = _load(args)
@@ -87,7 +87,11 @@ def cmd_simulate(args) -> int:
               f"{ctrl_cfg.period * 1e3:g} ms hold, {args.duration:g} s")
         for key in ("tip_peak_2p4_2p6_mm", "settling_time_0p2mm_s", "u_rms_4_5_V", "saturation_fraction"):
             v = summary[key]
-            print(f"  {key:24s} {'n/a' if v is None else f'{v:.4g}'}")
+            if key == 'settling_time_0p2mm_s':
+                text = format_settling(v, summary['duration_s'])
+            else:
+                text = 'n/a' if v is None else f'{v:.4g}'
+            print(f'  {key:24s} {text}')
         print(f"  wrote {len(files)} files to {out}/")
     return 0
 

@@ -131,6 +131,19 @@ def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return (t >= lo - 1e-12) & (t <= hi + 1e-12)
 
 
+#: A run has settled only if |tip| stayed below the band for this long before its end, s:
+#: longer than half a period of the first mode (42 ms at 11.9 Hz), so that a still
+#: vibrating tip caught near a zero crossing by the last samples is not taken for settled.
+SETTLE_HOLD_S = 0.1
+
+
+def format_settling(value: float | None, duration_s: float | None) -> str:
+    """A settling time for the terminal: ``'2.385 s'``, or ``'> 5 s (not settled)'``."""
+    if value is not None:
+        return f'{value:.3f} s'
+    return f'> {duration_s:g} s (not settled)' if duration_s else 'n/a (no samples)'
+
+
 def summarize(
     t: np.ndarray,
     tip: np.ndarray,
@@ -159,7 +172,9 @@ def summarize(
     -------
     dict
         ``tip_peak_2p4_2p6_mm`` (peak |tip| over 2.4-2.6 s, mm; None if not covered),
-        ``settling_time_0p2mm_s`` (last time |tip| >= 0.2 mm, s; 0 if never),
+        ``settling_time_0p2mm_s`` (last time |tip| >= 0.2 mm, s; 0 if never; None when
+        the run never settled: |tip| was still >= 0.2 mm within :data:`SETTLE_HOLD_S` of
+        its end, or there is no sample),
         ``u_rms_4_5_V`` (rms voltage over 4-5 s, V; None if not covered),
         ``saturation_fraction`` (of the commands), ``duration_s``.
     """
@@ -169,7 +184,13 @@ def summarize(
     covered = t.size and w.any() and t[0] <= 2.4 + 1e-9 and t[-1] >= 2.6 - 1e-9
     peak = float(np.max(np.abs(tip[w])) * 1e3) if covered else None
     above = np.nonzero(np.abs(tip) >= 2e-4)[0]
-    settling = float(t[above[-1]]) if above.size else 0.0
+    if not t.size:
+        settling = None
+    elif not above.size:
+        settling = 0.0
+    else:
+        last = float(t[above[-1]])
+        settling = last if t[-1] - last >= SETTLE_HOLD_S - 1e-12 else None
     wu = _window(t_u, 4.0, 5.0) & (t_u < 5.0 - 1e-12)
     covered_u = wu.any() and t_u[0] <= 4.0 + 1e-9 and t[-1] >= 5.0 - 1e-9
     rms = float(np.sqrt(np.mean(u[wu] ** 2))) if covered_u else None

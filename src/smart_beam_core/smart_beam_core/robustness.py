@@ -69,10 +69,14 @@ def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None
         plant = BeamPlant(plant_model, sensor_noise_std=nf * y_peak, seed=seed)
         r = simulate(nominal, cfg, duration, plant=plant, plant_dt=5e-4)
         ending = classify_ending(r.t, r.tip, rhos[ks, ds])
+        summary = r.summary()
         rows.append({
             "stiffness_factor": ks, "damping_factor": ds, "noise_fraction": nf,
             "noise_std_V": nf * y_peak,
-            "tip_peak_2p4_2p6_mm": r.summary()["tip_peak_2p4_2p6_mm"],
+            "tip_peak_2p4_2p6_mm": summary["tip_peak_2p4_2p6_mm"],
+            # None: still above 0.2 mm at the end of the run (experiment.summarize).
+            'settling_time_0p2mm_s': summary['settling_time_0p2mm_s'],
+            'duration_s': summary['duration_s'],
             "tip_peak_last_second_mm": float(np.max(np.abs(r.tip[r.t >= duration - 1.0]))) * 1e3,
             "spectral_radius": rhos[ks, ds],
             "ending": ending,
@@ -95,6 +99,15 @@ def format_table(result: dict) -> str:
                     "limit cycle": f" (l.c. {r['tip_peak_last_second_mm']:.3g})"}
             cells.append(f"{r['tip_peak_2p4_2p6_mm']:.3f}{note[r['ending']]}")
         lines.append(f"| x{ks:g} | " + " | ".join(cells) + " |")
+    lines.append('')
+    lines.append('| stiffness \\ damping, noise: settling to 0.2 mm, s | '
+                 + ' | '.join(f'x{d:g}, {n * 100:g} %' for d, n in cols) + ' |')
+    lines.append('|' + ' --- |' * (len(cols) + 1))
+    for ks in STIFFNESS:
+        cells = [by_key[(ks, d, n)] for d, n in cols]
+        lines.append(f'| x{ks:g} | ' + ' | '.join(
+            f"{r['settling_time_0p2mm_s']:.2f}" if r['settling_time_0p2mm_s'] is not None
+            else f"> {r['duration_s']:g} (not settled)" for r in cells) + ' |')
     lines.append("")
     rho = {(r["stiffness_factor"], r["damping_factor"]): r["spectral_radius"] for r in result["rows"]}
     lines.append("| stiffness \\ damping: spectral radius of the linearised loop | "
