@@ -23,7 +23,8 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={PACKAGE: ['fastdds_loopback_udp.xml']},  # the runs' transport profile
+    # the runs' transport profiles (--network loopback, --network lan)
+    package_data={PACKAGE: ['fastdds_loopback_udp.xml', 'fastdds_lan_udp.xml']},
     data_files=data_files,
     install_requires=['setuptools'],
     zip_safe=True,

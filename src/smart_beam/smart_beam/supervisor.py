@@ -2,14 +2,17 @@
 
 Each node runs as ``sys.executable -m smart_beam.<node>_node --ros-args ...`` in its own
 session (so a signal to the supervisor's terminal does not reach it twice), with its
-output in a log file. :meth:`NodeProcess.stop` sends SIGINT, escalates to SIGKILL after a
-timeout, and always waits, so no zombie or orphan outlives a run.
+output in a log file, optionally behind a command prefix (``ip netns exec <host>``: a node
+of another host in the two-host test). :meth:`NodeProcess.stop` sends SIGINT, escalates to
+SIGKILL after a timeout, and always waits, so no zombie or orphan outlives a run.
 
 The ROS environment of a run (:func:`ros_env`): ``ROS_DOMAIN_ID`` (see
-:func:`allocate_domain_id`) and the Fast DDS profile ``fastdds_loopback_udp.xml`` beside
-this module: UDP on 127.0.0.1 only (nothing leaves the machine) and no shared memory (a
-participant killed with SIGKILL then leaves nothing behind that a restarted node would
-trip over; the file says more).
+:func:`allocate_domain_id`) and a Fast DDS profile beside this module. ``loopback`` (the
+default, every test and ``make run``): ``fastdds_loopback_udp.xml``, UDP on 127.0.0.1 only
+(nothing leaves the machine). ``lan`` (nodes on several hosts): ``fastdds_lan_udp.xml``,
+UDP on every interface with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET and ROS_STATIC_PEERS.
+Both without shared memory (a participant killed with SIGKILL then leaves nothing behind
+that a restarted node would trip over) and with a 3 s lease; the files say more.
 """
 from __future__ import annotations
 

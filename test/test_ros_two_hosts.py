@@ -1,0 +1,161 @@
+"""Two hosts: plant and logger on one, the controller on another, over a network link.
+
+The hosts are two network namespaces joined by a veth pair (smart_beam.two_hosts), with
+addresses in 10.213.0.0/24 that exist only inside them: nothing leaves them. The nodes
+run with ``--network lan`` (UDP on every interface, ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET,
+ROS_STATIC_PEERS = the other host), as on two machines. Needs root and ``ip netns``
+(CI has both); skipped elsewhere, with the reason.
+"""
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ros_harness import ROS_AVAILABLE, domain_id, realtime_bar, requires_ros  # noqa: F401
+
+pytestmark = requires_ros
+
+
+@pytest.fixture
+def hosts(request):
+    """A fresh pair of namespaces ('a', 'b'), removed after the test, also on failure."""
+    from smart_beam.two_hosts import NetnsPair, netns_unavailable
+    why = netns_unavailable()
+    if why:
+        pytest.skip(f'two hosts need network namespaces: {why}')
+    pair = NetnsPair()
+    request.addfinalizer(pair.remove)
+    try:
+        pair.create()
+    except RuntimeError as exc:
+        pytest.skip(f'two hosts need network namespaces: {exc}')
+    return pair
+
+
+def _netns_names():
+    return subprocess.run(['ip', 'netns', 'list'], capture_output=True, text=True).stdout
+
+
+def test_the_namespaces_are_removed_also_when_the_run_fails(hosts):
+    from smart_beam.two_hosts import NetnsPair
+    assert hosts.names['a'] in _netns_names() and hosts.names['b'] in _netns_names()
+    pair = NetnsPair(tag=hosts.names['a'][2:-1] + 'x')
+    with pytest.raises(ZeroDivisionError):
+        with pair:
+            sleeper = subprocess.Popen(pair.prefix('b') + ['sleep', '60'])
+            assert pair.pids('b') == [sleeper.pid]
+            1 / 0
+    assert sleeper.wait(10) == -signal.SIGKILL  # a process left inside is ended first
+    names = _netns_names()
+    assert pair.names['a'] not in names and pair.names['b'] not in names
+    # The addresses exist only inside the namespaces, never on this host's interfaces.
+    own = subprocess.run(['ip', '-br', 'addr'], capture_output=True, text=True).stdout
+    assert '10.213.0.' not in own
+
+
+def _bringup(pair, host, *args):
+    """``smart-beam run --network lan`` on ``host`` (the module, not a console script)."""
+    return pair.prefix(host) + [sys.executable, '-m', 'smart_beam_core', 'run',
+                                '--network', 'lan', '--static-peers', pair.peer_of(host),
+                                *args]
+
+
+@realtime_bar
+def test_a_realtime_run_with_the_controller_on_another_host_closes_the_loop(
+        hosts, domain_id, tmp_path):
+    """`smart-beam run --nodes controller` on b, `--nodes plant,logger` on a: 3 s real
+    time, at most 0.3 mm over 2.4-2.6 s (offline 0.159 mm), no gaps."""
+    controller = subprocess.Popen(
+        _bringup(hosts, 'b', '--nodes', 'controller', '--domain-id', str(domain_id),
+                 '--out', str(tmp_path / 'b')),
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        run = subprocess.run(
+            _bringup(hosts, 'a', '--nodes', 'plant,logger', '--duration', '3',
+                     '--domain-id', str(domain_id), '--out', str(tmp_path / 'a'), '--json'),
+            capture_output=True, text=True, timeout=400)
+    finally:
+        controller.send_signal(signal.SIGINT)
+        controller_out = controller.communicate(timeout=60)[0]
+    assert run.returncode == 0, run.stderr + controller_out
+    summary = json.loads(run.stdout)
+    assert controller.returncode == 0, controller_out
+    assert 'no plant on this host' in controller_out
+    assert summary['network'] == 'lan' and summary['nodes'] == ['logger', 'plant']
+    # Every command came over the link: 1200 periods answered, plus the hold at 3.0 s.
+    assert summary['samples']['actuator_voltage'] == 1201, summary
+    assert summary['samples']['tip_displacement'] == 6001 and summary['gaps'] == 0
+    assert summary['missing_samples'] == 0
+    assert summary['tip_peak_2p4_2p6_mm'] <= 0.3, summary
+
+
+@realtime_bar
+def test_a_controller_killed_on_the_other_host_trips_the_watchdog_and_a_new_one_recloses(
+        hosts, domain_id, tmp_path):
+    """SIGKILL of the controller on b: the plant on a applies 0 V with WARN; a new
+    controller on b closes the loop again and brings the tip below 0.3 mm within 3 s."""
+    from smart_beam.bringup import default_params_file
+    from smart_beam.recorder import read_csv
+    from smart_beam.supervisor import Supervisor, ros_env
+    from smart_beam.two_hosts import DiagnosticsTap
+    out = tmp_path / 'log'
+    env_b = ros_env(domain_id, network='lan', static_peers=[hosts.peer_of('b')])
+    on_a, on_b = hosts.prefix('a'), hosts.prefix('b')
+    sup = Supervisor(domain_id, tmp_path / 'logs', str(default_params_file()),
+                     cwd=str(tmp_path), network='lan', static_peers=[hosts.peer_of('a')])
+    tap = DiagnosticsTap(domain_id, on_a, sup.env)
+    with sup:
+        try:
+            logger = sup.start('logger', {'output_dir': str(out)}, prefix=on_a)
+            sup.start('controller', prefix=on_b, env=env_b)
+            sup.start('plant', prefix=on_a)
+
+            def logs():
+                return '\n'.join(f'--- {n}\n{p.output()[-2000:]}' for n, p in sup.procs.items())
+            ok = tap.where('plant', lambda v: v['watchdog'] == 'ok' and int(v['commands']) > 100,
+                           90.0)
+            assert ok is not None, logs()
+            trips = int(ok['values']['watchdog_trips'])  # a VM stall may have tripped it
+            sup.procs['controller'].kill()
+            t_kill = time.monotonic()
+            tripped = tap.where('plant', lambda v: v['watchdog'] == 'tripped' and
+                                int(v['watchdog_trips']) > trips, 20.0, after=t_kill)
+            assert tripped is not None, logs()
+            assert tripped['level'] == 1 and float(tripped['values']['applied_voltage_V']) == 0.0
+            t_tripped = time.monotonic()
+            assert tap.where('plant', lambda v: True, 10.0, after=t_kill + 2.0) is not None
+            held = [st['values'] for st in tap.of('plant', after=t_kill + 1.0)]
+            assert held and all(v['watchdog'] == 'tripped' and
+                                float(v['applied_voltage_V']) == 0.0 for v in held)
+
+            t_spawn = float(tap.latest('plant')['values']['sim_time_s'])
+            sup.start('controller', name='controller_2', prefix=on_b, env=env_b)
+            t_restart = time.monotonic()
+            cleared = tap.where('plant', lambda v: v['watchdog'] == 'ok' and
+                                int(v['watchdog_trips']) > trips, 60.0, after=t_restart)
+            assert cleared is not None, logs()
+            t_closed = float(cleared['values']['sim_time_s'])
+            print(f'two hosts: watchdog tripped {t_tripped - t_kill:.2f} s after the kill '
+                  f'(wall, to the status), loop closed again {cleared["wall"] - t_restart:.2f} s '
+                  'after the new controller was started')
+            assert tap.where('plant', lambda v: float(v['sim_time_s']) > t_closed + 3.2,
+                             60.0) is not None, logs()
+            assert tap.where('logger', lambda v: float(v['last_tip_stamp_s']) > t_closed + 3.05,
+                             60.0) is not None, logs()
+            logger.send_signal(signal.SIGINT)
+            assert logger.wait(60.0) == 0, logs()
+        finally:
+            tap.close()
+
+    tip = read_csv(out / 'log.csv')['tip_displacement']
+    t, z = np.array(tip['t']), np.array(tip['value'])
+    assert np.allclose(np.diff(t), 0.0005, atol=1e-9), 'every sample logged'
+    before = z[(t >= t_spawn - 0.5) & (t <= t_spawn)]
+    after = z[(t >= t_closed + 2.5) & (t <= t_closed + 3.0)]
+    assert np.max(np.abs(before)) > 0.6e-3, 'the beam must still vibrate for this to mean anything'
+    assert after.size >= 1000
+    assert np.max(np.abs(after)) < 0.3e-3, (np.max(np.abs(before)), np.max(np.abs(after)))
