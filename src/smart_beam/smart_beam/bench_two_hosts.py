@@ -107,7 +107,7 @@ def table(loopback: dict, link: dict) -> str:
              'bare 400 Hz loop period error p50 / p99 / max, ms (same time) |',
              '| --- | --- | --- | --- | --- | --- | --- |',
              _row('loopback: plant, controller, logger on one host', loopback),
-             _row('two hosts: plant + logger | veth link | controller', link)]
+             _row('two hosts: plant and logger on a, controller on b, over the veth link', link)]
     return '\n'.join(lines)
 
 

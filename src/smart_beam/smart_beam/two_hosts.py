@@ -77,10 +77,31 @@ class NetnsPair:
                     'dev', dev)
                 _ip('-n', ns, 'link', 'set', dev, 'up')
                 _ip('-n', ns, 'link', 'set', 'lo', 'up')  # the nodes of one host talk on it
+            self._wait_until_up(10.0)
         except Exception:
             self.remove()
             raise
         return self
+
+    def _wait_until_up(self, timeout: float) -> None:
+        """Wait until both ends report carrier (operstate UP).
+
+        The kernel sets it asynchronously (linkwatch, up to a second later), and Fast DDS
+        reads the interfaces once, when a participant is created: a node started before
+        would announce 127.0.0.1 only and never be reached over the link.
+        """
+        end = time.monotonic() + timeout
+        while True:
+            states = []
+            for host, dev in (('a', 'veth0'), ('b', 'veth1')):
+                out = subprocess.run(['ip', '-n', self.names[host], '-j', 'link', 'show', dev],
+                                     capture_output=True, text=True, timeout=30).stdout
+                states.append(json.loads(out or '[{}]')[0].get('operstate'))
+            if states == ['UP', 'UP']:
+                return
+            if time.monotonic() > end:
+                raise RuntimeError(f'veth link not up after {timeout} s: operstate {states}')
+            time.sleep(0.05)
 
     def prefix(self, host: str) -> List[str]:
         """The command prefix that runs a program on ``host`` (``'a'`` or ``'b'``)."""
