@@ -10,14 +10,21 @@ OUT    ?= out/run
 
 setup: $(STAMP)
 
-$(STAMP): requirements.txt src/smart_beam_core/setup.py src/smart_beam/setup.py
+PACKAGES := src/smart_beam_core src/smart_beam src/smart_beam_bench
+# Executables that `ros2 run` finds in lib/<pkg>/ but that must not be on PATH (`logger`
+# would shadow the system's command); earlier setups linked them into bin/.
+ROS_ONLY_EXES := plant controller logger bringup bench_ros soak bench_dead_reader
+
+$(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES))
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	rm -rf $(addprefix $(VENV)/lib/,$(notdir $(PACKAGES)))  # executables of earlier setups
 	$(PY) -m pip install --disable-pip-version-check -q --no-build-isolation --no-deps \
-		-e src/smart_beam_core -e src/smart_beam
-	# setup.cfg puts console scripts in lib/<pkg>/ (where `ros2 run` looks); link them
-	# into the venv's bin/ too so that `smart-beam` is on PATH once the venv is active.
-	for exe in $(VENV)/lib/smart_beam_core/* $(VENV)/lib/smart_beam/*; do \
+		$(addprefix -e ,$(PACKAGES))
+	# setup.cfg puts the console scripts and the `ros2 run` executables in lib/<pkg>/;
+	# only the smart-beam* ones are linked into the venv's bin/, to be on PATH.
+	rm -f $(addprefix $(VENV)/bin/,$(ROS_ONLY_EXES))
+	for exe in $(VENV)/lib/smart_beam*/smart-beam*; do \
 		ln -sf "$$(realpath $$exe)" $(VENV)/bin/; done
 	touch $@
 
@@ -37,15 +44,15 @@ bench: setup
 	$(VENV)/bin/smart-beam bench
 
 bench-ros: setup
-	$(PY) -m smart_beam.bench_ros
+	$(PY) -m smart_beam_bench.bench_ros
 
 # CPU per publish of a RELIABLE writer whose reader is stopped, Fast DDS's lease vs ours.
 bench-dead-reader: setup
-	$(PY) -m smart_beam.bench_dead_reader
+	$(PY) -m smart_beam_bench.bench_dead_reader
 
-# 600 s real-time closed loop: RSS per node, drift, gaps (python -m smart_beam.soak --help).
+# 600 s real-time closed loop: RSS per node, drift, gaps (python -m smart_beam_bench.soak --help).
 soak: setup
-	$(PY) -m smart_beam.soak
+	$(PY) -m smart_beam_bench.soak
 
 # colcon build of the workspace, as on a full ROS 2 install (ament_python layout in install/).
 build: setup

@@ -10,6 +10,10 @@ from smart_beam_core.model import build_beam_model
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 
 
+def pytest_configure(config):
+    config.addinivalue_line('markers', 'slow: takes a minute or more (deselect with -m "not slow")')
+
+
 @pytest.fixture(scope="session")
 def model_cfg():
     return load_model_config(CONFIG_DIR / "beam.yaml")

@@ -7,12 +7,14 @@
     ROS 2 node suite for the piezoelectric smart cantilever beam: a plant node that
     propagates the exact zero-order-hold model, a sliding mode controller node and a
     logger node (CSV and rosbag2-style MCAP), in real time or in lock-step, plus a
-    bringup that runs them as separate processes.
+    bringup that runs them as separate processes and a launch file.
   </description>
   <maintainer email="maintainers@users.noreply.smartbeam.example">smart_beam maintainers</maintainer>
   <license>MIT</license>
 
+  <!-- setup.py's install_requires names the same dependencies (test/test_packaging.py) -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
@@ -21,7 +23,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-psutil</exec_depend>
+  <!-- MCAP writer for the bag: on PyPI only (pip install mcap), no Debian package -->
+  <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

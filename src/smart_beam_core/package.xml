@@ -9,6 +9,7 @@
   <maintainer email="smart-beam@example.org">smart_beam developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- setup.py's install_requires names the same dependencies (test/test_packaging.py) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-control</exec_depend>

@@ -24,17 +24,31 @@ SUMMARY_KEYS = ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V',
                 'saturation_fraction')
 
 
+PARAMS_FILE = 'smart_beam.yaml'
+
+
 def default_params_file() -> pathlib.Path:
-    """The ROS parameter file: the workspace's ``config/smart_beam.yaml``, else share/."""
+    """Return the ROS parameter file ``config/smart_beam.yaml``.
+
+    As the core finds its configs: the directory of the core's ``beam.yaml`` (the
+    workspace's ``config/``, or ``$SMART_BEAM_CONFIG_DIR``) if it holds the file, else the
+    copy installed beside this package, ``<prefix>/share/smart_beam/config`` for this
+    interpreter's prefix (pip, venv) and then each prefix of ``$AMENT_PREFIX_PATH``.
+    """
+    from smart_beam_core.config import ConfigError, default_config_dir
+    tried = []
     try:
-        from smart_beam_core.config import default_config_dir
-        candidate = pathlib.Path(default_config_dir()) / 'smart_beam.yaml'
+        tried.append(pathlib.Path(default_config_dir()) / PARAMS_FILE)
+    except ConfigError:
+        pass
+    prefixes = [sys.prefix] + os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+    tried += [pathlib.Path(p) / 'share' / 'smart_beam' / 'config' / PARAMS_FILE
+              for p in prefixes if p]
+    for candidate in tried:
         if candidate.is_file():
             return candidate
-    except Exception:  # noqa: BLE001 - fall back to the installed copy
-        pass
-    from ament_index_python.packages import get_package_share_directory
-    return pathlib.Path(get_package_share_directory('smart_beam')) / 'config' / 'smart_beam.yaml'
+    raise FileNotFoundError(f'{PARAMS_FILE}: not found; looked in '
+                            + ', '.join(str(c.parent) for c in tried))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -89,6 +103,11 @@ def run(args: argparse.Namespace) -> int:
     for stale in ('summary.json',):
         (out / stale).unlink(missing_ok=True)
     try:
+        params_file = default_params_file()
+    except FileNotFoundError as exc:
+        print(f'smart-beam run: {exc}', file=sys.stderr)
+        return 2
+    try:
         lease = allocate_domain_id(preferred)
     except (ValueError, RuntimeError) as exc:
         print(f'smart-beam run: {exc}', file=sys.stderr)
@@ -98,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     status = 0
     # SIGTERM (a CI timeout, a container stop) must stop the nodes like Ctrl-C does.
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    with lease, Supervisor(lease.domain_id, out / 'logs', str(default_params_file())) as sup:
+    with lease, Supervisor(lease.domain_id, out / 'logs', str(params_file)) as sup:
         say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
         say(f'smart-beam run: {args.mode}, {loop} loop, '
             f'{"no" if args.open_loop else feedback} feedback, '
@@ -184,7 +203,7 @@ def main(argv: Optional[List[str]] = None) -> int:
 
 
 def console_main() -> None:
-    """Console script ``bringup`` (``ros2 run smart_beam bringup``)."""
+    """Run ``ros2 run smart_beam bringup`` (the same as ``smart-beam run``)."""
     sys.exit(main())
 
 

@@ -104,11 +104,29 @@ def cmd_robustness(argv) -> int:
     return main(argv)
 
 
-def cmd_run(argv) -> int:
+#: Entry point group of the commands other packages add: ``run`` (the ROS 2 package
+#: smart_beam registers ``smart_beam.bringup:main``), so that the core never imports them.
+COMMAND_GROUP = 'smart_beam_core.commands'
+
+
+def registered_commands() -> dict:
+    """Return the commands installed packages register, ``{name: entry point}``."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=COMMAND_GROUP)}
+
+
+def cmd_registered(name: str, argv) -> int:
+    """Run the command ``name`` another package registered, with its own options."""
+    ep = registered_commands().get(name)
+    if ep is None:
+        print(f'smart-beam {name}: no installed package provides this command (the ROS 2 '
+              f'package smart_beam provides run)', file=sys.stderr)
+        return 2
     try:
-        from smart_beam.bringup import main
+        main = ep.load()
     except ImportError as exc:
-        print(f"smart-beam run: the ROS 2 package smart_beam is not importable ({exc})", file=sys.stderr)
+        print(f'smart-beam {name}: {ep.value} is not importable ({exc})', file=sys.stderr)
         return 2
     return main(argv)
 
@@ -147,8 +165,8 @@ def main(argv=None) -> int:
     # bench and run parse their own options.
     if argv and argv[0] == "bench":
         return cmd_bench(argv[1:])
-    if argv and argv[0] == "run":
-        return cmd_run(argv[1:])
+    if argv and argv[0] == 'run':
+        return cmd_registered('run', argv[1:])
     if argv and argv[0] == "robustness":
         return cmd_robustness(argv[1:])
     args = build_parser().parse_args(argv)

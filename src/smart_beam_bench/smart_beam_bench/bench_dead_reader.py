@@ -1,6 +1,6 @@
 """Benchmark: what a dead reader costs a RELIABLE writer, with Fast DDS's lease and with ours.
 
-``python -m smart_beam.bench_dead_reader [--window 5] [--windows 5] [--json]``
+``python -m smart_beam_bench.bench_dead_reader [--window 5] [--windows 5] [--json]``
 
 A writer like the plant's (std_msgs/Float64, RELIABLE, KEEP_LAST 50000, published on a
 4 kHz schedule: the plant's sensor and tip rate) and one reader in another process. After
@@ -25,10 +25,10 @@ import tempfile
 import time
 from typing import Dict, List
 
-from .interfaces import PLANT_PUBLISH_DEPTH as PUBLISH_DEPTH, data_qos
-from .supervisor import FASTDDS_PROFILE, allocate_domain_id, ros_env
+from smart_beam.interfaces import PLANT_PUBLISH_DEPTH as PUBLISH_DEPTH, data_qos
+from smart_beam.supervisor import FASTDDS_PROFILE, allocate_domain_id, ros_env
 
-MODULE = 'smart_beam.bench_dead_reader'
+MODULE = 'smart_beam_bench.bench_dead_reader'
 TOPIC = '/smart_beam_bench/dead_reader'
 RATE_HZ = 4000.0
 
@@ -137,8 +137,8 @@ def table(results: Dict[str, Dict[str, object]], window_s: float) -> str:
 
 
 def main(argv=None) -> int:
-    """Entry point of ``python -m smart_beam.bench_dead_reader``."""
-    ap = argparse.ArgumentParser(prog='python -m smart_beam.bench_dead_reader',
+    """Entry point of ``python -m smart_beam_bench.bench_dead_reader``."""
+    ap = argparse.ArgumentParser(prog='python -m smart_beam_bench.bench_dead_reader',
                                  description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--window', type=float, default=5.0, help='length of each window, s')

@@ -1,11 +1,12 @@
 """Benchmark of the ROS 2 node suite: real time at 400 Hz, and lock-step throughput.
 
-``python -m smart_beam.bench_ros [--duration 60] [--lockstep-duration 10]
-[--ping-pong-duration 5]`` runs
+``python -m smart_beam_bench.bench_ros [--duration 60] [--lockstep-duration 10]
+[--ping-pong-duration 5] [--lockstep-only]`` runs
 
 1. the real-time closed loop (plant, controller, logger as processes) for ``--duration``
    seconds, with a bare Python loop sleeping to a 400 Hz schedule running beside it in a
-   process of its own, so that the VM's own jitter is measured in the same run;
+   process of its own, so that the VM's own jitter is measured in the same run (skipped
+   with ``--lockstep-only``);
 2. the lock-step closed loop for ``--lockstep-duration`` seconds of beam time, at the
    default plant step (0.5 ms) and at a plant step equal to the control period (2.5 ms,
    one tip sample per round trip), which shows what the round trip alone allows,
@@ -25,13 +26,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pathlib
 import signal
 import subprocess
 import sys
 import time
 from typing import Dict, List, Optional
+
+from smart_beam.interfaces import ControllerStatus as C, PlantStatus as P
 
 RATE_HZ = 400.0
 #: One lock-step round trip (plant -> controller -> plant) advances sim time by this, s.
@@ -92,7 +94,7 @@ def _ping_pong_node(role: str, context, duration_s: float, warmup_s: float):
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
-    from .interfaces import data_qos
+    from smart_beam.interfaces import data_qos
 
     class Echo(Node):
         """Answer every ping with a pong carrying the same number; a negative one ends it."""
@@ -222,7 +224,7 @@ def ping_pong_role(role: str, duration_s: float, warmup_s: float) -> dict:
     EventsExecutor by default), ``spin_once`` with the nodes' finite timeout, and the
     same signal handling.
     """
-    from .runner import run_node
+    from smart_beam.runner import run_node
     holder = {}
 
     def make(context):
@@ -262,13 +264,13 @@ def ping_pong(domain_id: int, duration_s: float = 5.0, warmup_s: float = 1.0) ->
         (pings taken as lost), and ``cpu_percent`` of each process (``ping``: over the
         measured window; ``echo``: over its whole active exchange).
     """
-    from .supervisor import ros_env
+    from smart_beam.supervisor import ros_env
     env = ros_env(domain_id)
     executor_kind = env.get('SMART_BEAM_EXECUTOR', 'events')
 
     def spawn(role):
         return subprocess.Popen(
-            [sys.executable, '-m', 'smart_beam.bench_ros', '--ping-pong', role,
+            [sys.executable, '-m', 'smart_beam_bench.bench_ros', '--ping-pong', role,
              '--ping-pong-duration', str(duration_s), '--ping-pong-warmup', str(warmup_s)],
             env=env, stdout=subprocess.PIPE, text=True, start_new_session=True)
 
@@ -313,7 +315,7 @@ class DiagWatch:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from .interfaces import diagnostics_qos
+        from smart_beam.interfaces import diagnostics_qos
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node('bench_probe', context=self.context)
@@ -349,9 +351,9 @@ def _cpu_seconds(pid: int) -> float:
 def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
               bare: bool = False, plant_step: Optional[float] = None) -> dict:
     """Run plant, controller and logger for ``duration`` s of sim time; return the measures."""
-    from .bringup import default_params_file
-    from .recorder import read_csv, sim_wall_drift
-    from .supervisor import Supervisor, use_ros_env_in_this_process
+    from smart_beam.bringup import default_params_file
+    from smart_beam.recorder import read_csv, sim_wall_drift
+    from smart_beam.supervisor import Supervisor, use_ros_env_in_this_process
 
     use_ros_env_in_this_process()
     watch = DiagWatch(domain_id)
@@ -362,11 +364,11 @@ def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
         sup.start('logger', dict(step, output_dir=str(out), mode=mode))
         sup.start('controller', {'mode': mode})
         plant = sup.start('plant', dict(step, mode=mode, duration=duration))
-        while plant.running() and watch.get('plant', 'started') != 'True':
+        while plant.running() and watch.get('plant', P.STARTED) != 'True':
             watch.spin(0.02)
         if bare:
             bare_proc = subprocess.Popen(
-                [sys.executable, '-m', 'smart_beam.bench_ros', '--bare-loop', str(duration)],
+                [sys.executable, '-m', 'smart_beam_bench.bench_ros', '--bare-loop', str(duration)],
                 stdout=subprocess.PIPE, text=True)
         pids = {n: p.pid for n, p in sup.procs.items()}
         cpu0 = {n: _cpu_seconds(pid) for n, pid in pids.items()}
@@ -398,18 +400,18 @@ def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
 
 def _lockstep_rate(ls: dict) -> float:
     """Lock-step throughput of a run, beam-seconds per wall-second."""
-    return float(ls['plant']['sim_time_s']) / float(ls['plant']['wall_elapsed_s'])
+    return float(ls['plant'][P.SIM_TIME_S]) / float(ls['plant'][P.WALL_ELAPSED_S])
 
 
 def _lockstep_row(ls: dict, label: str):
     rate = _lockstep_rate(ls)
     cpu, p = ls['cpu_percent'], ls['plant']
     return (label, f'{rate:.2f} beam-s per wall-s',
-            f"{ls['duration_s']:.0f} s of beam time in {float(p['wall_elapsed_s']):.1f} s "
-            f"= {rate / CONTROL_PERIOD_S:.0f} control periods/s (goal >= 10 beam-s per wall-s, "
-            f"{10.0 / CONTROL_PERIOD_S:.0f}/s); round trip p50 "
-            f"{float(p['latency_p50_ms']):.2f} ms, plant work per period p50 "
-            f"{float(p['work_p50_ms']):.2f} ms; CPU plant {cpu['plant']:.0f} %, controller "
+            f"{ls['duration_s']:.0f} s of beam time in {float(p[P.WALL_ELAPSED_S]):.1f} s "
+            f'= {rate / CONTROL_PERIOD_S:.0f} control periods/s (goal >= 10 beam-s per wall-s, '
+            f'{10.0 / CONTROL_PERIOD_S:.0f}/s); round trip p50 '
+            f'{float(p[P.LATENCY_P50_MS]):.2f} ms, plant work per period p50 '
+            f"{float(p[P.WORK_P50_MS]):.2f} ms; CPU plant {cpu['plant']:.0f} %, controller "
             f"{cpu['controller']:.0f} %, logger {cpu['logger']:.0f} %; "
             f"gaps {ls['summary']['gaps']}")
 
@@ -427,12 +429,10 @@ def _ping_pong_row(pp: dict, lockstep_runs: List[dict]):
             f"{pp['resent']} resent; the lock-step runs above reach {reached} of it")
 
 
-def table(rt: dict, ls: dict, ls_coarse: Optional[dict] = None,
-          pp: Optional[dict] = None) -> str:
-    """Format the results as a markdown table."""
+def _realtime_rows(rt: dict) -> list:
     p, c, b = rt['plant'], rt['controller'], rt['bare_loop']
-    wall = float(p['wall_elapsed_s'])
-    updates = int(c['updates'])
+    wall = float(p[P.WALL_ELAPSED_S])
+    updates = int(c[C.UPDATES])
     periods = int(round(rt['duration_s'] / 0.0025))
     cpu = rt['cpu_percent']
     rows = [
@@ -440,34 +440,42 @@ def table(rt: dict, ls: dict, ls_coarse: Optional[dict] = None,
                           'observer feedback, logger recording', ''),
         ('achieved control rate', f'{updates / wall:.1f} Hz', f'{updates} updates of {periods} '
                                                               'periods'),
-        ('deadline misses (controller)', f"{c['deadline_misses']}",
+        ('deadline misses (controller)', f'{c[C.DEADLINE_MISSES]}',
          'control periods of sim time without an update'),
-        ('periods without a fresh command (plant)', f"{p['missed_commands']}",
-         f"{100.0 * int(p['missed_commands']) / periods:.2f} % of periods"),
+        ('periods without a fresh command (plant)', f'{p[P.MISSED_COMMANDS]}',
+         f'{100.0 * int(p[P.MISSED_COMMANDS]) / periods:.2f} % of periods'),
         ('sensor-to-actuator latency p50 / p99 / max',
-         f"{float(p['latency_p50_ms']):.2f} / {float(p['latency_p99_ms']):.2f} / "
-         f"{float(p['latency_max_ms']):.1f} ms", f"{p['latency_samples']} samples"),
+         f'{float(p[P.LATENCY_P50_MS]):.2f} / {float(p[P.LATENCY_P99_MS]):.2f} / '
+         f'{float(p[P.LATENCY_MAX_MS]):.1f} ms', f'{p[P.LATENCY_SAMPLES]} samples'),
         ('bare Python 400 Hz loop: period error p50 / p99 / max',
          f"{b['err_p50_ms']:.3f} / {b['err_p99_ms']:.2f} / {b['err_max_ms']:.1f} ms",
          f"same run, {b['rate_hz']:.1f} Hz achieved, {b['misses']} late wake-ups > 1.5 periods"),
-        ('sim time vs wall time', f"{float(p['sim_per_wall']):.5f} sim s per wall s",
-         f"final drift {float(p['drift_s']) * 1e3:.2f} ms, max abs drift "
-         f"{float(p['max_abs_drift_s']) * 1e3:.1f} ms (plant)"),
+        ('sim time vs wall time', f'{float(p[P.SIM_PER_WALL]):.5f} sim s per wall s',
+         f'final drift {float(p[P.DRIFT_S]) * 1e3:.2f} ms, max abs drift '
+         f'{float(p[P.MAX_ABS_DRIFT_S]) * 1e3:.1f} ms (plant)'),
         ('drift from the log (receive-time envelope)', f"{rt['log_drift_s'] * 1e3:.2f} ms",
          f"over {rt['log_elapsed_s']:.1f} s"),
-        ('plant ticks caught up (overruns)', f"{p['overruns']}",
-         f"max backlog {float(p['max_backlog_s']) * 1e3:.1f} ms; backlog periods answered "
-         f"{p.get('caught_up_answered', '-')}, held {p.get('caught_up_held', '-')}; slips "
-         f"(backlog given up) {p.get('slips', '0')}, "
-         f"{float(p.get('slipped_s', 0.0)) * 1e3:.1f} ms"),
+        ('plant ticks caught up (overruns)', f'{p[P.OVERRUNS]}',
+         f'max backlog {float(p[P.MAX_BACKLOG_S]) * 1e3:.1f} ms; backlog periods answered '
+         f"{p.get(P.CAUGHT_UP_ANSWERED, '-')}, held {p.get(P.CAUGHT_UP_HELD, '-')}; slips "
+         f"(backlog given up) {p.get(P.SLIPS, '0')}, "
+         f'{float(p.get(P.SLIPPED_S, 0.0)) * 1e3:.1f} ms'),
         ('CPU per node (% of one core)', f"plant {cpu['plant']:.0f}, controller "
                                          f"{cpu['controller']:.0f}, logger {cpu['logger']:.0f}",
          '2-core VM'),
         ('logger gaps in the tip series', f"{rt['summary']['gaps']}",
          f"{rt['summary']['samples'].get('tip_displacement', 0)} samples"),
         ('tip peak 2.4-2.6 s (real time)', f"{rt['summary']['tip_peak_2p4_2p6_mm']:.3f} mm", ''),
-        _lockstep_row(ls, 'lock-step throughput (plant step 0.5 ms, 5 tip samples per period)'),
     ]
+    return rows
+
+
+def table(rt: Optional[dict], ls: dict, ls_coarse: Optional[dict] = None,
+          pp: Optional[dict] = None) -> str:
+    """Format the results as a markdown table (``rt`` None: the lock-step rows only)."""
+    rows = _realtime_rows(rt) if rt is not None else []
+    rows.append(_lockstep_row(ls, 'lock-step throughput (plant step 0.5 ms, 5 tip samples per '
+                                  'period)'))
     if ls_coarse is not None:
         rows.append(_lockstep_row(ls_coarse, 'lock-step throughput (plant step 2.5 ms, '
                                              '1 tip sample per period)'))
@@ -479,8 +487,8 @@ def table(rt: dict, ls: dict, ls_coarse: Optional[dict] = None,
 
 
 def main(argv=None) -> int:
-    """Entry point of ``python -m smart_beam.bench_ros``."""
-    ap = argparse.ArgumentParser(prog='python -m smart_beam.bench_ros', description=__doc__,
+    """Entry point of ``python -m smart_beam_bench.bench_ros``."""
+    ap = argparse.ArgumentParser(prog='python -m smart_beam_bench.bench_ros', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--duration', type=float, default=60.0, help='real-time run, s (default 60)')
     ap.add_argument('--lockstep-duration', type=float, default=10.0,
@@ -490,6 +498,8 @@ def main(argv=None) -> int:
     ap.add_argument('--domain-id', type=int, default=None)
     ap.add_argument('--out', default='out/bench_ros', help='output directory')
     ap.add_argument('--json', action='store_true', help='also print the raw results as JSON')
+    ap.add_argument('--lockstep-only', action='store_true',
+                    help='skip the real-time run (lock-step runs and ping-pong only)')
     # The child processes of the measurements run this module again with these.
     ap.add_argument('--bare-loop', type=float, default=None, help=argparse.SUPPRESS)
     ap.add_argument('--ping-pong', choices=('ping', 'echo'), default=None, help=argparse.SUPPRESS)
@@ -502,12 +512,14 @@ def main(argv=None) -> int:
         res = ping_pong_role(args.ping_pong, args.ping_pong_duration, args.ping_pong_warmup)
         print(json.dumps(res))
         return res['exit_code']
-    from .supervisor import allocate_domain_id
+    from smart_beam.supervisor import allocate_domain_id
     out = pathlib.Path(args.out).resolve()
     with allocate_domain_id(args.domain_id) as lease:
-        print(f'bench_ros: real time {args.duration} s, lock-step {args.lockstep_duration} s, '
+        realtime = 'no' if args.lockstep_only else f'{args.duration} s'
+        print(f'bench_ros: real time {realtime}, lock-step {args.lockstep_duration} s, '
               f'ROS domain {lease.domain_id}, output {out}', file=sys.stderr)
-        rt = run_suite(lease.domain_id, out / 'realtime', 'realtime', args.duration, bare=True)
+        rt = (None if args.lockstep_only else
+              run_suite(lease.domain_id, out / 'realtime', 'realtime', args.duration, bare=True))
         ls = run_suite(lease.domain_id, out / 'lockstep', 'lockstep', args.lockstep_duration)
         ls2 = run_suite(lease.domain_id, out / 'lockstep_2p5ms', 'lockstep',
                         args.lockstep_duration, plant_step=0.0025)

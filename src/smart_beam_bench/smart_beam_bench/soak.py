@@ -1,8 +1,8 @@
 """Soak test of the ROS 2 node suite: a long real-time closed loop, watched for leaks and drift.
 
-``python -m smart_beam.soak [--duration 600] [--out DIR] [--json]`` runs plant, controller
+``python -m smart_beam_bench.soak [--duration 600] [--out DIR] [--json]`` runs plant, controller
 (observer feedback) and logger as processes in real time for ``--duration`` seconds of sim
-time (the plant's ``duration``), as :func:`smart_beam.bench_ros.run_suite` does, and every
+time (the plant's ``duration``), as :func:`smart_beam_bench.bench_ros.run_suite` does, and every
 ``--sample-period`` wall seconds (about 5) records
 
 - the resident set size (psutil RSS) and the CPU time of each node process,
@@ -24,18 +24,20 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import pathlib
 import sys
 import time
 from typing import Dict, List, Optional
 
-NODES = ('plant', 'controller', 'logger')
-# Keys of the plant's status kept with every sample (see PlantNode._collect).
-PLANT_KEYS = ('sim_time_s', 'wall_elapsed_s', 'drift_s', 'max_abs_drift_s', 'overruns',
-              'max_backlog_s', 'caught_up_answered', 'caught_up_held', 'slips', 'slipped_s',
-              'missed_commands', 'latency_p50_ms',
-              'latency_p99_ms', 'latency_max_ms', 'watchdog_trips')
+from smart_beam.interfaces import (CONTROLLER_NODE, LOGGER_NODE, PLANT_NODE, ControllerStatus as C,
+                                   LoggerStatus, PlantStatus as P)
+
+NODES = (PLANT_NODE, CONTROLLER_NODE, LOGGER_NODE)
+# Keys of the plant's status kept with every sample.
+PLANT_KEYS = (
+    P.SIM_TIME_S, P.WALL_ELAPSED_S, P.DRIFT_S, P.MAX_ABS_DRIFT_S, P.OVERRUNS, P.MAX_BACKLOG_S,
+    P.CAUGHT_UP_ANSWERED, P.CAUGHT_UP_HELD, P.SLIPS, P.SLIPPED_S, P.MISSED_COMMANDS,
+    P.LATENCY_P50_MS, P.LATENCY_P99_MS, P.LATENCY_MAX_MS, P.WATCHDOG_TRIPS)
 
 
 def _float(value, default=math.nan) -> float:
@@ -68,8 +70,8 @@ def take_sample(t_s: float, pids: Dict[str, int], watch) -> dict:
         sample['rss_MB'][name] = rss / 1e6
         sample['cpu_s'][name] = cpu.user + cpu.system
     sample['plant'] = {k: _float(watch.get('plant', k)) for k in PLANT_KEYS}
-    sample['controller_deadline_misses'] = _float(watch.get('controller', 'deadline_misses'))
-    sample['logger_gaps'] = _float(watch.get('logger', 'gaps'))
+    sample['controller_deadline_misses'] = _float(watch.get('controller', C.DEADLINE_MISSES))
+    sample['logger_gaps'] = _float(watch.get('logger', LoggerStatus.GAPS))
     return sample
 
 
@@ -119,7 +121,7 @@ def log_analysis(directory: pathlib.Path, every_s: float = 60.0) -> dict:
     """
     import numpy as np
 
-    from .recorder import read_csv, sim_wall_drift
+    from smart_beam.recorder import read_csv, sim_wall_drift
     tip = read_csv(directory / 'log.csv').get('tip_displacement')
     if not tip or len(tip['t']) < 2:
         return {'error': 'no tip series in the log'}
@@ -149,8 +151,8 @@ def run_soak(domain_id: int, out: pathlib.Path, duration_s: float, sample_period
              warmup_s: float) -> dict:
     """Run the three nodes in real time for ``duration_s`` of sim time; return the measures."""
     from .bench_ros import DiagWatch
-    from .bringup import default_params_file
-    from .supervisor import Supervisor, use_ros_env_in_this_process
+    from smart_beam.bringup import default_params_file
+    from smart_beam.supervisor import Supervisor, use_ros_env_in_this_process
 
     # The probe joins the nodes' graph: it needs their transport and discovery range.
     use_ros_env_in_this_process()
@@ -164,7 +166,7 @@ def run_soak(domain_id: int, out: pathlib.Path, duration_s: float, sample_period
         sup.start('logger', {'output_dir': str(out)})
         sup.start('controller', {'mode': 'realtime', 'feedback': 'observer'})
         plant = sup.start('plant', {'mode': 'realtime', 'duration': duration_s})
-        while plant.running() and watch.get('plant', 'started') != 'True':
+        while plant.running() and watch.get('plant', P.STARTED) != 'True':
             watch.spin(0.02)
         pids = {n: p.pid for n, p in sup.procs.items()}
         t0 = time.monotonic()
@@ -188,8 +190,8 @@ def run_soak(domain_id: int, out: pathlib.Path, duration_s: float, sample_period
                 s = samples[-1]
                 print(f"soak: {s['t_s']:.0f} s, RSS MB "
                       + ', '.join(f'{n} {v:.1f}' for n, v in s['rss_MB'].items())
-                      + f", drift {s['plant']['drift_s'] * 1e3:.2f} ms, "
-                      f"overruns {s['plant']['overruns']:.0f}", file=sys.stderr)
+                      + f", drift {s['plant'][P.DRIFT_S] * 1e3:.2f} ms, "
+                      f"overruns {s['plant'][P.OVERRUNS]:.0f}", file=sys.stderr)
         watch.spin(1.5)  # the plant's final status
         res['plant'] = dict(watch.latest.get('plant', {}))
         res['controller'] = dict(watch.latest.get('controller', {}))
@@ -226,35 +228,35 @@ def table(res: dict) -> str:
             continue
         lines.append(f"| {name} | {m['start_MB']:.1f} | {m['max_MB']:.1f} | {m['end_MB']:.1f} | "
                      f"{m['growth_MB']:+.1f} | {m['growth_MB_per_min']:+.3f} | "
-                     f"{cpu.get(name, math.nan):.0f} |")
+                     f'{cpu.get(name, math.nan):.0f} |')
     p, c, s, log = res['plant'], res['controller'], res['summary'], res['log']
     by_min = log.get('drift_by_minute', [])
     trend = ', '.join(f"{d['drift_ms']:+.2f}" for d in by_min)
     rows = [
-        ('sim time vs wall time (plant)', f"{_float(p.get('sim_per_wall')):.5f} sim s per wall s",
-         f"{_float(p.get('sim_time_s')):.1f} s of sim time in "
-         f"{_float(p.get('wall_elapsed_s')):.1f} s wall"),
+        ('sim time vs wall time (plant)', f'{_float(p.get(P.SIM_PER_WALL)):.5f} sim s per wall s',
+         f'{_float(p.get(P.SIM_TIME_S)):.1f} s of sim time in '
+         f'{_float(p.get(P.WALL_ELAPSED_S)):.1f} s wall'),
         ('drift (plant): final / max abs drift',
-         f"{_float(p.get('drift_s')) * 1e3:.2f} / {_float(p.get('max_abs_drift_s')) * 1e3:.1f} ms",
+         f'{_float(p.get(P.DRIFT_S)) * 1e3:.2f} / {_float(p.get(P.MAX_ABS_DRIFT_S)) * 1e3:.1f} ms',
          'deviation from the nominal one-period lag behind the wall clock'),
         ('drift of the logged tip series', f"{log.get('log_drift_s', math.nan) * 1e3:+.2f} ms",
          f"over {log.get('log_elapsed_s', math.nan):.0f} s; per minute (ms): {trend}"),
-        ('plant ticks caught up (overruns)', f"{p.get('overruns')}",
-         f"max backlog {_float(p.get('max_backlog_s')) * 1e3:.1f} ms; backlog periods "
-         f"answered {_float(p.get('caught_up_answered')):.0f}, held "
-         f"{_float(p.get('caught_up_held')):.0f}; slips (backlog given up) "
-         f"{_float(p.get('slips')):.0f}, {_float(p.get('slipped_s')) * 1e3:.1f} ms"),
-        ('periods without a fresh command (plant)', f"{p.get('missed_commands')}",
-         f"{100.0 * _float(p.get('missed_commands')) / (res['duration_s'] / 0.0025):.2f} % "
+        ('plant ticks caught up (overruns)', f'{p.get(P.OVERRUNS)}',
+         f'max backlog {_float(p.get(P.MAX_BACKLOG_S)) * 1e3:.1f} ms; backlog periods '
+         f'answered {_float(p.get(P.CAUGHT_UP_ANSWERED)):.0f}, held '
+         f'{_float(p.get(P.CAUGHT_UP_HELD)):.0f}; slips (backlog given up) '
+         f'{_float(p.get(P.SLIPS)):.0f}, {_float(p.get(P.SLIPPED_S)) * 1e3:.1f} ms'),
+        ('periods without a fresh command (plant)', f'{p.get(P.MISSED_COMMANDS)}',
+         f"{100.0 * _float(p.get(P.MISSED_COMMANDS)) / (res['duration_s'] / 0.0025):.2f} % "
          'of periods'),
-        ('deadline misses (controller)', f"{c.get('deadline_misses')}",
-         f"{c.get('updates')} updates"),
-        ('plant watchdog trips', f"{p.get('watchdog_trips')}",
+        ('deadline misses (controller)', f'{c.get(C.DEADLINE_MISSES)}',
+         f'{c.get(C.UPDATES)} updates'),
+        ('plant watchdog trips', f'{p.get(P.WATCHDOG_TRIPS)}',
          'no valid command for watchdog_periods (default 8) control periods of sim time '
          'and of wall time while the plant ran: 0 V applied'),
         ('sensor-to-actuator latency p50 / p99 / max',
-         f"{_float(p.get('latency_p50_ms')):.2f} / {_float(p.get('latency_p99_ms')):.2f} / "
-         f"{_float(p.get('latency_max_ms')):.1f} ms", 'whole run (plant)'),
+         f'{_float(p.get(P.LATENCY_P50_MS)):.2f} / {_float(p.get(P.LATENCY_P99_MS)):.2f} / '
+         f'{_float(p.get(P.LATENCY_MAX_MS)):.1f} ms', 'whole run (plant)'),
         ('logger gaps in the tip series', f"{s.get('gaps')}",
          f"{s.get('missing_samples')} samples missing of "
          f"{s.get('samples', {}).get('tip_displacement', 0)}"),
@@ -273,8 +275,8 @@ def table(res: dict) -> str:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    """Entry point of ``python -m smart_beam.soak``."""
-    ap = argparse.ArgumentParser(prog='python -m smart_beam.soak', description=__doc__,
+    """Entry point of ``python -m smart_beam_bench.soak``."""
+    ap = argparse.ArgumentParser(prog='python -m smart_beam_bench.soak', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--duration', type=float, default=600.0,
                     help='sim time of the real-time run, s (default 600)')
@@ -288,7 +290,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = ap.parse_args(argv)
     if not args.duration > 0 or not args.sample_period > 0:
         ap.error('--duration and --sample-period must be > 0')
-    from .supervisor import allocate_domain_id
+    from smart_beam.supervisor import allocate_domain_id
     out = pathlib.Path(args.out).resolve()
     with allocate_domain_id(args.domain_id) as lease:
         print(f'soak: real time {args.duration} s, ROS domain {lease.domain_id}, output {out}',

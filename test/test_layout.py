@@ -1,0 +1,116 @@
+"""The layout keeps imports one way: core <- nodes <- benchmarks, no cycles, ROS-free logic."""
+import ast
+import pathlib
+import subprocess
+import sys
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+#: Packages from the bottom layer up: a module may import its own layer and those below.
+LAYERS = ('smart_beam_core', 'smart_beam', 'smart_beam_bench')
+#: Modules of the node package that hold its own logic: importable without ROS.
+ROS_FREE = ('smart_beam.pacing', 'smart_beam.watchdog', 'smart_beam.plant_logic',
+            'smart_beam.meters', 'smart_beam.recorder', 'smart_beam.interfaces')
+
+
+def _modules():
+    """Return ``{module name: path}`` of every module of the three packages."""
+    found = {}
+    for package in LAYERS:
+        root = REPO / 'src' / package / package
+        for path in sorted(root.rglob('*.py')):
+            parts = list(path.relative_to(root.parent).with_suffix('').parts)
+            if parts[-1] == '__init__':
+                parts.pop()
+            found['.'.join(parts)] = path
+    return found
+
+
+MODULES = _modules()
+
+
+def _resolve(module: str, is_package: bool, node: ast.AST):
+    """Yield the absolute names an import statement in ``module`` names."""
+    if isinstance(node, ast.Import):
+        for alias in node.names:
+            yield alias.name
+        return
+    if node.level:
+        base = module.split('.') if is_package else module.split('.')[:-1]
+        base = base[:len(base) - (node.level - 1)]
+        target = '.'.join(base + ([node.module] if node.module else []))
+    else:
+        target = node.module
+    yield target
+    for alias in node.names:  # `from . import diagnostics`: the submodule itself
+        yield f'{target}.{alias.name}'
+
+
+def _imports(module: str, top_level_only: bool = False):
+    """Return the names ``module`` imports (in functions too, unless ``top_level_only``)."""
+    path = MODULES[module]
+    tree = ast.parse(path.read_text(), filename=str(path))
+    nodes = tree.body if top_level_only else ast.walk(tree)
+    names = set()
+    for node in nodes:
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            names.update(_resolve(module, path.name == '__init__.py', node))
+    return names
+
+
+def _internal_graph():
+    """Return ``{module: set of package modules it imports}``."""
+    return {m: {n for n in _imports(m) if n in MODULES and n != m} for m in MODULES}
+
+
+def _layer(module: str) -> int:
+    return LAYERS.index(module.split('.')[0])
+
+
+def test_the_three_packages_are_found():
+    assert {'smart_beam_core.cli', 'smart_beam.plant_node', 'smart_beam_bench.bench_ros'} \
+        <= set(MODULES)
+
+
+def test_imports_point_from_benchmarks_to_nodes_to_core_only():
+    upward = sorted((m, n) for m, deps in _internal_graph().items() for n in deps
+                    if _layer(n) > _layer(m))
+    assert upward == [], upward
+
+
+def test_no_import_cycle_among_the_modules():
+    graph = _internal_graph()
+    state, cycles = {}, []
+
+    def visit(module, path):
+        state[module] = 'open'
+        for dep in sorted(graph[module]):
+            if state.get(dep) == 'open':
+                cycles.append(path[path.index(dep):] + [dep])
+            elif dep not in state:
+                visit(dep, path + [dep])
+        state[module] = 'done'
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [module])
+    assert cycles == [], cycles
+
+
+def test_the_core_imports_no_ros():
+    ros = {n.split('.')[0] for m in MODULES if m.startswith('smart_beam_core')
+           for n in _imports(m)}
+    assert not {n for n in ros if n == 'rclpy' or n.endswith('_msgs')
+                or n in ('rcl_interfaces', 'ament_index_python', 'smart_beam',
+                         'smart_beam_bench')}
+
+
+def test_the_node_logic_modules_import_without_ros():
+    """In a fresh interpreter: importing them loads neither rclpy nor a message package."""
+    code = ('import sys\n'
+            + ''.join(f'import {m}\n' for m in ROS_FREE)
+            + 'print(sorted(m for m in sys.modules if m.split(".")[0] == "rclpy" '
+              'or m.split(".")[0].endswith("_msgs")))\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == '[]'

@@ -1,0 +1,164 @@
+"""What each package declares: dependencies (package.xml = setup.py), launch file, plain pip."""
+import ast
+import os
+import pathlib
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+import yaml
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+PACKAGES = ('smart_beam_core', 'smart_beam', 'smart_beam_bench')
+
+#: package.xml key -> the PyPI distribution that provides it (ROS 2 Jazzy wheels for ROS keys).
+PIP_OF_KEY = {
+    'smart_beam_core': 'smart_beam_core',
+    'smart_beam': 'smart_beam',
+    'rclpy': 'ros-jazzy-rclpy',
+    'rcl_interfaces': 'ros-jazzy-rclpy',
+    'rosgraph_msgs': 'ros-jazzy-rclpy',
+    'std_msgs': 'ros-jazzy-common-interfaces',
+    'geometry_msgs': 'ros-jazzy-common-interfaces',
+    'diagnostic_msgs': 'ros-jazzy-common-interfaces',
+    'python3-numpy': 'numpy',
+    'python3-scipy': 'scipy',
+    'python3-control': 'control',
+    'python3-yaml': 'PyYAML',
+    'python3-matplotlib': 'matplotlib',
+    'python3-mcap-pip': 'mcap',
+    'python3-psutil': 'psutil',
+}
+#: Top-level module imported by a package -> its package.xml key.
+KEY_OF_MODULE = {
+    'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'control': 'python3-control',
+    'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib', 'mcap': 'python3-mcap-pip',
+    'psutil': 'python3-psutil', 'rclpy': 'rclpy', 'rcl_interfaces': 'rcl_interfaces',
+    'rosgraph_msgs': 'rosgraph_msgs', 'std_msgs': 'std_msgs',
+    'geometry_msgs': 'geometry_msgs', 'diagnostic_msgs': 'diagnostic_msgs',
+    'smart_beam_core': 'smart_beam_core', 'smart_beam': 'smart_beam',
+}
+
+
+def _exec_depends(package: str) -> set:
+    root = ET.parse(REPO / 'src' / package / 'package.xml').getroot()
+    return {e.text for e in root if e.tag in ('depend', 'exec_depend')}
+
+
+def _setup_constant(package: str, name: str):
+    """The literal value of a module-level constant of a package's setup.py."""
+    tree = ast.parse((REPO / 'src' / package / 'setup.py').read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, 'id', None) == name
+                                                for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError(f'{package}/setup.py defines no {name}')
+
+
+def _distribution(requirement: str) -> str:
+    return re.split(r'[\[<>=!~ ;]', requirement, maxsplit=1)[0]
+
+
+def _imported_top_modules(package: str) -> set:
+    names = set()
+    for path in (REPO / 'src' / package / package).rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names.update(a.name.split('.')[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                names.add(node.module.split('.')[0])
+    return {n for n in names if n not in sys.stdlib_module_names and n != package}
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_install_requires_names_what_package_xml_names(package):
+    wanted = {PIP_OF_KEY[key] for key in _exec_depends(package)}
+    declared = {_distribution(r) for r in _setup_constant(package, 'INSTALL_REQUIRES')}
+    assert declared == wanted
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_every_third_party_import_is_a_declared_dependency(package):
+    missing = {m for m in _imported_top_modules(package)
+               if KEY_OF_MODULE.get(m) not in _exec_depends(package)}
+    assert not missing, f'{package} imports {sorted(missing)} without declaring them'
+
+
+# ----------------------------------------------------------------------------- launch
+
+LAUNCH = REPO / 'src' / 'smart_beam' / 'launch' / 'smart_beam.launch.yaml'
+
+
+def test_the_launch_file_starts_the_three_nodes_with_their_parameters_only():
+    from smart_beam.node_config import NODE_PARAMS
+    from smart_beam.params import ROS_PARAMETERS
+
+    entries = yaml.safe_load(LAUNCH.read_text())['launch']
+    args = {e['arg']['name']: e['arg'] for e in entries if 'arg' in e}
+    assert set(args) == {'duration', 'mode', 'feedback', 'output_dir'}
+    assert all(a.get('description') for a in args.values())
+    nodes = {e['node']['exec']: e['node'] for e in entries if 'node' in e}
+    executables = _setup_constant('smart_beam', 'ROS_EXECUTABLES')
+    assert set(nodes) == {'plant', 'controller', 'logger'} <= set(executables)
+    used = set()
+    for exe, node in nodes.items():
+        assert node['pkg'] == 'smart_beam' and node['name'] == exe
+        assert node['namespace'] == '/smart_beam'
+        files = [p['from'] for p in node['param'] if 'from' in p]
+        assert files == ['$(find-pkg-share smart_beam)/config/smart_beam.yaml']
+        names = [p['name'] for p in node['param'] if 'name' in p]
+        known = {s.name for s in NODE_PARAMS[exe]} | set(ROS_PARAMETERS)
+        assert set(names) <= known, (exe, set(names) - known)
+        used.update(re.findall(r'\$\(var (\w+)\)', str(node['param'])))
+    assert used == set(args)  # every argument is used, every variable declared
+    kinds = set(re.findall(r'\$\(([\w-]+)', LAUNCH.read_text()))
+    assert kinds <= {'var', 'find-pkg-share', 'equals'}  # substitutions of launch on Jazzy
+    # A value the nodes refuse must not be the default: each default passes the node's check.
+    specs = {s.name: s for s in NODE_PARAMS['plant'] + NODE_PARAMS['logger']}
+    assert specs['duration'].check(float(args['duration']['default'])) is None
+    assert specs['mode'].check(args['mode']['default']) is None
+    controller = {s.name: s for s in NODE_PARAMS['controller']}
+    assert controller['feedback'].check(args['feedback']['default']) is None
+    # Installed where `ros2 launch smart_beam smart_beam.launch.yaml` looks.
+    setup_py = (REPO / 'src' / 'smart_beam' / 'setup.py').read_text()
+    assert "'share/' + PACKAGE + '/launch'" in setup_py and 'smart_beam.launch.yaml' in setup_py
+
+
+# ----------------------------------------------------------------------------- plain pip
+
+@pytest.mark.slow
+def test_plain_pip_install_into_a_fresh_venv_runs_design_and_a_ros_run(tmp_path):
+    """``pip install src/smart_beam_core src/smart_beam`` (pinned by requirements.txt), then
+    the CLI from the venv, outside the repository, with no ROS or smart_beam environment."""
+    venv = tmp_path / 'venv'
+    subprocess.run([sys.executable, '-m', 'venv', str(venv)], check=True, timeout=120)
+    python = venv / 'bin' / 'python'
+    install = subprocess.run(
+        [str(python), '-m', 'pip', 'install', '--disable-pip-version-check', '-q',
+         '-c', str(REPO / 'requirements.txt'),
+         str(REPO / 'src' / 'smart_beam_core'), str(REPO / 'src' / 'smart_beam')],
+        capture_output=True, text=True, timeout=900)
+    assert install.returncode == 0, install.stdout[-3000:] + install.stderr[-3000:]
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(('AMENT_', 'ROS_', 'SMART_BEAM_', 'PYTHON', 'VIRTUAL_ENV',
+                                'COLCON', '_ROS_WHEELS'))}
+    env['PATH'] = f'{venv / "bin"}{os.pathsep}/usr/bin:/bin'
+    bin_names = {p.name for p in (venv / 'bin').iterdir()}
+    assert {'smart-beam', 'smart-beam-plant', 'smart-beam-controller',
+            'smart-beam-logger'} <= bin_names
+    assert not bin_names & {'plant', 'controller', 'logger', 'bringup', 'soak', 'bench_ros'}
+
+    work = tmp_path / 'work'
+    work.mkdir()
+    design = subprocess.run([str(venv / 'bin' / 'smart-beam'), 'design'], cwd=work, env=env,
+                            capture_output=True, text=True, timeout=300)
+    assert design.returncode == 0 and 'Table 2' in design.stdout, design.stderr[-2000:]
+    run = subprocess.run([str(venv / 'bin' / 'smart-beam'), 'run', '--duration', '2',
+                          '--out', str(work / 'run')], cwd=work, env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
+    summary = (work / 'run' / 'summary.json').read_text()
+    # Every plant step of 2 s at 0.5 ms, t = 0 included.
+    assert '"tip_displacement": 4001' in summary, summary
