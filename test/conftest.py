@@ -12,6 +12,10 @@ from ros_harness import ros_required  # noqa: F401  (the gate of every ROS test)
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 
 
+def pytest_configure(config):
+    config.addinivalue_line('markers', 'slow: takes a minute or more (deselect with -m "not slow")')
+
+
 @pytest.fixture(scope="session")
 def model_cfg():
     return load_model_config(CONFIG_DIR / "beam.yaml")

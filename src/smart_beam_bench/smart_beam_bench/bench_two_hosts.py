@@ -1,6 +1,6 @@
 """Benchmark: the real-time closed loop over a link between two hosts, beside loopback.
 
-``python -m smart_beam.bench_two_hosts [--duration 30]`` (root: it makes two network
+``python -m smart_beam_bench.bench_two_hosts [--duration 30]`` (root: it makes two network
 namespaces, :class:`smart_beam.two_hosts.NetnsPair`) runs, one after the other on one ROS
 domain,
 
@@ -37,11 +37,11 @@ def run_link_suite(domain_id: int, out: pathlib.Path, duration: float, pair,
 
     Returns the plant's and controller's last diagnostic values, the logger's summary,
     the CPU per node and (``bare``) the bare loop's statistics, like
-    :func:`smart_beam.bench_ros.run_suite`.
+    :func:`smart_beam_bench.bench_ros.run_suite`.
     """
-    from .bringup import default_params_file
-    from .supervisor import Supervisor, ros_env
-    from .two_hosts import DiagnosticsTap
+    from smart_beam.bringup import default_params_file
+    from smart_beam.supervisor import Supervisor, ros_env
+    from smart_beam.two_hosts import DiagnosticsTap
 
     res: dict = {'mode': 'realtime', 'duration_s': duration, 'network': 'lan'}
     env_b = ros_env(domain_id, network='lan', static_peers=[pair.peer_of('b')])
@@ -59,7 +59,7 @@ def run_link_suite(domain_id: int, out: pathlib.Path, duration: float, pair,
                 raise RuntimeError('the plant did not start: ' + plant.output()[-2000:])
             if bare:
                 bare_proc = subprocess.Popen(
-                    [sys.executable, '-m', 'smart_beam.bench_ros', '--bare-loop',
+                    [sys.executable, '-m', 'smart_beam_bench.bench_ros', '--bare-loop',
                      str(duration)], stdout=subprocess.PIPE, text=True)
             pids = {n: p.pid for n, p in sup.procs.items()}
             cpu0 = {n: _cpu_seconds(pid) for n, pid in pids.items()}
@@ -112,10 +112,10 @@ def table(loopback: dict, link: dict) -> str:
 
 
 def main(argv=None) -> int:
-    """Entry point of ``python -m smart_beam.bench_two_hosts``."""
-    from .supervisor import allocate_domain_id
-    from .two_hosts import NetnsPair, netns_unavailable
-    ap = argparse.ArgumentParser(prog='python -m smart_beam.bench_two_hosts',
+    """Entry point of ``python -m smart_beam_bench.bench_two_hosts``."""
+    from smart_beam.supervisor import allocate_domain_id
+    from smart_beam.two_hosts import NetnsPair, netns_unavailable
+    ap = argparse.ArgumentParser(prog='python -m smart_beam_bench.bench_two_hosts',
                                  description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--duration', type=float, default=30.0,
