@@ -13,6 +13,7 @@ import numpy as np
 
 from .config import ControllerConfig
 from .controller import build_controller
+from .disturbance import DisturbanceSchedule
 from .model import BeamModel
 from .plant import BeamPlant
 
@@ -39,6 +40,11 @@ class SimulationResult:
         s (NaN in open loop).
     t_control, u_control, s_control, saturated : ndarray
         One entry per control update: its time (s), voltage (V), s, and whether it saturated.
+    voltage_limit : float
+        V.
+    tip_force : ndarray or None
+        Tip force held from each sample on, N (like ``actuator_voltage``); None when the
+        run had no disturbance schedule.
     """
 
     t: np.ndarray
@@ -51,6 +57,7 @@ class SimulationResult:
     s_control: np.ndarray
     saturated: np.ndarray
     voltage_limit: float
+    tip_force: np.ndarray | None = None
 
     def summary(self) -> dict:
         """The experiment's figures of merit, see :func:`summarize`."""
@@ -66,6 +73,7 @@ def simulate(
     plant_dt: float | None = None,
     plant: BeamPlant | None = None,
     progress: Callable[[float], None] | None = None,
+    disturbance: DisturbanceSchedule | None = None,
 ) -> SimulationResult:
     """Run the release experiment.
 
@@ -88,6 +96,9 @@ def simulate(
         A plant of its own (model mismatch, sensor noise).
     progress : callable, optional
         Called with the fraction done, about every 5 %.
+    disturbance : DisturbanceSchedule, optional
+        Tip force and impulses by time, applied before the plant step at or after each row's
+        time (:class:`~.disturbance.DisturbancePlayer`); deterministic like the rest.
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration: {duration!r} s; allowed > 0")
@@ -105,6 +116,8 @@ def simulate(
     t, tip, y, u_s, s_s = (np.empty(n) for _ in range(5))
     t_c, u_c, s_c = (np.empty(n_periods) for _ in range(3))
     sat = np.zeros(n_periods, dtype=bool)
+    player = disturbance.player() if disturbance is not None else None
+    force = np.zeros(n) if player is not None else None
     t[0], tip[0], y[0] = plant.t, plant.tip_displacement, plant.sensor_voltage
     i = 0
     report_every = max(1, n_periods // 20)
@@ -118,13 +131,18 @@ def simulate(
         t_c[k], u_c[k], s_c[k], sat[k] = t[i], u, s, saturated
         for _ in range(n_sub):
             u_s[i], s_s[i] = u, s
+            if player is not None:
+                player.apply_due(plant)
+                force[i] = plant.tip_force
             plant.step(u, plant_dt)
             i += 1
             t[i], tip[i], y[i] = plant.t, plant.tip_displacement, plant.sensor_voltage
         if progress is not None and (k + 1) % report_every == 0:
             progress((k + 1) / n_periods)
     u_s[-1], s_s[-1] = u_s[-2] if n > 1 else 0.0, s_s[-2] if n > 1 else math.nan
-    return SimulationResult(t, tip, y, u_s, s_s, t_c, u_c, s_c, sat, cfg.voltage_limit)
+    if force is not None:
+        force[-1] = force[-2] if n > 1 else plant.tip_force
+    return SimulationResult(t, tip, y, u_s, s_s, t_c, u_c, s_c, sat, cfg.voltage_limit, force)
 
 
 def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -189,13 +207,21 @@ def summarize(
 
 
 def write_csv(path: str | os.PathLike, result: SimulationResult) -> Path:
-    """Write the time series to ``path`` (columns :data:`CSV_COLUMNS`, SI units)."""
+    """Write the time series to ``path`` (columns :data:`CSV_COLUMNS`, SI units).
+
+    A run with a disturbance schedule gets one more column, ``tip_force_N``.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    series = [result.t, result.tip, result.sensor_voltage, result.actuator_voltage,
+              result.sliding_variable]
+    columns = list(CSV_COLUMNS)
+    if result.tip_force is not None:
+        series.append(result.tip_force)
+        columns.append('tip_force_N')
     with path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(CSV_COLUMNS)
-        for row in zip(result.t, result.tip, result.sensor_voltage, result.actuator_voltage,
-                       result.sliding_variable):
+        w.writerow(columns)
+        for row in zip(*series):
             w.writerow([repr(float(v)) for v in row])
     return path

@@ -9,6 +9,7 @@ and ``4 n`` states ``x = [q; dq/dt]``, with ``q = [w1, th1, ..., wn, thn]`` (m, 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
@@ -134,6 +135,36 @@ class BeamModel:
     def n_states(self) -> int:
         """Number of states (4 per element)."""
         return self.A.shape[0]
+
+    @property
+    def tip_dof(self) -> int:
+        """Index of the tip's translational DOF in ``q``."""
+        return self.M.shape[0] - 2
+
+    @cached_property
+    def tip_load(self) -> np.ndarray:
+        """Load vector of a tip force: the nodal forces (N) of 1 N on the tip, ``(ndof,)``."""
+        f = np.zeros(self.M.shape[0])
+        f[self.tip_dof] = 1.0
+        return f
+
+    @cached_property
+    def B_tip(self) -> np.ndarray:
+        """Input matrix of a tip force, ``(n, 1)``: ``dx/dt = A x + B u + B_tip F`` (F in N).
+
+        ``[0; M^-1 f]`` with ``f`` = :attr:`tip_load`; an impulse J (N s) on the tip is the
+        velocity jump ``B_tip[:, 0] * J`` (``M dq/dt`` changes by ``f J``).
+        """
+        n, ndof = self.n_states, self.M.shape[0]
+        B = np.zeros((n, 1))
+        B[ndof:, 0] = np.linalg.solve(self.M, self.tip_load)
+        return B
+
+    @cached_property
+    def tip_stiffness(self) -> float:
+        """Static stiffness at the tip, N/m: the tip force per metre of tip deflection."""
+        q = np.linalg.solve(self.K, self.tip_load)
+        return float(1.0 / q[self.tip_dof])
 
     def natural_frequencies_hz(self) -> np.ndarray:
         """Undamped natural frequencies, Hz, ascending (all ``ndof`` of them)."""

@@ -7,11 +7,17 @@ import math
 import numpy as np
 
 from .discretize import ZohCache
+from .disturbance import check_tip_force, check_tip_impulse
 from .model import BeamModel
 
 
 class BeamPlant:
     """The full FEM beam, stepped exactly with the actuator voltage held over each step.
+
+    A tip force (:attr:`tip_force`, N) is held over the steps like the voltage and enters
+    through the tip load vector; :meth:`apply_tip_impulse` changes the momentum at once;
+    :meth:`release` puts the beam back to its initial state without resetting time (see
+    :mod:`.disturbance`).
 
     Parameters
     ----------
@@ -31,19 +37,56 @@ class BeamPlant:
         self.model = model
         self._x0 = np.array(model.x0 if x0 is None else x0, dtype=float)
         self._zoh = ZohCache(model.A, model.B)
+        # A cache of its own: runs without a force step exactly as before the force existed.
+        self._zoh_tip = ZohCache(model.A, model.B_tip)
         self._gamma_u = np.empty(model.n_states)
         self.sensor_noise_std = float(sensor_noise_std)
         self._rng = np.random.default_rng(seed)
         self.reset()
 
     def reset(self) -> None:
-        """Back to the initial state at t = 0."""
+        """Back to the initial state at t = 0, with no tip force and no release counted."""
         self._x = self._x0.copy()
         self.t = 0.0
         self.steps = 0
+        self._tip_force = 0.0
+        self.release_times: list[float] = []
+
+    def release(self) -> None:
+        """Put the beam back to its initial state and let go, keeping time running.
+
+        The state becomes the initial one (by default the static deflection of
+        ``initial_tip_displacement``, at rest); :attr:`t`, :attr:`steps` and the held
+        :attr:`tip_force` are kept. The time is appended to :attr:`release_times`.
+        """
+        self._x = self._x0.copy()
+        self.release_times.append(self.t)
+
+    @property
+    def tip_force(self) -> float:
+        """The tip force held over the following steps, N (0 after :meth:`reset`)."""
+        return self._tip_force
+
+    @tip_force.setter
+    def tip_force(self, value: float) -> None:
+        # Validated first: a rejected value leaves the held force as it was.
+        self._tip_force = check_tip_force(value)
+
+    def apply_tip_impulse(self, impulse: float) -> None:
+        """Apply the tip impulse ``impulse`` (N s) now: the velocities jump by ``M^-1 f J``.
+
+        Raises
+        ------
+        ValueError
+            If it is not finite or beyond the limit (the state is untouched).
+        """
+        impulse = check_tip_impulse(impulse)
+        self._x += self.model.B_tip[:, 0] * impulse
 
     def step(self, u: float, dt: float) -> None:
         """Advance by ``dt`` seconds with the actuator voltage ``u`` (V) held constant.
+
+        The tip force :attr:`tip_force` is held over the step too.
 
         Raises
         ------
@@ -56,6 +99,8 @@ class BeamPlant:
         np.multiply(Gamma[:, 0], u, out=self._gamma_u)
         self._x = Phi @ self._x
         self._x += self._gamma_u
+        if self._tip_force:
+            self._x += self._zoh_tip(dt)[1][:, 0] * self._tip_force
         self.t += dt
         self.steps += 1
 
