@@ -68,3 +68,20 @@ def test_robustness_takes_a_controller_file_and_names_a_bad_one(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "controller_bad.yaml: observer.mode_process_noise:" in lines[0]
     assert "negative entry -1.0" in lines[0]
+
+
+def test_simulate_with_a_disturbance_schedule(tmp_path):
+    schedule = tmp_path / 'tap.csv'
+    schedule.write_text('t_s,tip_force_N,tip_impulse_Ns\n0.5,0.5,0.004\n1.0,0,0\n')
+    run_cli('simulate', '--json', '--no-figures', '--duration', '1.5', '--disturbance',
+            str(schedule), '--out', str(tmp_path))
+    with open(tmp_path / 'closed_loop.csv') as f:
+        rows = list(csv.DictReader(f))
+    force = [float(r['tip_force_N']) for r in rows]
+    assert force[999] == 0.0 and force[1000] == 0.5 and force[2000] == 0.0  # 0.5 ms steps
+    schedule.write_text('t_s,tip_force_N\n0.5,inf\n')
+    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', 'simulate', '--no-figures',
+                           '--disturbance', str(schedule), '--out', str(tmp_path)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and 'tap.csv: row 1: tip_force_N' in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1

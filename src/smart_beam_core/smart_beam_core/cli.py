@@ -48,6 +48,11 @@ def cmd_simulate(args) -> int:
                                  ("period", args.period)) if v is not None}
     ctrl_cfg = ctrl_cfg.replace(**changes)
     model = build_beam_model(model_cfg)
+    schedule = None
+    if args.disturbance:
+        from .disturbance import load_disturbance_schedule
+
+        schedule = load_disturbance_schedule(args.disturbance)
     plant_dt = 0.0005 if abs(round(ctrl_cfg.period / 0.0005) * 0.0005 - ctrl_cfg.period) < 1e-12 else ctrl_cfg.period
     n_steps = args.duration / plant_dt
     show = n_steps > 2e5 and not args.quiet
@@ -56,11 +61,11 @@ def cmd_simulate(args) -> int:
         print(f"\r  simulating {args.duration:g} s: {frac * 100:3.0f} %", end="", file=sys.stderr, flush=True)
 
     result = simulate(model, ctrl_cfg, args.duration, open_loop=args.open_loop, plant_dt=plant_dt,
-                      progress=progress if show else None)
+                      progress=progress if show else None, disturbance=schedule)
     if show:
         print(file=sys.stderr)
     reference = None if args.open_loop else simulate(model, ctrl_cfg, args.duration, open_loop=True,
-                                                     plant_dt=plant_dt)
+                                                     plant_dt=plant_dt, disturbance=schedule)
     summary = result.summary()
     out = Path(args.out)
     files = [write_csv(out / ("open_loop.csv" if args.open_loop else "closed_loop.csv"), result)]
@@ -133,6 +138,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--open-loop", action="store_true", help="no control (0 V)")
     s.add_argument("--out", default="out/simulate", help="output directory (default out/simulate)")
     s.add_argument("--no-figures", action="store_true", help="CSV only")
+    s.add_argument('--disturbance', metavar='FILE',
+                   help='tip force/impulse schedule, CSV or YAML (smart_beam_core.disturbance)')
     s.add_argument("--quiet", action="store_true", help="no progress line")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     sub.add_parser("bench", help="exact discretisation vs solve_ivp benchmark", add_help=False)
