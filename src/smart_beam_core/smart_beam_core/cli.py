@@ -137,6 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     sub.add_parser("bench", help="exact discretisation vs solve_ivp benchmark", add_help=False)
     sub.add_parser("robustness", help="model mismatch and sensor noise table", add_help=False)
+    sub.add_parser('limit', help='the physical limit of a plant (linear programs)', add_help=False)
     sub.add_parser("run", help="the closed-loop experiment over ROS 2 (plant, controller, logger)", add_help=False)
     return ap
 
@@ -151,6 +152,9 @@ def main(argv=None) -> int:
         return cmd_run(argv[1:])
     if argv and argv[0] == "robustness":
         return cmd_robustness(argv[1:])
+    if argv and argv[0] == 'limit':
+        from .limit import main as limit_main
+        return limit_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return {"design": cmd_design, "simulate": cmd_simulate}[args.command](args)
