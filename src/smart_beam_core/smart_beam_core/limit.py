@@ -56,8 +56,8 @@ _MM = 1e3
 _CERT_MARGIN_MM = 1e-6
 # Powers of the one-step matrix formed at once when the tip rows are tabulated.
 _CHUNK = 64
-# s, per LP and method; an LP that neither solver settles in time decides nothing (see callers).
-_LP_TIME_LIMIT_S = 30.0
+# s, for the first and the second method of an LP; one neither settles decides nothing.
+_LP_TIME_LIMITS_S = (10.0, 60.0)
 # Part of the cache key: bump when the formulation changes what a result is.
 _ALGORITHM = 'smart_beam limit v1'
 
@@ -231,11 +231,13 @@ class LimitProblem:
                                shape=(rows.size, n_inputs))
         return sp.hstack([u_part, sp.csr_matrix(z_coef)]).tocsr()
 
-    def _solve(self, c, A, lb, ub, bounds_lo, bounds_hi):
+    def _solve(self, c, A, lb, ub, bounds_lo, bounds_hi, methods=('highs-ipm', 'highs-ds')):
         """``min c x`` subject to ``lb <= A x <= ub`` (equal sides: equality) and the bounds.
 
-        HiGHS' interior point method (with crossover) first: on the nearly infeasible
-        problems a bisection ends on, its dual simplex and its MIP driver can take minutes.
+        ``methods`` are tried in turn until one solves or proves infeasibility, each within
+        its time limit. The feasibility LPs take the interior point method (with crossover)
+        first: on the nearly infeasible ones a bisection ends on, dual simplex and milp took
+        minutes. The peak LP, degenerate where the peak can be made zero, is the opposite.
         """
         t0 = time.perf_counter()
         A = sp.csr_matrix(A)
@@ -245,9 +247,9 @@ class LimitProblem:
         A_ub = sp.vstack([A[hi_rows], -A[lo_rows]]).tocsr()
         b_ub = np.concatenate([ub[hi_rows], -lb[lo_rows]])
         bounds = np.column_stack([bounds_lo, bounds_hi])
-        for method in ('highs-ipm', 'highs-ds'):
+        for method, limit_s in zip(methods, _LP_TIME_LIMITS_S):
             res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A[eq], b_eq=lb[eq], bounds=bounds,
-                          method=method, options={'time_limit': _LP_TIME_LIMIT_S})
+                          method=method, options={'time_limit': limit_s})
             if res.status in (0, 2):  # optimal, infeasible
                 break
         self.lp_seconds += time.perf_counter() - t0
@@ -281,7 +283,7 @@ class LimitProblem:
         c[-1] = 1.0
         blo = np.concatenate([np.full(K, -self.v_bound), np.full(n, -inf), [0.0]])
         bhi = np.concatenate([np.full(K, self.v_bound), np.full(n, inf), [inf]])
-        res = self._solve(c, A, lb, ub, blo, bhi)
+        res = self._solve(c, A, lb, ub, blo, bhi, methods=('highs-ds', 'highs-ipm'))
         if res.status != 0:
             raise RuntimeError(f'HiGHS: the peak LP has no solution ({res.message})')
         return float(res.x[-1]), res.x[:K] * self.v_scale
@@ -590,7 +592,10 @@ def main(argv=None) -> int:
     ap.add_argument('--no-cache', action='store_true',
                     help=f'solve again, do not read or write {default_cache_dir()}')
     ap.add_argument('--json', action='store_true', help='print one JSON object')
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as exc:  # usage errors (status 2, one line) and --help (0)
+        return exc.code
     from .config import ConfigError, default_config_path, load_model_config
     from .model import build_beam_model
 
