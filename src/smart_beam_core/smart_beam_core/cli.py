@@ -34,6 +34,11 @@ def cmd_design(args) -> int:
 
     model_cfg, ctrl_cfg = _load(args)
     model = build_beam_model(model_cfg)
+    if args.refit_G:
+        from .table4_fit import fit_g_to_table4, format_fit
+        fit = fit_g_to_table4(model)
+        print(json.dumps(fit.to_json()) if args.json else format_fit(fit))
+        return 0
     design = design_controller(model, ctrl_cfg.replace(feedback="state"))
     print(json.dumps(design_report(model, design)) if args.json else format_report(model, design))
     return 0
@@ -124,6 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("design", help="the paper's Tables 2-4 beside the model's values")
     files(d)
     d.add_argument("--json", action="store_true", help="print one JSON object")
+    d.add_argument('--refit-G', action='store_true',
+                   help="refit G on this model to Table 4's A + BH eigenvalues (least squares)")
     s = sub.add_parser("simulate", help="offline release experiment, CSV and figures")
     files(s)
     s.add_argument("--feedback", choices=("state", "observer"))

@@ -54,12 +54,13 @@ _MM = 1e3
 # Certified rows keep this margin (mm) inside the band so that the LP's feasibility tolerance
 # (1e-7 in these units) cannot carry a certified trajectory onto or over the band.
 _CERT_MARGIN_MM = 1e-6
+_LP_TOLERANCE_MM = 1e-7
 # Powers of the one-step matrix formed at once when the tip rows are tabulated.
 _CHUNK = 64
 # s, for the first and the second method of an LP; one neither settles decides nothing.
 _LP_TIME_LIMITS_S = (10.0, 60.0)
 # Part of the cache key: bump when the formulation changes what a result is.
-_ALGORITHM = 'smart_beam limit v1'
+_ALGORITHM = 'smart_beam limit v2'
 
 
 @dataclass(frozen=True)
@@ -523,8 +524,9 @@ def _solve_limit(model, *, period, voltage_limit, duration, plant_step, window, 
         'lp_count': prob.lp_count,
         'solve_time_s': time.perf_counter() - t0,
     }
-    # The LP's optimum can come out a round-off below zero; a peak is not negative.
-    return {'min_tip_peak_2p4_2p6_mm': max(0.0, peak), 'min_settling_time_0p2mm_s': settling,
+    # Below HiGHS's feasibility tolerance (1e-7 mm in these rows) a peak is zero.
+    peak = 0.0 if peak < _LP_TOLERANCE_MM else peak
+    return {'min_tip_peak_2p4_2p6_mm': peak, 'min_settling_time_0p2mm_s': settling,
             'inputs': inputs}
 
 
