@@ -359,9 +359,9 @@ class LimitProblem:
             bad = np.nonzero(tip[j + 1:] >= band_mm)[0] + j + 1
             if bad.size == 0:
                 return u
-            if tail is None:
+            if tail is None or bad[0] <= end:  # the window's own rows hold by construction
                 return None
-            # Add the worst sample of each run of violations (and a few around it).
+            # The violating tail samples join the rows (at most about 200 per round).
             tail = np.union1d(tail, bad[::max(1, bad.size // 200)])
         return None
 
