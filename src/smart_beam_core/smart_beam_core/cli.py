@@ -34,6 +34,11 @@ def cmd_design(args) -> int:
 
     model_cfg, ctrl_cfg = _load(args)
     model = build_beam_model(model_cfg)
+    if args.refit_G:
+        from .table4_fit import fit_g_to_table4, format_fit
+        fit = fit_g_to_table4(model)
+        print(json.dumps(fit.to_json()) if args.json else format_fit(fit))
+        return 0
     design = design_controller(model, ctrl_cfg.replace(feedback="state"))
     print(json.dumps(design_report(model, design)) if args.json else format_report(model, design))
     return 0
@@ -151,6 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("design", help="the paper's Tables 2-4 beside the model's values")
     files(d)
     d.add_argument("--json", action="store_true", help="print one JSON object")
+    d.add_argument('--refit-G', action='store_true',
+                   help="refit G on this model to Table 4's A + BH eigenvalues (least squares)")
     s = sub.add_parser("simulate", help="offline release experiment, CSV and figures")
     files(s)
     s.add_argument("--feedback", choices=("state", "observer"))
@@ -166,6 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     sub.add_parser("bench", help="exact discretisation vs solve_ivp benchmark", add_help=False)
     sub.add_parser("robustness", help="model mismatch and sensor noise table", add_help=False)
+    sub.add_parser('limit', help='the physical limit of a plant (linear programs)', add_help=False)
     sub.add_parser("run", help="the closed-loop experiment over ROS 2 (plant, controller, logger)", add_help=False)
     return ap
 
@@ -180,6 +188,9 @@ def main(argv=None) -> int:
         return cmd_registered('run', argv[1:])
     if argv and argv[0] == "robustness":
         return cmd_robustness(argv[1:])
+    if argv and argv[0] == 'limit':
+        from .limit import main as limit_main
+        return limit_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return {"design": cmd_design, "simulate": cmd_simulate}[args.command](args)
