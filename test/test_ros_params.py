@@ -14,7 +14,7 @@ import yaml
 
 from ros_harness import (PARAMS_FILE, REPO, describe_parameters, domain_id,  # noqa: F401
                          get_parameters, node_logs, offline_simulation_of_plant, probe,
-                         requires_ros, status_where)
+                         requires_ros)
 
 pytestmark = requires_ros
 
@@ -151,7 +151,6 @@ def test_the_readme_commands_run_literally_stop_the_plant_at_its_duration(domain
 # ---------------------------------------------------------------------------- descriptors
 
 def test_descriptors_unit_tests_without_dds():
-    from rcl_interfaces.msg import ParameterDescriptor  # noqa: F401
     from smart_beam import params
     watchdog = next(s for s in _modules()['plant'].PARAMS if s.name == 'watchdog_periods')
     d = params.descriptor_of(watchdog)

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from ros_harness import ROS_AVAILABLE, domain_id, realtime_bar, requires_ros  # noqa: F401
+from ros_harness import domain_id, realtime_bar, requires_ros  # noqa: F401
 
 pytestmark = requires_ros
 

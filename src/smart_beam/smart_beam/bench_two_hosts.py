@@ -1,8 +1,8 @@
 """Benchmark: the real-time closed loop over a link between two hosts, beside loopback.
 
-``python -m smart_beam.bench_two_hosts [--duration 30]`` (root: it makes two network
-namespaces, :class:`smart_beam.two_hosts.NetnsPair`) runs, one after the other on one ROS
-domain,
+``python -m smart_beam.bench_two_hosts [--duration 30] [--pairs 1]`` (root: it makes two
+network namespaces, :class:`smart_beam.two_hosts.NetnsPair`) runs, one after the other on
+one ROS domain, ``--pairs`` times (interleaved, since the VM's load drifts),
 
 1. the loopback run of ``bench_ros`` (plant, controller and logger on one host,
    ``--network loopback``), with the bare 400 Hz Python loop beside it;
@@ -97,17 +97,19 @@ def _row(label: str, run: dict) -> str:
             f"{b['err_p50_ms']:.3f} / {b['err_p99_ms']:.2f} / {b['err_max_ms']:.1f} |")
 
 
-def table(loopback: dict, link: dict) -> str:
-    """The two runs side by side, as markdown."""
-    lines = [f"Real-time closed loop, observer feedback, {link['duration_s']:.0f} s each, "
-             'one after the other on one ROS domain; latency: sensor sample published to '
-             'the command that answers it (plant).', '',
+def table(pairs) -> str:
+    """The runs as markdown, one row each; ``pairs`` is a list of (loopback, link) runs."""
+    lines = [f"Real-time closed loop, observer feedback, {pairs[0][1]['duration_s']:.0f} s each, "
+             'loopback and link runs interleaved on one ROS domain; latency: sensor sample '
+             'published to the command that answers it (plant).', '',
              '| run | sensor-to-actuator latency p50 / p99 / max, ms | periods without a '
              'fresh command | deadline misses (controller) | tip peak 2.4-2.6 s, mm | gaps | '
              'bare 400 Hz loop period error p50 / p99 / max, ms (same time) |',
-             '| --- | --- | --- | --- | --- | --- | --- |',
-             _row('loopback: plant, controller, logger on one host', loopback),
-             _row('two hosts: plant and logger on a, controller on b, over the veth link', link)]
+             '| --- | --- | --- | --- | --- | --- | --- |']
+    for i, (loopback, link) in enumerate(pairs, 1):
+        lines.append(_row(f'{i}. loopback: plant, controller, logger on one host', loopback))
+        lines.append(_row(f'{i}. two hosts: plant and logger on a, controller on b, over the '
+                          'veth link', link))
     return '\n'.join(lines)
 
 
@@ -120,6 +122,8 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--duration', type=float, default=30.0,
                     help='each real-time run, s (default 30)')
+    ap.add_argument('--pairs', type=int, default=1,
+                    help='loopback-then-link pairs of runs, interleaved (default 1)')
     ap.add_argument('--domain-id', type=int, default=None)
     ap.add_argument('--out', default='out/bench_two_hosts', help='output directory')
     ap.add_argument('--json', action='store_true', help='also print the raw results as JSON')
@@ -133,12 +137,15 @@ def main(argv=None) -> int:
         print(f'bench_two_hosts: {args.duration} s over loopback, then over the link '
               f"{pair.addresses['a']} - {pair.addresses['b']}; ROS domain {lease.domain_id}, "
               f'output {out}', file=sys.stderr)
-        loopback = run_suite(lease.domain_id, out / 'loopback', 'realtime', args.duration,
-                             bare=True)
-        link = run_link_suite(lease.domain_id, out / 'link', args.duration, pair)
+        pairs = []
+        for i in range(args.pairs):
+            loopback = run_suite(lease.domain_id, out / f'loopback_{i + 1}', 'realtime',
+                                 args.duration, bare=True)
+            link = run_link_suite(lease.domain_id, out / f'link_{i + 1}', args.duration, pair)
+            pairs.append((loopback, link))
     if args.json:
-        print(json.dumps({'loopback': loopback, 'link': link}, indent=2, default=str))
-    print(table(loopback, link))
+        print(json.dumps([{'loopback': a, 'link': b} for a, b in pairs], indent=2, default=str))
+    print(table(pairs))
     return 0
 
 
