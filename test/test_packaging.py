@@ -3,6 +3,7 @@ import ast
 import os
 import pathlib
 import re
+import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -86,6 +87,16 @@ def test_every_third_party_import_is_a_declared_dependency(package):
     assert not missing, f'{package} imports {sorted(missing)} without declaring them'
 
 
+def test_the_core_finds_smart_beam_run_through_an_entry_point(capsys):
+    from smart_beam_core.cli import cmd_registered, registered_commands
+
+    from smart_beam.bringup import main
+    run = registered_commands()['run']
+    assert run.value == 'smart_beam.bringup:main' and run.load() is main
+    assert cmd_registered('nosuch', []) == 2
+    assert 'no installed package provides this command' in capsys.readouterr().err
+
+
 # ----------------------------------------------------------------------------- launch
 
 LAUNCH = REPO / 'src' / 'smart_beam' / 'launch' / 'smart_beam.launch.yaml'
@@ -132,13 +143,20 @@ def test_the_launch_file_starts_the_three_nodes_with_their_parameters_only():
 def test_plain_pip_install_into_a_fresh_venv_runs_design_and_a_ros_run(tmp_path):
     """``pip install src/smart_beam_core src/smart_beam`` (pinned by requirements.txt), then
     the CLI from the venv, outside the repository, with no ROS or smart_beam environment."""
+    # pip builds in the source tree (build/, *.egg-info): build from a clean copy, so that
+    # nothing left by an earlier build gets into the wheels and the checkout stays clean.
+    source = tmp_path / 'source'
+    junk = shutil.ignore_patterns('build', '*.egg-info', '__pycache__')
+    shutil.copytree(REPO / 'config', source / 'config')
+    for package in ('smart_beam_core', 'smart_beam'):
+        shutil.copytree(REPO / 'src' / package, source / 'src' / package, ignore=junk)
     venv = tmp_path / 'venv'
     subprocess.run([sys.executable, '-m', 'venv', str(venv)], check=True, timeout=120)
     python = venv / 'bin' / 'python'
     install = subprocess.run(
         [str(python), '-m', 'pip', 'install', '--disable-pip-version-check', '-q',
          '-c', str(REPO / 'requirements.txt'),
-         str(REPO / 'src' / 'smart_beam_core'), str(REPO / 'src' / 'smart_beam')],
+         str(source / 'src' / 'smart_beam_core'), str(source / 'src' / 'smart_beam')],
         capture_output=True, text=True, timeout=900)
     assert install.returncode == 0, install.stdout[-3000:] + install.stderr[-3000:]
     env = {k: v for k, v in os.environ.items()

@@ -198,28 +198,28 @@ class ControllerNode(Node):
             level, message = diag.OK, 'waiting for samples'
         else:
             level, message = diag.OK, 'running'
-        n, K = self.updates.total, ControllerStatus
+        n, key = self.updates.total, ControllerStatus
         return level, message, {
-            K.MODE: self.params['mode'],
-            K.FEEDBACK: self.feedback,
-            K.PERIOD_S: self.period,
-            K.SIM_TIME_S: self.get_clock().now().nanoseconds * 1e-9,
-            K.SAMPLES: self.samples.total,
-            K.SAMPLE_RATE_HZ: self.samples.roll(),
-            K.UPDATES: n,
-            K.UPDATE_RATE_HZ: self.updates.roll(),
-            K.DEADLINE_MISSES: self.deadline_misses,
-            K.STALE_UPDATES: self.stale_updates,
-            K.REJECTED_SAMPLES: self.rejected_samples,
-            K.SATURATED: self.saturated,
-            K.SATURATION_FRACTION: self.saturated / n if n else 0.0,
-            K.LAST_VOLTAGE_V: self.last_out.voltage if self.last_out is not None else 0.0,
-            K.LAST_SLIDING_VARIABLE: (self.last_out.sliding_variable
-                                      if self.last_out is not None else 0.0),
-            K.COMPUTE_P50_MS: self.compute.percentile(50) * 1e3,
-            K.COMPUTE_P99_MS: self.compute.percentile(99) * 1e3,
-            K.RESTARTS: self.restarts,
-            K.DESIGN_TIME_S: self.design_time_s,
+            key.MODE: self.params['mode'],
+            key.FEEDBACK: self.feedback,
+            key.PERIOD_S: self.period,
+            key.SIM_TIME_S: self.get_clock().now().nanoseconds * 1e-9,
+            key.SAMPLES: self.samples.total,
+            key.SAMPLE_RATE_HZ: self.samples.roll(),
+            key.UPDATES: n,
+            key.UPDATE_RATE_HZ: self.updates.roll(),
+            key.DEADLINE_MISSES: self.deadline_misses,
+            key.STALE_UPDATES: self.stale_updates,
+            key.REJECTED_SAMPLES: self.rejected_samples,
+            key.SATURATED: self.saturated,
+            key.SATURATION_FRACTION: self.saturated / n if n else 0.0,
+            key.LAST_VOLTAGE_V: self.last_out.voltage if self.last_out is not None else 0.0,
+            key.LAST_SLIDING_VARIABLE: (self.last_out.sliding_variable
+                                        if self.last_out is not None else 0.0),
+            key.COMPUTE_P50_MS: self.compute.percentile(50) * 1e3,
+            key.COMPUTE_P99_MS: self.compute.percentile(99) * 1e3,
+            key.RESTARTS: self.restarts,
+            key.DESIGN_TIME_S: self.design_time_s,
         }
 
 

@@ -69,13 +69,13 @@ class LoggerNode(Node):
         # /smart_beam unless remapped (-r __ns:=...), also under a bare `ros2 run`.
         super().__init__(LOGGER_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args)
         config = load_node_config(self, PARAMS)
-        self.params = p = config.params
+        self.params = params = config.params
         ctrl_cfg = config.controller
         self.voltage_limit = float(ctrl_cfg.voltage_limit)
         self.period_ns = int(round(ctrl_cfg.period * 1e9))
-        self.lockstep = p['mode'] == 'lockstep'
-        self.plant_step_ns = int(round(p['plant_step'] * 1e9))
-        self.out = pathlib.Path(p['output_dir']).expanduser()
+        self.lockstep = params['mode'] == 'lockstep'
+        self.plant_step_ns = int(round(params['plant_step'] * 1e9))
+        self.out = pathlib.Path(params['output_dir']).expanduser()
         try:
             self.out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -99,14 +99,15 @@ class LoggerNode(Node):
             (self.topic_of[k], 'std_msgs/msg/Float64')
             for k in (SENSOR_VOLTAGE, ACTUATOR_VOLTAGE, SLIDING_VARIABLE)]
         self.segment_index = 0
-        self.seg = Segment(self.out, self.topics, p['plant_step'], p['bag_split_duration'])
+        self.seg = Segment(self.out, self.topics, params['plant_step'],
+                           params['bag_split_duration'])
         self.last_tip_ns = None  # stamp of the latest tip sample, sim ns
         self.messages = RateMeter()
         self.flushes = 0
         self.last_msg_wall = time.monotonic()
         self.closed = False
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.flush_timer = self.create_timer(p['flush_period'], self._flush, clock=steady)
+        self.flush_timer = self.create_timer(params['flush_period'], self._flush, clock=steady)
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.get_logger().info(f'logging to {self.out}')
 
@@ -137,16 +138,16 @@ class LoggerNode(Node):
 
     def _on_float(self, key: str):
         # Float64 carries no stamp, and the messages of different topics are not taken in
-        # the order they were sent when the logger lags behind its queues (sensor samples
-        # were seen 0.5 s behind the tips), nor can this node's /clock stamp them (rclpy
-        # keeps only the newest /clock). But every sample is delivered (reliable, deep
-        # queues) on a fixed grid: the sensor voltage at every plant step (realtime) or
-        # control instant (lockstep), commands and s at every control instant. So the
-        # n-th message of a run is stamped n grid steps after its first, which is t = 0
-        # when the logger saw the run start, else the latest tip stamp. In realtime, a
-        # command stamped so more than RESTART_LAG_S behind the latest tip follows a
-        # pause (a restarted controller): it is anchored afresh, on the control instant
-        # at or before the latest tip. (In lockstep the plant waits for every command.)
+        # the order they were sent when the logger lags behind its queues, nor can this
+        # node's /clock stamp them (rclpy keeps only the newest /clock). But every sample
+        # is delivered (reliable, deep queues) on a fixed grid: the sensor voltage at every
+        # plant step (realtime) or control instant (lockstep), commands and s at every
+        # control instant. So the n-th message of a run is stamped n grid steps after its
+        # first, which is t = 0 when the logger saw the run start, else the latest tip
+        # stamp. In realtime, a command stamped so more than RESTART_LAG_S behind the
+        # latest tip follows a pause (a restarted controller): it is anchored afresh, on
+        # the control instant at or before the latest tip. (In lockstep the plant waits for
+        # every command.)
         control = key in (ACTUATOR_VOLTAGE, SLIDING_VARIABLE)
         step_ns = self.period_ns if (control or self.lockstep) else self.plant_step_ns
         restart_lag_ns = int(RESTART_LAG_S * 1e9)
@@ -210,19 +211,19 @@ class LoggerNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
-        seg, K = self.seg, LoggerStatus
+        seg, key = self.seg, LoggerStatus
         level = diag.WARN if seg.gaps.gaps else diag.OK
         values = {
-            K.OUTPUT_DIR: str(seg.dir),
-            K.SEGMENT: self.segment_index,
-            K.MESSAGES: self.messages.total,
-            K.MESSAGE_RATE_HZ: self.messages.roll(),
-            K.TIP_SAMPLES: seg.gaps.count,
-            K.LAST_TIP_STAMP_S: seg.gaps.last if seg.gaps.last is not None else math.nan,
-            K.GAPS: seg.gaps.gaps,
-            K.MISSING_SAMPLES: seg.gaps.missing,
-            K.FLUSHES: self.flushes,
-            K.CSV_ROWS: seg.csv.rows,
+            key.OUTPUT_DIR: str(seg.dir),
+            key.SEGMENT: self.segment_index,
+            key.MESSAGES: self.messages.total,
+            key.MESSAGE_RATE_HZ: self.messages.roll(),
+            key.TIP_SAMPLES: seg.gaps.count,
+            key.LAST_TIP_STAMP_S: seg.gaps.last if seg.gaps.last is not None else math.nan,
+            key.GAPS: seg.gaps.gaps,
+            key.MISSING_SAMPLES: seg.gaps.missing,
+            key.FLUSHES: self.flushes,
+            key.CSV_ROWS: seg.csv.rows,
         }
         return level, ('gaps in the tip series' if seg.gaps.gaps else 'recording'), values
 

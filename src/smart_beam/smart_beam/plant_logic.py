@@ -96,8 +96,7 @@ def missing_peer(subscriber_nodes: Callable[[str], Iterable[str]],
         if (controller_node not in publisher_nodes(topics['command'])
                 or matched[topics['command']] < 1):
             return f'the controller on {topics["command"]}'
-        # The controller's hold runs on /clock: without it the first commands wait
-        # (once for 0.975 s of sim time).
+        # The controller's hold runs on /clock: without it the first commands wait.
         if controller_node not in subscriber_nodes(topics['clock']):
             return f'the controller on {topics["clock"]}'
     # Every subscriber the graph knows of must also be matched by our data writers.
@@ -203,13 +202,13 @@ class PlantLoop:
                  on_finished: Callable[[], None] = lambda: None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.plant = plant
-        self.out = outputs
+        self.outputs = outputs
         self.log = log
         self.period = float(period)
-        self.step_s = float(plant_step)
-        self.steps_per_period = int(round(self.period / self.step_s))
+        self.plant_step_s = float(plant_step)
+        self.steps_per_period = int(round(self.period / self.plant_step_s))
         self.lockstep = lockstep
-        self.rtf = float(real_time_factor)
+        self.real_time_factor = float(real_time_factor)
         self.answered_catch_up = catch_up == 'answered'
         self.wait_for_controller = wait_for_controller
         self.lockstep_timeout_s = float(lockstep_timeout)
@@ -218,9 +217,10 @@ class PlantLoop:
         self.clock = clock
         self.n_periods = math.ceil(duration / self.period - 1e-9) if duration > 0 else 0
         self.commands = CommandWatchdog(voltage_limit, watchdog_periods * self.period,
-                                        wall_rate=None if lockstep else self.rtf)
+                                        wall_rate=None if lockstep else self.real_time_factor)
         self.command_meter = RateMeter()
-        self.pacer = RealtimePacer(self.period, self.rtf, max_catch_up, max_lag, self.n_periods)
+        self.pacer = RealtimePacer(self.period, self.real_time_factor, max_catch_up, max_lag,
+                                   self.n_periods)
         self.catch_up = AnsweredCatchUp(catch_up_wait)
         self.latency = LatencyHistogram()  # sample of a control instant -> next command
         self.work = LatencyHistogram()     # wall time of one tick / one lock-step period
@@ -275,14 +275,14 @@ class PlantLoop:
 
     # ------------------------------------------------------------------ publishing
     def _publish_tip(self) -> None:
-        self.out.tip(self.plant.t, float(self.plant.tip_displacement))
+        self.outputs.tip(self.plant.t, float(self.plant.tip_displacement))
 
     def _publish_sensor(self) -> None:
-        self.out.sensor(float(self.plant.sensor_voltage))
+        self.outputs.sensor(float(self.plant.sensor_voltage))
 
     def _publish_state(self) -> None:
         if self.publish_state:
-            self.out.state(self.plant.x)
+            self.outputs.state(self.plant.x)
 
     def _publish_sample(self) -> None:
         """Publish the control-instant sample (state, sensor voltage) and ``/clock``.
@@ -295,11 +295,11 @@ class PlantLoop:
         the observer of the old run.
         """
         if self.lockstep:
-            self.out.clock(self.plant.t)
+            self.outputs.clock(self.plant.t)
         self._publish_state()
         self._publish_sensor()
         if not self.lockstep:
-            self.out.clock(self.plant.t)
+            self.outputs.clock(self.plant.t)
         if self.sample_wall is not None and not self.sample_answered:
             self.missed_commands += 1
         self.sample_wall = self.clock()
@@ -334,7 +334,7 @@ class PlantLoop:
         since = self.commands.check(self.plant.t, self.clock(), self.resumed_wall)
         if since is not None:
             self.log.warn(f'no valid command for {since:.4f} s of sim time: applying 0 V')
-        self.plant.step(self.commands.voltage, self.step_s)
+        self.plant.step(self.commands.voltage, self.plant_step_s)
         self.steps += 1
         self.step_meter.tick()
 
@@ -354,7 +354,7 @@ class PlantLoop:
         if self.finished:
             return
         if self.prev_tick_wall is not None and \
-                (now - self.prev_tick_wall) * self.rtf > self.commands.window_s:
+                (now - self.prev_tick_wall) * self.real_time_factor > self.commands.window_s:
             self.resumed_wall = now  # the plant was out longer than the watchdog window
         self.prev_tick_wall = now
         slips = self.pacer.slips
@@ -413,7 +413,7 @@ class PlantLoop:
             self._step()
             self._publish_tip()
         if self._run_covered():
-            self.out.clock(self.plant.t)
+            self.outputs.clock(self.plant.t)
             self._finish()
         else:
             self._publish_sample()

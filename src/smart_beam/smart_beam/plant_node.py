@@ -152,7 +152,7 @@ class PlantNode(Node):
             self.tick_timer = self.create_timer(poll, self.loop.poll_lockstep,
                                                 clock=self._steady)
         else:
-            tick = self.params['tick_period'] or self.loop.period / self.loop.rtf
+            tick = self.params['tick_period'] or self.loop.period / self.loop.real_time_factor
             self.tick_timer = self.create_timer(tick, self.loop.tick, clock=self._steady)
 
     # ------------------------------------------------------------------ PlantOutputs
@@ -197,7 +197,7 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
-        loop, commands, K = self.loop, self.loop.commands, PlantStatus
+        loop, commands, key = self.loop, self.loop.commands, PlantStatus
         if commands.tripped:
             level, message = diag.WARN, 'watchdog: no command, holding 0 V'
         elif not loop.started:
@@ -209,41 +209,41 @@ class PlantNode(Node):
         wall = loop.wall_elapsed_s()
         sim_t = self.plant.t
         return level, message, {
-            K.MODE: self.params['mode'],
-            K.STARTED: loop.started,
-            K.FINISHED: loop.finished,
-            K.SIM_TIME_S: sim_t,
-            K.WALL_ELAPSED_S: wall,
-            K.SIM_PER_WALL: sim_t / wall if wall > 0 else 0.0,
-            K.DRIFT_S: loop.drift_s,
-            K.MAX_ABS_DRIFT_S: loop.max_abs_drift_s,
-            K.STEPS: loop.steps,
-            K.STEP_RATE_HZ: loop.step_meter.roll(),
-            K.TICK_RATE_HZ: loop.tick_meter.roll(),
-            K.OVERRUNS: loop.pacer.overruns,
-            K.MAX_BACKLOG_S: loop.pacer.max_backlog_s,
-            K.SLIPS: loop.pacer.slips,
-            K.SLIPPED_S: loop.pacer.slipped_s,
-            K.COMMANDS: loop.command_meter.total,
-            K.COMMAND_RATE_HZ: loop.command_meter.roll(),
-            K.COMMANDS_CLAMPED: commands.clamped,
-            K.COMMANDS_REJECTED: commands.rejected,
-            K.MISSED_COMMANDS: loop.missed_commands,
-            K.CAUGHT_UP_ANSWERED: loop.catch_up.answered,
-            K.CAUGHT_UP_HELD: loop.catch_up.held,
-            K.LOCKSTEP_TIMEOUTS: loop.lockstep_timeouts,
-            K.APPLIED_VOLTAGE_V: commands.voltage,
-            K.VOLTAGE_LIMIT_V: commands.voltage_limit,
-            K.WATCHDOG: loop.watchdog_state(),
-            K.WATCHDOG_TRIPS: commands.trips,
-            K.LATENCY_P50_MS: loop.latency.percentile(50) * 1e3,
-            K.LATENCY_P99_MS: loop.latency.percentile(99) * 1e3,
-            K.LATENCY_MAX_MS: loop.latency.max_s * 1e3,
-            K.LATENCY_SAMPLES: loop.latency.count,
-            K.WORK_P50_MS: loop.work.percentile(50) * 1e3,
-            K.WORK_P99_MS: loop.work.percentile(99) * 1e3,
-            K.TIP_M: float(self.plant.tip_displacement),
-            K.STATE_FINITE: bool(np.all(np.isfinite(self.plant.x))),
+            key.MODE: self.params['mode'],
+            key.STARTED: loop.started,
+            key.FINISHED: loop.finished,
+            key.SIM_TIME_S: sim_t,
+            key.WALL_ELAPSED_S: wall,
+            key.SIM_PER_WALL: sim_t / wall if wall > 0 else 0.0,
+            key.DRIFT_S: loop.drift_s,
+            key.MAX_ABS_DRIFT_S: loop.max_abs_drift_s,
+            key.STEPS: loop.steps,
+            key.STEP_RATE_HZ: loop.step_meter.roll(),
+            key.TICK_RATE_HZ: loop.tick_meter.roll(),
+            key.OVERRUNS: loop.pacer.overruns,
+            key.MAX_BACKLOG_S: loop.pacer.max_backlog_s,
+            key.SLIPS: loop.pacer.slips,
+            key.SLIPPED_S: loop.pacer.slipped_s,
+            key.COMMANDS: loop.command_meter.total,
+            key.COMMAND_RATE_HZ: loop.command_meter.roll(),
+            key.COMMANDS_CLAMPED: commands.clamped,
+            key.COMMANDS_REJECTED: commands.rejected,
+            key.MISSED_COMMANDS: loop.missed_commands,
+            key.CAUGHT_UP_ANSWERED: loop.catch_up.answered,
+            key.CAUGHT_UP_HELD: loop.catch_up.held,
+            key.LOCKSTEP_TIMEOUTS: loop.lockstep_timeouts,
+            key.APPLIED_VOLTAGE_V: commands.voltage,
+            key.VOLTAGE_LIMIT_V: commands.voltage_limit,
+            key.WATCHDOG: loop.watchdog_state(),
+            key.WATCHDOG_TRIPS: commands.trips,
+            key.LATENCY_P50_MS: loop.latency.percentile(50) * 1e3,
+            key.LATENCY_P99_MS: loop.latency.percentile(99) * 1e3,
+            key.LATENCY_MAX_MS: loop.latency.max_s * 1e3,
+            key.LATENCY_SAMPLES: loop.latency.count,
+            key.WORK_P50_MS: loop.work.percentile(50) * 1e3,
+            key.WORK_P99_MS: loop.work.percentile(99) * 1e3,
+            key.TIP_M: float(self.plant.tip_displacement),
+            key.STATE_FINITE: bool(np.all(np.isfinite(self.plant.x))),
         }
 
 
