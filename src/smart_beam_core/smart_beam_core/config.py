@@ -336,9 +336,89 @@ class ObserverConfig:
     mode_process_noise: tuple[float, ...] = ()
 
 
+#: The control laws ``controller.yaml`` can choose with ``law:`` (see :mod:`.laws`).
+LAWS = ('smc', 'dvf', 'ppf', 'lqg', 'modal_smc', 'super_twisting')
+
+
+@dataclass(frozen=True)
+class DvfConfig:
+    """Direct rate feedback ``u = -sat(gain y)``: ``gain`` in V of command per V of sensor."""
+
+    gain: float = 250.0
+
+
+@dataclass(frozen=True)
+class PpfConfig:
+    """Positive position feedback on chosen modes of the design model.
+
+    The sensor voltage (a strain rate) is integrated with a leak of ``leak_frequency`` (rad/s)
+    into a strain-like signal q (V s); for each mode i in ``modes`` (1 = lowest) a filter
+    ``xi'' + 2 damping_i w_i xi' + w_i^2 xi = w_i^2 q`` with ``w_i = frequency_ratio_i`` times
+    the design model's natural frequency of mode i; ``u = sat(sum_i gain_i xi_i)``, gains in
+    V per V s. The per-mode lists have one entry per mode.
+    """
+
+    modes: tuple[int, ...] = (1,)
+    frequency_ratio: tuple[float, ...] = (1.0,)
+    damping: tuple[float, ...] = (0.2,)
+    gain: tuple[float, ...] = (1e5,)
+    leak_frequency: float = 5.0
+
+
+@dataclass(frozen=True)
+class LqgConfig:
+    """LQR on the Kalman filter's balanced model, cost ``sum tip_weight tip^2 + u^2``.
+
+    ``tip_weight`` is in V^2/m^2 (the voltage, V, one metre of tip deflection is worth).
+    The filter is the ``observer`` section's.
+    """
+
+    tip_weight: float = 1e12
+
+
+@dataclass(frozen=True)
+class ModalSmcConfig:
+    """Sliding mode on a band-pass estimate of the mode-1 rate (see :mod:`.laws`).
+
+    ``s`` is the sensor voltage through a second-order band-pass (quality factor
+    ``quality_factor``, centred on ``frequency_ratio`` times the design model's first natural
+    frequency); ``u = -gain_k sat(s / boundary_layer)``, ``boundary_layer`` in V, ``gain_k``
+    in V (the command is then limited to ``voltage_limit``).
+    """
+
+    quality_factor: float = 0.5
+    frequency_ratio: float = 1.0
+    boundary_layer: float = 0.04
+    gain_k: float = 200.0
+
+
+@dataclass(frozen=True)
+class SuperTwistingConfig:
+    """Super-twisting on the same band-pass mode-1 rate ``s`` as :class:`ModalSmcConfig`.
+
+    With ``sigma = s / boundary_layer``: ``u = -proportional_gain psi(sigma) + v``,
+    ``v[k+1] = e^(-integral_leak period) v[k] - integral_gain period sat(sigma)``,
+    ``psi(sigma) = sigma`` for ``|sigma| <= 1`` and ``sgn(sigma) sqrt(|sigma|)`` beyond; ``v``
+    is held within ``+-voltage_limit`` (anti-windup). Gains in V and V/s, the leak in 1/s (the
+    band-pass does not see a constant, so without a leak a constant v would stay for good).
+    """
+
+    quality_factor: float = 0.5
+    frequency_ratio: float = 1.0
+    boundary_layer: float = 0.04
+    proportional_gain: float = 200.0
+    integral_gain: float = 2000.0
+    integral_leak: float = 1.0
+
+
+#: ``controller.yaml`` section of each law with keys of its own (smc's are at the top level).
+LAW_SECTIONS = {'dvf': DvfConfig, 'ppf': PpfConfig, 'lqg': LqgConfig,
+                'modal_smc': ModalSmcConfig, 'super_twisting': SuperTwistingConfig}
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
-    """The sliding mode controller and its state source.
+    """The control law and its parameters; by default the paper's sliding mode controller.
 
     Attributes
     ----------
@@ -357,8 +437,13 @@ class ControllerConfig:
     period : float
         Zero-order-hold control period, s.
     feedback : str
-        ``observer`` (sensor voltage only) or ``state`` (the paper's full state).
+        ``observer`` (sensor voltage only) or ``state`` (the paper's full state; law smc only).
     observer : ObserverConfig
+        The Kalman filter of the SMC (observer feedback) and of the LQG law.
+    law : str
+        One of :data:`LAWS`; ``smc`` (the default) is the paper's SMC.
+    dvf, ppf, lqg, modal_smc, super_twisting
+        The keys of each law (:data:`LAW_SECTIONS`); only the chosen law's are used.
     """
 
     reduced_order: int = 3
@@ -371,12 +456,26 @@ class ControllerConfig:
     period: float = 0.0025
     feedback: str = "observer"
     observer: ObserverConfig = ObserverConfig()
+    law: str = 'smc'
+    dvf: DvfConfig = DvfConfig()
+    ppf: PpfConfig = PpfConfig()
+    lqg: LqgConfig = LqgConfig()
+    modal_smc: ModalSmcConfig = ModalSmcConfig()
+    super_twisting: SuperTwistingConfig = SuperTwistingConfig()
 
     def replace(self, **changes: Any) -> "ControllerConfig":
-        """Return a validated copy with fields replaced (``observer_order=...`` etc. also work)."""
-        obs = {k[len("observer_"):]: changes.pop(k) for k in list(changes) if k.startswith("observer_")}
-        if obs:
-            changes["observer"] = dataclasses.replace(self.observer, **obs)
+        """Return a validated copy with fields replaced.
+
+        A section's keys can be given as ``<section>_<key>``: ``observer_order=...``,
+        ``dvf_gain=...``, ``modal_smc_boundary_layer=...``.
+        """
+        for section in sorted(('observer', *LAW_SECTIONS), key=len, reverse=True):
+            prefix = f'{section}_'
+            keys = [k for k in changes if k.startswith(prefix) and k not in _CONTROLLER_KEYS]
+            if keys:
+                sub = {k[len(prefix):]: changes.pop(k) for k in keys}
+                base = changes.get(section, getattr(self, section))
+                changes[section] = dataclasses.replace(base, **sub)
         return controller_config_from_dict(_controller_to_dict(dataclasses.replace(self, **changes)))
 
     def check_model_order(self, n_states: int) -> None:
@@ -407,7 +506,79 @@ def _controller_to_dict(cfg: ControllerConfig) -> dict[str, Any]:
     d = dataclasses.asdict(cfg)
     d["G"] = list(cfg.G) if cfg.G is not None else None
     d["sliding_poles"] = list(cfg.sliding_poles) if cfg.sliding_poles is not None else None
+    for section in LAW_SECTIONS:
+        d[section] = {k: list(v) if isinstance(v, tuple) else v for k, v in d[section].items()}
     return d
+
+
+def _positive_list(data, key, where, *, length: int, unit: str, default) -> tuple[float, ...]:
+    """Read a list of ``length`` finite numbers > 0 (``default`` when missing)."""
+    if key not in data:
+        if len(default) != length:
+            raise ConfigError(f'{where}{key}: missing; {length} entries (one per mode) are required')
+        return tuple(default)
+    numbers = _vector(data, key, where, length=length)
+    if numbers is None:
+        raise ConfigError(f'{where}{key}: expected a list of {length} numbers > 0 {unit}, got null')
+    bad = [v for v in numbers if v <= 0]
+    if bad:
+        raise ConfigError(f'{where}{key}: {list(data[key])!r} has the entry {bad[0]!r}; '
+                          f'allowed > 0 {unit}'.rstrip())
+    return numbers
+
+
+def _law_section(data: Mapping[str, Any], name: str, where: str):
+    """Read the section of law ``name`` (all keys optional, unknown keys refused)."""
+    value = data.get(name, {}) or {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f'{where}{name}: expected a mapping, got {value!r}')
+    cls = LAW_SECTIONS[name]
+    w = f'{where}{name}.'
+    _reject_unknown(value, {f.name for f in dataclasses.fields(cls)}, w)
+    d = cls()
+    if cls is DvfConfig:
+        return DvfConfig(gain=_real(value, 'gain', w, lo=0, lo_open=True, unit='V/V',
+                                    default=d.gain))
+    if cls is LqgConfig:
+        return LqgConfig(tip_weight=_real(value, 'tip_weight', w, lo=0, lo_open=True,
+                                          unit='V^2/m^2', default=d.tip_weight))
+    if cls is PpfConfig:
+        modes = value.get('modes', list(d.modes))
+        if (not isinstance(modes, (list, tuple)) or not modes
+                or any(isinstance(m, bool) or not isinstance(m, int) for m in modes)):
+            raise ConfigError(f'{w}modes: expected a non-empty list of mode numbers, got {modes!r}')
+        if any(not 1 <= m <= 6 for m in modes) or len(set(modes)) != len(modes):
+            raise ConfigError(f'{w}modes: {list(modes)!r}; allowed distinct mode numbers in [1, 6]')
+        n = len(modes)
+        return PpfConfig(
+            modes=tuple(modes),
+            frequency_ratio=_positive_list(value, 'frequency_ratio', w, length=n, unit='',
+                                           default=d.frequency_ratio),
+            damping=_positive_list(value, 'damping', w, length=n, unit='', default=d.damping),
+            gain=_positive_list(value, 'gain', w, length=n, unit='V/(V s)', default=d.gain),
+            leak_frequency=_real(value, 'leak_frequency', w, lo=0, lo_open=True, unit='rad/s',
+                                 default=d.leak_frequency),
+        )
+    band = dict(
+        quality_factor=_real(value, 'quality_factor', w, lo=0.1, hi=20.0,
+                             default=d.quality_factor),
+        frequency_ratio=_real(value, 'frequency_ratio', w, lo=0.5, hi=2.0,
+                              default=d.frequency_ratio),
+        boundary_layer=_real(value, 'boundary_layer', w, lo=0, lo_open=True, unit='V',
+                             default=d.boundary_layer),
+    )
+    if cls is ModalSmcConfig:
+        return ModalSmcConfig(**band, gain_k=_real(value, 'gain_k', w, lo=0, lo_open=True,
+                                                    unit='V', default=d.gain_k))
+    return SuperTwistingConfig(
+        **band,
+        proportional_gain=_real(value, 'proportional_gain', w, lo=0, unit='V',
+                                default=d.proportional_gain),
+        integral_gain=_real(value, 'integral_gain', w, lo=0, unit='V/s',
+                            default=d.integral_gain),
+        integral_leak=_real(value, 'integral_leak', w, lo=0, lo_open=True, unit='1/s',
+                            default=d.integral_leak),
+    )
 
 
 _CONTROLLER_KEYS = {f.name for f in dataclasses.fields(ControllerConfig)}
@@ -436,6 +607,11 @@ def _mode_variances(data: Mapping[str, Any], key: str, where: str, order: int) -
 def controller_config_from_dict(data: Mapping[str, Any], where: str = "") -> ControllerConfig:
     """Build a :class:`ControllerConfig` from a mapping (the parsed ``controller.yaml``)."""
     _reject_unknown(data, _CONTROLLER_KEYS, where)
+    law = _choice(data, 'law', where, LAWS, default='smc')
+    feedback = _choice(data, "feedback", where, ("observer", "state"), default="observer")
+    if feedback == 'state' and law != 'smc':
+        raise ConfigError(f"{where}feedback: 'state' is only for law smc; law {law} reads the "
+                          'sensor voltage alone (allowed: observer)')
     r = _integer(data, "reduced_order", where, lo=2, hi=100)
     G = _vector(data, "G", where, length=r - 1)
     poles = _vector(data, "sliding_poles", where, length=r - 1)
@@ -469,8 +645,10 @@ def controller_config_from_dict(data: Mapping[str, Any], where: str = "") -> Con
         gain_k=_real(data, "gain_k", where, lo=0, unit="V"),
         voltage_limit=_real(data, "voltage_limit", where, lo=0, lo_open=True, unit="V"),
         period=_real(data, "period", where, lo=0, hi=1.0, lo_open=True, unit="s"),
-        feedback=_choice(data, "feedback", where, ("observer", "state"), default="observer"),
+        feedback=feedback,
         observer=observer,
+        law=law,
+        **{name: _law_section(data, name, where) for name in LAW_SECTIONS},
     )
 
 

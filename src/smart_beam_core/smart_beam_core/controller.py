@@ -1,4 +1,5 @@
-"""The controller the node wraps: state source (observer or full state) plus the SMC law."""
+"""The paper's controller (state source, observer or full state, plus the SMC law) and the
+factory of every law :func:`build_controller` (``law:`` in ``controller.yaml``)."""
 
 from __future__ import annotations
 
@@ -8,19 +9,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import ControllerConfig
+from .control_law import (ControlLaw, ControlOutput, LinearRealisation, NotLinearisable,
+                          observer_realisation)
 from .model import BeamModel
 from .observer import KalmanObserver, mode_count
 from .reduction import BalancedTruncation, reduce_model
 from .smc import SlidingModeDesign, SlidingModeLaw, SwitchingLaw, design_smc
 
 
-@dataclass(frozen=True)
-class ControlOutput:
-    """One control update: ``voltage`` (V, saturated), ``sliding_variable`` s, ``saturated``."""
-
-    voltage: float
-    sliding_variable: float
-    saturated: bool
+__all__ = ['ControlLaw', 'ControlOutput', 'ControllerDesign', 'SmcController',
+           'build_controller', 'design_controller']
 
 
 @dataclass(frozen=True)
@@ -68,13 +66,22 @@ class SmcController:
     Parameters
     ----------
     design : ControllerDesign
+
+    Notes
+    -----
+    A :class:`~.control_law.ControlLaw`: ``sliding_variable`` is the SMC's s (eq. 67).
     """
+
+    name = 'smc'
+    has_sliding_variable = True
 
     def __init__(self, design: ControllerDesign):
         cfg = design.config
         self.design = design
         self.period = cfg.period
+        self.voltage_limit = cfg.voltage_limit
         self.feedback = cfg.feedback
+        self.sensor_only = cfg.feedback == 'observer'
         self.law = SlidingModeLaw(design.smc, cfg.gain_k, cfg.voltage_limit,
                                   SwitchingLaw(cfg.switching, cfg.atan_gain))
         self.observer = (
@@ -122,7 +129,36 @@ class SmcController:
             self.observer.predict(u)
         return ControlOutput(u, s, saturated)
 
+    def linear_realisation(self) -> LinearRealisation:
+        """The SMC near rest: ``u = K_r x_r`` with the atan switching's slope at s = 0.
 
-def build_controller(model: BeamModel, cfg: ControllerConfig) -> SmcController:
-    """Design and build the controller for ``model`` (~0.1 s)."""
-    return SmcController(design_controller(model, cfg))
+        Raises
+        ------
+        NotLinearisable
+            For sgn switching, which is not linear near s = 0.
+        """
+        law = self.law
+        if law.switching.kind != 'atan':
+            raise NotLinearisable('switching: only atan switching is linear near s = 0')
+        d = law.design
+        slope = law._switch_sign * law.gain_k * 2.0 / math.pi * law.switching.atan_gain
+        K_r = d.u0_row + slope * d.S_r
+        if self.observer is None:
+            K = (K_r @ self._T)[None, :]
+            return LinearRealisation(np.zeros((0, 0)), np.zeros((0, K.size)), np.zeros((1, 0)),
+                                     K, sensor_only=False)
+        E = np.zeros((self._r, self.observer.order))
+        E[:, :self._r] = np.eye(self._r)
+        return observer_realisation(self.observer, K_r @ E)
+
+
+def build_controller(model: BeamModel, cfg: ControllerConfig) -> ControlLaw:
+    """Design and build the law ``cfg.law`` for the design model ``model`` (~0.1 s).
+
+    ``smc`` gives an :class:`SmcController`; the other laws are in :mod:`.laws`.
+    """
+    if cfg.law == 'smc':
+        return SmcController(design_controller(model, cfg))
+    from .laws import build_law
+
+    return build_law(model, cfg)

@@ -12,6 +12,7 @@ from typing import Callable
 import numpy as np
 
 from .config import ControllerConfig
+from .control_law import ControlLaw
 from .controller import build_controller
 from .model import BeamModel
 from .plant import BeamPlant
@@ -66,6 +67,7 @@ def simulate(
     plant_dt: float | None = None,
     plant: BeamPlant | None = None,
     progress: Callable[[float], None] | None = None,
+    controller: ControlLaw | None = None,
 ) -> SimulationResult:
     """Run the release experiment.
 
@@ -88,6 +90,9 @@ def simulate(
         A plant of its own (model mismatch, sensor noise).
     progress : callable, optional
         Called with the fraction done, about every 5 %.
+    controller : ControlLaw, optional
+        A law built already (it is reset first); default ``build_controller(model, cfg)``.
+        Its period must be ``cfg.period``.
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration: {duration!r} s; allowed > 0")
@@ -98,8 +103,16 @@ def simulate(
         raise ValueError(f"plant_dt: {plant_dt!r} s must divide the control period {period!r} s")
     n_periods = math.ceil(duration / period - 1e-9)
     plant = plant if plant is not None else BeamPlant(model)
-    controller = None if open_loop else build_controller(model, cfg)
-    state_feedback = cfg.feedback == "state"
+    if open_loop:
+        controller = None
+    elif controller is None:
+        controller = build_controller(model, cfg)
+    else:
+        if abs(controller.period - period) > 1e-12 * period:
+            raise ValueError(f"controller.period: {controller.period!r} s; the run's period is "
+                             f"{period!r} s")
+        controller.reset()
+    state_feedback = controller is not None and not controller.sensor_only
 
     n = n_periods * n_sub + 1
     t, tip, y, u_s, s_s = (np.empty(n) for _ in range(5))

@@ -1,62 +1,43 @@
-"""The sampled closed loop linearised about rest: plant, Kalman observer and the SMC law.
+"""The sampled closed loop linearised about rest: the plant and any control law.
 
-Near rest the saturation is inactive and (2/pi) atan(g s) ~ (2 g / pi) s, so with atan
-switching the whole loop is linear: its spectral radius below 1 is local asymptotic stability,
-for the nominal plant or for a mismatched one. (sgn switching is not linear; it is left out.)
+Near rest no limit is reached and every smoothed switching function is in its linear range
+(the SMC's (2/pi) atan(g s) ~ (2 g / pi) s), so the loop is linear: its spectral radius below
+1 is local asymptotic stability, for the nominal plant or for a mismatched one. The law's side
+is its :meth:`~.control_law.ControlLaw.linear_realisation`; laws without one (sgn switching)
+raise :class:`~.control_law.NotLinearisable`.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from .controller import SmcController
+from .control_law import ControlLaw
 from .discretize import zoh
 from .model import BeamModel
 
 
-def closed_loop_matrix(plant: BeamModel, controller: SmcController) -> np.ndarray:
-    """One control period of ``[x; x_hat_prior]`` (plant state, observer prior estimate).
+def closed_loop_matrix(plant: BeamModel, controller: ControlLaw) -> np.ndarray:
+    """One control period of ``[x; xc]`` (plant state, the law's realisation state).
 
-    With state feedback the state is ``x`` alone.
+    For the observer SMC ``xc`` is the observer's prior estimate; for state feedback there
+    is no ``xc``. ``plant`` may differ from the law's design model (stiffness, damping,
+    actuator gain).
 
     Raises
     ------
-    ValueError
-        For sgn switching, which is not linear near s = 0.
+    NotLinearisable
+        For a law that is not linear near rest (sgn switching).
     """
-    law = controller.law
-    if law.switching.kind != "atan":
-        raise ValueError("switching: only atan switching is linear near s = 0")
-    d = law.design
-    # u = K_r x_r with the switching term's slope at s = 0.
-    slope = law._switch_sign * law.gain_k * 2.0 / math.pi * law.switching.atan_gain
-    K_r = d.u0_row + slope * d.S_r
+    r = controller.linear_realisation()
     Phi, Gamma = zoh(plant.A, plant.B, controller.period)
-    n = plant.n_states
-    obs = controller.observer
-    r = K_r.size
-    if obs is None:
-        K = K_r @ controller.design.reduced.T
-        return Phi + Gamma @ K[None, :]
-    m = obs.order
-    E = np.zeros((m, r))
-    E[:r, :r] = np.eye(r)
-    L = obs.gain[:, None]
-    c = obs.C
-    # x_post = (I - L c) x_prior + L C_plant x ;  u = K_r E^T x_post
-    post_x = L @ plant.C
-    post_p = np.eye(m) - L @ c
-    k_post = K_r @ E.T
-    u_x = k_post @ post_x
-    u_p = k_post @ post_p
-    top = np.hstack([Phi + Gamma @ u_x[None, :], Gamma @ u_p[None, :]])
-    bottom = np.hstack([obs.Phi @ post_x + obs.Gamma @ u_x[None, :],
-                        obs.Phi @ post_p + obs.Gamma @ u_p[None, :]])
+    # The law's input w = M x: the sensor row, or the whole state.
+    M = plant.C if r.sensor_only else np.eye(plant.n_states)
+    u_x = r.D @ M                     # u = u_x x + C xc
+    top = np.hstack([Phi + Gamma @ u_x, Gamma @ r.C])
+    bottom = np.hstack([r.B @ M, r.A])
     return np.vstack([top, bottom])
 
 
-def spectral_radius(plant: BeamModel, controller: SmcController) -> float:
+def spectral_radius(plant: BeamModel, controller: ControlLaw) -> float:
     """Largest |eigenvalue| of :func:`closed_loop_matrix`; below 1 means locally stable."""
     return float(np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(plant, controller)))))
