@@ -22,3 +22,32 @@ observer:
   # for the filter of process_noise alone; with that alone (1e5) the nominal loop is as good but a
   # 5 % stiffness error makes it unstable (README, Robustness).
   mode_process_noise: [3.0e+4, 1.0e+7, 3.0e+5]
+
+# The control law: smc (the paper's SMC above, with feedback: observer or state) | dvf | ppf |
+# lqg | modal_smc | super_twisting. Every law but smc with feedback: state reads the sensor
+# voltage alone; all share period and voltage_limit. Each law's own keys are in its section
+# below (src/smart_beam_core/doc/controllers.md says how they were chosen; `smart-beam compare`
+# measures them all).
+law: smc
+dvf:                      # direct rate feedback u = -sat(gain y)
+  gain: 300.0             # V/V (the largest, in steps of 50, with every grid loop stable)
+ppf:                      # positive position feedback on the leaky integral of the sensor
+  modes: [1]              # modes of the design model (1 = lowest), one filter each
+  frequency_ratio: [1.0]  # filter frequency / the mode's natural frequency
+  damping: [0.4]          # filter damping ratio
+  gain: [3.0e+5]          # V per V s
+  leak_frequency: 5.0     # rad/s, leak of the integrator
+lqg:                      # LQR on the observer's balanced model + that Kalman filter
+  tip_weight: 1.0e+12     # V^2/m^2, cost of tip^2 against u^2
+modal_smc:                # sliding mode on the mode-1 rate s (band-pass of the sensor voltage)
+  quality_factor: 0.5     # band-pass Q (low Q: little phase error when the frequency is off)
+  frequency_ratio: 1.0    # band-pass centre / the design model's first natural frequency
+  boundary_layer: 0.04    # V, |s| below which u = -gain_k s / boundary_layer (linear)
+  gain_k: 200.0           # V, switching gain
+super_twisting:           # super-twisting on the same s
+  quality_factor: 0.5
+  frequency_ratio: 1.0
+  boundary_layer: 0.04    # V
+  proportional_gain: 200.0  # V
+  integral_gain: 1000.0   # V/s
+  integral_leak: 1.0      # 1/s

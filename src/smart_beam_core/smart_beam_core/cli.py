@@ -104,6 +104,12 @@ def cmd_robustness(argv) -> int:
     return main(argv)
 
 
+def cmd_compare(argv) -> int:
+    from .compare import main
+
+    return main(argv)
+
+
 def cmd_run(argv) -> int:
     try:
         from smart_beam.bringup import main
@@ -137,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     sub.add_parser("bench", help="exact discretisation vs solve_ivp benchmark", add_help=False)
     sub.add_parser("robustness", help="model mismatch and sensor noise table", add_help=False)
+    sub.add_parser("compare", help="every control law on mismatched plants, against the physical limit", add_help=False)
     sub.add_parser("run", help="the closed-loop experiment over ROS 2 (plant, controller, logger)", add_help=False)
     return ap
 
@@ -151,6 +158,8 @@ def main(argv=None) -> int:
         return cmd_run(argv[1:])
     if argv and argv[0] == "robustness":
         return cmd_robustness(argv[1:])
+    if argv and argv[0] == "compare":
+        return cmd_compare(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return {"design": cmd_design, "simulate": cmd_simulate}[args.command](args)

@@ -344,7 +344,7 @@ LAWS = ('smc', 'dvf', 'ppf', 'lqg', 'modal_smc', 'super_twisting')
 class DvfConfig:
     """Direct rate feedback ``u = -sat(gain y)``: ``gain`` in V of command per V of sensor."""
 
-    gain: float = 250.0
+    gain: float = 300.0
 
 
 @dataclass(frozen=True)
@@ -360,8 +360,8 @@ class PpfConfig:
 
     modes: tuple[int, ...] = (1,)
     frequency_ratio: tuple[float, ...] = (1.0,)
-    damping: tuple[float, ...] = (0.2,)
-    gain: tuple[float, ...] = (1e5,)
+    damping: tuple[float, ...] = (0.4,)
+    gain: tuple[float, ...] = (3e5,)
     leak_frequency: float = 5.0
 
 
@@ -407,7 +407,7 @@ class SuperTwistingConfig:
     frequency_ratio: float = 1.0
     boundary_layer: float = 0.04
     proportional_gain: float = 200.0
-    integral_gain: float = 2000.0
+    integral_gain: float = 1000.0
     integral_leak: float = 1.0
 
 
