@@ -35,7 +35,8 @@ def test_cases_are_the_grid_and_the_four_extra_cases():
     extra = {c.name: c for c in cases if not c.on_grid}
     assert extra['noise_1pct'].noise_fraction == 0.01
     assert extra['delay_1'].extra_delay_periods == 1
-    assert {extra['gain_0.8'].actuator_gain_scale, extra['gain_1.2'].actuator_gain_scale} == {0.8, 1.2}
+    assert extra['gain_0.8'].actuator_gain_scale == 0.8
+    assert extra['gain_1.2'].actuator_gain_scale == 1.2
 
 
 def test_the_actuator_gain_scales_the_input_only(model):

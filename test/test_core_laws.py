@@ -320,7 +320,8 @@ def test_a_bad_law_key_in_a_file_is_one_line_naming_the_file(tmp_path):
                           text=True, timeout=120)
     assert proc.returncode == 2 and 'Traceback' not in proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and 'laws.yaml: ppf.gain: [0.0] has the entry 0.0; allowed > 0' in lines[0]
+    assert len(lines) == 1
+    assert 'laws.yaml: ppf.gain: [0.0] has the entry 0.0; allowed > 0' in lines[0]
 
 
 def test_a_ppf_filter_at_nyquist_is_refused(model, ctrl_cfg):

@@ -50,6 +50,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help='sim time to run, s (default 5)')
     ap.add_argument('--feedback', choices=('observer', 'state'), default=None,
                     help='controller feedback (default: as in config/controller.yaml)')
+    ap.add_argument('--controller-config', default=None, metavar='FILE',
+                    help='controller file of smart_beam_core (YAML): the law (law: smc, dvf, '
+                         'ppf, lqg, modal_smc, super_twisting) and its gains, for all three '
+                         'nodes (default: config/controller.yaml)')
     ap.add_argument('--open-loop', action='store_true',
                     help='run the plant and the logger only (0 V)')
     ap.add_argument('--domain-id', type=int, default=None,
@@ -60,9 +64,10 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _default_feedback() -> str:
+def _controller_file(path: Optional[str]):
+    """The controller configuration ``path`` (default file if None) is loaded and checked."""
     from smart_beam_core.config import default_config_path, load_controller_config
-    return load_controller_config(default_config_path('controller.yaml')).feedback
+    return load_controller_config(path or default_config_path('controller.yaml'))
 
 
 def _raise_interrupt(signum, frame):
@@ -82,7 +87,17 @@ def run(args: argparse.Namespace) -> int:
             print(f"smart-beam run: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']!r} is not an "
                   'integer', file=sys.stderr)
             return 2
-    feedback = args.feedback or _default_feedback()
+    from smart_beam_core.config import ConfigError
+    controller_config = (str(pathlib.Path(args.controller_config).resolve())
+                         if args.controller_config else None)
+    try:
+        ctrl_cfg = _controller_file(controller_config)
+        feedback = args.feedback or ctrl_cfg.feedback
+        ctrl_cfg.replace(feedback=feedback)   # state feedback is for law smc only
+    except ConfigError as exc:
+        print(f'smart-beam run: {exc}', file=sys.stderr)
+        return 2
+    config_file = {'controller_config': controller_config} if controller_config else {}
     loop = 'open' if args.open_loop else 'closed'
     out = pathlib.Path(args.out or f'out/ros_{args.mode}_{loop}').resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -101,14 +116,15 @@ def run(args: argparse.Namespace) -> int:
     with lease, Supervisor(lease.domain_id, out / 'logs', str(default_params_file())) as sup:
         say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
         say(f'smart-beam run: {args.mode}, {loop} loop, '
+            f'{"" if args.open_loop else f"law {ctrl_cfg.law}, "}'
             f'{"no" if args.open_loop else feedback} feedback, '
             f'{args.duration} s, ROS domain {lease.domain_id}, output {out}')
-        sup.start('logger', {'output_dir': str(out), 'mode': args.mode})
+        sup.start('logger', {'output_dir': str(out), 'mode': args.mode, **config_file})
         if not args.open_loop:
-            sup.start('controller', {'mode': args.mode, 'feedback': feedback})
+            sup.start('controller', {'mode': args.mode, 'feedback': feedback, **config_file})
         plant = sup.start('plant', {'mode': args.mode, 'duration': args.duration,
                                     'publish_state': feedback == 'state' and not args.open_loop,
-                                    'wait_for_controller': not args.open_loop})
+                                    'wait_for_controller': not args.open_loop, **config_file})
         # Generous: the plant gives up by itself after its start_timeout (60 s).
         budget = 90.0 + (3.0 * args.duration if args.mode == 'realtime' else 60.0 * args.duration)
         deadline = time.monotonic() + budget
@@ -148,6 +164,7 @@ def run(args: argparse.Namespace) -> int:
         return status or 1
     summary = json.loads(summary_path.read_text())
     summary.update({'mode': args.mode, 'feedback': None if args.open_loop else feedback,
+                    'law': None if args.open_loop else ctrl_cfg.law,
                     'open_loop': args.open_loop, 'domain_id': lease.domain_id,
                     'out': str(out), 'wall_time_s': round(time.monotonic() - t_wall, 3),
                     'exit_codes': codes})

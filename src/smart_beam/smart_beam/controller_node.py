@@ -1,14 +1,17 @@
-"""Controller node: the core's sliding mode controller (with its observer) over ROS 2.
+"""Controller node: any control law of the core over ROS 2.
 
-The design (balanced reduction, SMC gains, Kalman observer) is
+The law (``law:`` in the controller file: the paper's SMC with its observer by default, or
+dvf, ppf, lqg, modal_smc, super_twisting) is built by
 :func:`smart_beam_core.controller.build_controller`; this node feeds it samples and
 publishes its output.
 
 Topics (relative to the namespace)
 ----------------------------------
-subscribes ``sensor_voltage`` (Float64, V; observer feedback) or ``state``
-(Float64MultiArray; state feedback); publishes ``actuator_voltage`` (Float64, V, already
-saturated to the voltage limit), ``sliding_variable`` (Float64, s) and ``/diagnostics``.
+subscribes ``sensor_voltage`` (Float64, V; every law but the SMC with state feedback) or
+``state`` (Float64MultiArray; state feedback); publishes ``actuator_voltage`` (Float64, V,
+already saturated to the voltage limit), ``sliding_variable`` (Float64: the sliding variable
+s of the laws that have one, smc, modal_smc and super_twisting, one per command; nothing for
+dvf, ppf and lqg) and ``/diagnostics``.
 
 Modes
 -----
@@ -42,8 +45,8 @@ PARAMS = [
     ParamSpec('beam_config', '', 'beam model file of smart_beam_core (YAML) the controller is '
               "designed on (the nominal model); \"\" = the repository's config/beam.yaml",
               existing_file_or_empty),
-    ParamSpec('controller_config', '', 'controller file of smart_beam_core (YAML): period '
-              '(s), voltage limit (V), gains; "" = config/controller.yaml',
+    ParamSpec('controller_config', '', 'controller file of smart_beam_core (YAML): the law, '
+              'period (s), voltage limit (V), gains; "" = config/controller.yaml',
               existing_file_or_empty),
     ParamSpec('feedback', '', 'observer (estimate from the sensor voltage, V) or state (the '
               '24 states from the plant); "" = as in the controller file',
@@ -80,6 +83,8 @@ class ControllerNode(Node):
         self.model = build_beam_model(model_cfg)
         self.ctrl = build_controller(self.model, cfg)
         self.design_time_s = time.monotonic() - t0
+        self.law = self.ctrl.name
+        self.feedback = 'observer' if self.ctrl.sensor_only else 'state'
         self.lockstep = p['mode'] == 'lockstep'
         install_runtime_validation(self, PARAMS, lambda changed: None)
 
@@ -119,8 +124,8 @@ class ControllerNode(Node):
         self.sub_clock = self.create_subscription(ClockMsg, CLOCK, self._on_clock, clock_qos())
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.get_logger().info(
-            f'{p["mode"]} controller ready: {self.feedback} feedback, period {self.period} s, '
-            f'design {self.design_time_s:.3f} s')
+            f'{p["mode"]} controller ready: law {self.law}, {self.feedback} feedback, '
+            f'period {self.period} s, design {self.design_time_s:.3f} s')
 
     # ------------------------------------------------------------------ samples
     def _accept(self, value) -> bool:
@@ -190,10 +195,11 @@ class ControllerNode(Node):
         if out.saturated:
             self.saturated += 1
         self.pub_u.publish(Float64(data=float(out.voltage)))
-        self.pub_s.publish(Float64(data=float(out.sliding_variable)))
+        if self.ctrl.has_sliding_variable:
+            self.pub_s.publish(Float64(data=float(out.sliding_variable)))
 
     def _on_restart(self) -> None:
-        """Sim time went back: the plant restarted, so start the observer afresh."""
+        """Sim time went back: the plant restarted, so start the law afresh."""
         self.restarts += 1
         self.ctrl.reset()
         # In realtime the plant publishes a sample before its /clock, so a sample that came
@@ -218,6 +224,7 @@ class ControllerNode(Node):
         n = self.updates.total
         return level, message, {
             'mode': self.p['mode'],
+            'law': self.law,
             'feedback': self.feedback,
             'period_s': self.period,
             'sim_time_s': self.get_clock().now().nanoseconds * 1e-9,

@@ -143,7 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     sub.add_parser("bench", help="exact discretisation vs solve_ivp benchmark", add_help=False)
     sub.add_parser("robustness", help="model mismatch and sensor noise table", add_help=False)
-    sub.add_parser("compare", help="every control law on mismatched plants, against the physical limit", add_help=False)
+    sub.add_parser('compare', help='every control law on mismatched plants, against the limit',
+                   add_help=False)
     sub.add_parser("run", help="the closed-loop experiment over ROS 2 (plant, controller, logger)", add_help=False)
     return ap
 

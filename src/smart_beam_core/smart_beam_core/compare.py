@@ -382,7 +382,8 @@ def bar_verdicts(records: list[dict], endings: dict, cases) -> dict:
         grid = [r for r in rows if case_by_name[r['case']].on_grid]
         extra = [r for r in rows if not case_by_name[r['case']].on_grid]
         ratios = [r['limit_ratio'] for r in grid]
-        have_all = len(grid) == len(STIFFNESS) * len(DAMPING) and all(x is not None for x in ratios)
+        have_all = (len(grid) == len(STIFFNESS) * len(DAMPING)
+                    and all(x is not None for x in ratios))
         never = [r['case'] for r in grid if r['settling_time_0p2mm_s'] is None]
         worst = max(grid, key=lambda r: r['limit_ratio']) if have_all else None
         late = [r['late_peak_mm'] for r in grid]
@@ -438,9 +439,9 @@ def format_tables(result: dict) -> str:
     cases = list(dict.fromkeys(r['case'] for r in records))
     at = {(r['law'], r['case']): r for r in records}
     duration = result['duration_s']
-    lines = ['| law | sensor only | worst ratio to the limit over the grid (case) | nominal settling, '
-             's (limit) | nominal peak 2.4-2.6 s, mm | max late peak on the grid, mm | noise, '
-             'delay, gain bounded | meets the bar |', '|' + ' --- |' * 8]
+    lines = ['| law | sensor only | worst ratio to the limit over the grid (case) | nominal '
+             'settling, s (limit) | nominal peak 2.4-2.6 s, mm | max late peak on the grid, '
+             'mm | noise, delay, gain bounded | meets the bar |', '|' + ' --- |' * 8]
     for law in laws:
         v = result['bar'][law]
         nom = at.get((law, NOMINAL))
@@ -479,10 +480,12 @@ def format_tables(result: dict) -> str:
         for (k, d, g), r in sorted(limit_row.items()):
             t_s = r.get('min_settling_time_0p2mm_s')
             p = r.get('min_tip_peak_2p4_2p6_mm')
-            lines.append(f"| x{k:g} | x{d:g} | x{g:g} | {'n/a' if t_s is None else f'{t_s:.3f}'} | "
-                         f"{'n/a' if p is None else f'{p:.4f}'} |")
-    lines += ['', f"{duration:g} s runs; noise std {0.01 * result['peak_sensor_voltage_V']:.4f} V "
-              f"(1 % of the peak open-loop sensor voltage); wall time {result['wall_time_s']:.1f} s."]
+            t_text = 'n/a' if t_s is None else f'{t_s:.3f}'
+            p_text = 'n/a' if p is None else f'{p:.4f}'
+            lines.append(f'| x{k:g} | x{d:g} | x{g:g} | {t_text} | {p_text} |')
+    lines += ['', f"{duration:g} s runs; noise std {0.01 * result['peak_sensor_voltage_V']:.4f} "
+              f"V (1 % of the peak open-loop sensor voltage); wall time "
+              f"{result['wall_time_s']:.1f} s."]
     lines += [f'Note: {n}.' for n in result['notes']]
     return '\n'.join(lines)
 

@@ -156,7 +156,8 @@ class PositivePositionFeedback:
             raise ConfigError(f'ppf.modes: {list(p.modes)!r}; the model has {w.size} modes')
         residues = modal_residues(model)
         self.modes = p.modes
-        self.filter_frequencies = np.array([r * w[m - 1] for m, r in zip(p.modes, p.frequency_ratio)])
+        self.filter_frequencies = np.array([r * w[m - 1]
+                                            for m, r in zip(p.modes, p.frequency_ratio)])
         if np.max(self.filter_frequencies) * cfg.period >= math.pi:
             raise ConfigError(f'ppf.frequency_ratio: {list(p.frequency_ratio)!r} puts a filter at '
                               f'or above the Nyquist frequency {math.pi / cfg.period:.4g} rad/s')
@@ -188,7 +189,8 @@ class PositivePositionFeedback:
         y = sensor_sample(sensor_voltage)
         u, saturated = limit(self._filter.output(y), self.voltage_limit)
         self._filter.advance(y)
-        signals = {f'xi_mode{m}': float(self._filter.x[j]) for m, j in zip(self.modes, self._xi_rows)}
+        signals = {f'xi_mode{m}': float(self._filter.x[j])
+                   for m, j in zip(self.modes, self._xi_rows)}
         return ControlOutput(u, math.nan, saturated, signals)
 
     def linear_realisation(self) -> LinearRealisation:

@@ -1,0 +1,95 @@
+"""Every control law over ROS 2: the lock-step run equals the core's offline simulation.
+
+One short lock-step run per law (0.4 s of beam time, 160 commands: the saturated start and
+its first switchings), through ``smart-beam run --controller-config FILE``.
+"""
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from ros_harness import REPO, domain_id, requires_ros  # noqa: F401  (fixture)
+
+pytestmark = requires_ros
+
+#: Compared laws: name -> (law: in the file, --feedback).
+LAWS = {
+    'smc': ('smc', 'observer'),
+    'smc_state': ('smc', 'state'),
+    'dvf': ('dvf', 'observer'),
+    'ppf': ('ppf', 'observer'),
+    'lqg': ('lqg', 'observer'),
+    'modal_smc': ('modal_smc', 'observer'),
+    'super_twisting': ('super_twisting', 'observer'),
+}
+DURATION = 0.4
+
+
+def _offline(cfg_path, feedback):
+    from smart_beam_core.config import (default_config_path, load_controller_config,
+                                        load_model_config)
+    from smart_beam_core.experiment import simulate
+    from smart_beam_core.model import build_beam_model
+    model = build_beam_model(load_model_config(default_config_path('beam.yaml')))
+    cfg = load_controller_config(cfg_path).replace(feedback=feedback)
+    return simulate(model, cfg, duration=DURATION, plant_dt=0.0005)
+
+
+@pytest.mark.parametrize('name', list(LAWS))
+def test_a_lockstep_run_of_every_law_is_its_offline_simulation(capsys, domain_id, tmp_path,
+                                                                name):
+    from smart_beam.bringup import main
+    from smart_beam.recorder import read_csv
+    law, feedback = LAWS[name]
+    data = yaml.safe_load((REPO / 'config' / 'controller.yaml').read_text())
+    data['law'] = law
+    cfg_path = tmp_path / f'controller_{name}.yaml'
+    cfg_path.write_text(yaml.safe_dump(data))
+    out = tmp_path / 'run'
+    code = main(['--mode', 'lockstep', '--duration', str(DURATION), '--feedback', feedback,
+                 '--controller-config', str(cfg_path), '--domain-id', str(domain_id),
+                 '--out', str(out), '--json'])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    summary = json.loads(printed)
+    assert summary['law'] == law and summary['gaps'] == 0 and summary['missing_samples'] == 0
+
+    ref = _offline(cfg_path, feedback)
+    log = read_csv(out / 'log.csv')
+    t = np.array(log['tip_displacement']['t'])
+    tip = np.array(log['tip_displacement']['value'])
+    assert t.shape == ref.t.shape
+    # The same arithmetic on both sides; 1e-9 of the release leaves room for round-off only.
+    assert np.max(np.abs(tip - ref.tip)) <= 1e-9 * np.max(np.abs(ref.tip))
+    u = np.array(log['actuator_voltage']['value'])
+    np.testing.assert_allclose(u, ref.u_control, rtol=1e-9, atol=1e-9 * 200)
+    if name in ('smc', 'smc_state', 'modal_smc', 'super_twisting'):
+        s = np.array(log['sliding_variable']['value'])
+        np.testing.assert_allclose(s, ref.s_control, rtol=1e-9,
+                                   atol=1e-9 * np.max(np.abs(ref.s_control)))
+    else:   # laws without a sliding variable publish nothing on its topic
+        assert not log.get('sliding_variable', {}).get('t')
+
+
+def test_run_refuses_state_feedback_for_a_sensor_only_law(capsys, tmp_path):
+    from smart_beam.bringup import main
+    data = yaml.safe_load((REPO / 'config' / 'controller.yaml').read_text())
+    data['law'] = 'dvf'
+    path = tmp_path / 'dvf.yaml'
+    path.write_text(yaml.safe_dump(data))
+    assert main(['--feedback', 'state', '--controller-config', str(path),
+                 '--out', str(tmp_path / 'o')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "feedback: 'state' is only for law smc" in err[0]
+
+
+def test_run_names_a_bad_controller_file_in_one_line(capsys, tmp_path):
+    from smart_beam.bringup import main
+    data = yaml.safe_load((REPO / 'config' / 'controller.yaml').read_text())
+    data['modal_smc'] = {'boundary_layer': -1.0}
+    path = tmp_path / 'bad.yaml'
+    path.write_text(yaml.safe_dump(data))
+    assert main(['--controller-config', str(path), '--out', str(tmp_path / 'o')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'bad.yaml: modal_smc.boundary_layer: -1.0 is out of range' in err[0]
