@@ -40,14 +40,14 @@ ppf:                      # positive position feedback on the leaky integral of 
 lqg:                      # LQR on the observer's balanced model + that Kalman filter
   tip_weight: 1.0e+12     # V^2/m^2, cost of tip^2 against u^2
 modal_smc:                # sliding mode on the mode-1 rate s (band-pass of the sensor voltage)
-  quality_factor: 0.5     # band-pass Q (low Q: little phase error when the frequency is off)
+  quality_factor: 0.7     # band-pass Q (low Q: little phase error when the frequency is off)
   frequency_ratio: 1.0    # band-pass centre / the design model's first natural frequency
-  boundary_layer: 0.04    # V, |s| below which u = -gain_k s / boundary_layer (linear)
+  boundary_layer: 0.05    # V, |s| below which u = -gain_k s / boundary_layer (linear)
   gain_k: 200.0           # V, switching gain
 super_twisting:           # super-twisting on the same s
-  quality_factor: 0.5
+  quality_factor: 0.7
   frequency_ratio: 1.0
-  boundary_layer: 0.04    # V
+  boundary_layer: 0.05    # V
   proportional_gain: 200.0  # V
   integral_gain: 1000.0   # V/s
   integral_leak: 1.0      # 1/s

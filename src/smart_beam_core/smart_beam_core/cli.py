@@ -8,7 +8,8 @@ import math
 import sys
 from pathlib import Path
 
-from .config import ConfigError, default_config_path, load_controller_config, load_model_config
+from .config import (LAWS, ConfigError, default_config_path, load_controller_config,
+                     load_model_config)
 
 
 def _positive_seconds(text: str) -> float:
@@ -45,7 +46,7 @@ def cmd_simulate(args) -> int:
 
     model_cfg, ctrl_cfg = _load(args)
     changes = {k: v for k, v in (("feedback", args.feedback), ("switching", args.switching),
-                                 ("period", args.period)) if v is not None}
+                                 ("period", args.period), ('law', args.law)) if v is not None}
     ctrl_cfg = ctrl_cfg.replace(**changes)
     model = build_beam_model(model_cfg)
     plant_dt = 0.0005 if abs(round(ctrl_cfg.period / 0.0005) * 0.0005 - ctrl_cfg.period) < 1e-12 else ctrl_cfg.period
@@ -76,13 +77,16 @@ def cmd_simulate(args) -> int:
         files += experiment_figures(None if args.open_loop else result,
                                     result if args.open_loop else reference, out)
     summary.update({"feedback": None if args.open_loop else ctrl_cfg.feedback,
+                    'law': None if args.open_loop else ctrl_cfg.law,
                     "switching": None if args.open_loop else ctrl_cfg.switching,
                     "period_s": ctrl_cfg.period, "open_loop": args.open_loop,
                     "files": [str(f) for f in files]})
     if args.json:
         print(json.dumps(summary))
     else:
-        mode = "open loop" if args.open_loop else f"SMC, {ctrl_cfg.feedback} feedback, {ctrl_cfg.switching}"
+        mode = ("open loop" if args.open_loop
+                else f"SMC, {ctrl_cfg.feedback} feedback, {ctrl_cfg.switching}"
+                if ctrl_cfg.law == 'smc' else f'law {ctrl_cfg.law}, sensor voltage only')
         print(f"release from {model_cfg.initial_tip_displacement * 1e3:g} mm, {mode}, "
               f"{ctrl_cfg.period * 1e3:g} ms hold, {args.duration:g} s")
         for key in ("tip_peak_2p4_2p6_mm", "settling_time_0p2mm_s", "u_rms_4_5_V", "saturation_fraction"):
@@ -132,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--json", action="store_true", help="print one JSON object")
     s = sub.add_parser("simulate", help="offline release experiment, CSV and figures")
     files(s)
+    s.add_argument('--law', choices=LAWS, help='control law (default: as in the controller file)')
     s.add_argument("--feedback", choices=("state", "observer"))
     s.add_argument("--switching", choices=("sign", "atan"))
     s.add_argument("--period", type=_positive_seconds, help="control period, s")

@@ -386,9 +386,9 @@ class ModalSmcConfig:
     in V (the command is then limited to ``voltage_limit``).
     """
 
-    quality_factor: float = 0.5
+    quality_factor: float = 0.7
     frequency_ratio: float = 1.0
-    boundary_layer: float = 0.04
+    boundary_layer: float = 0.05
     gain_k: float = 200.0
 
 
@@ -403,9 +403,9 @@ class SuperTwistingConfig:
     band-pass does not see a constant, so without a leak a constant v would stay for good).
     """
 
-    quality_factor: float = 0.5
+    quality_factor: float = 0.7
     frequency_ratio: float = 1.0
-    boundary_layer: float = 0.04
+    boundary_layer: float = 0.05
     proportional_gain: float = 200.0
     integral_gain: float = 1000.0
     integral_leak: float = 1.0
