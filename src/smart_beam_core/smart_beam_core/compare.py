@@ -423,6 +423,10 @@ METRICS = (
 )
 
 
+#: Log-scale heat maps and the value below which a cell gets the lowest colour.
+LOG_FLOORS = {'tip_peak_2p4_2p6_mm': 1e-2, 'late_peak_mm': 1e-4, 'u_rms_last_s_V': 1e-2}
+
+
 def _cell(record: dict, key: str, fmt: str, duration: float) -> str:
     v = record[key]
     if v is not None:
@@ -511,13 +515,13 @@ def heat_maps(result: dict, out_dir) -> list[Path]:
         shown = np.ma.masked_invalid(values)
         if key == 'limit_ratio':
             im = ax.imshow(shown, cmap='RdYlGn_r', vmin=1.0, vmax=2.0, aspect='auto')
-        elif key in ('late_peak_mm', 'u_rms_last_s_V', 'tip_peak_2p4_2p6_mm'):
+        elif key in LOG_FLOORS:
             from matplotlib.colors import LogNorm
-            pos = values[np.isfinite(values) & (values > 0)]
-            lo = max(float(pos.min()), 1e-6) if pos.size else 1e-6
-            hi = float(pos.max()) if pos.size else 1.0
-            im = ax.imshow(np.ma.masked_where(~(values > 0), values), cmap='YlOrRd',
-                           norm=LogNorm(vmin=lo, vmax=max(hi, lo * 10)), aspect='auto')
+            # Below the floor is as good as nothing: one colour, so the scale shows the rest.
+            lo = LOG_FLOORS[key]
+            hi = max(float(np.nanmax(values)) if np.isfinite(values).any() else 1.0, lo * 10)
+            im = ax.imshow(np.ma.masked_invalid(np.clip(values, lo, None)), cmap='YlOrRd',
+                           norm=LogNorm(vmin=lo, vmax=hi), aspect='auto')
         else:
             im = ax.imshow(shown, cmap='YlOrRd', aspect='auto')
         ax.set_facecolor('0.85')   # no value (never settled, no limit, not linearisable)
@@ -525,7 +529,12 @@ def heat_maps(result: dict, out_dir) -> list[Path]:
             for j in range(len(cases)):
                 text = _cell(at[laws[i], cases[j]], key, fmt, result['duration_s']) \
                     if (laws[i], cases[j]) in at else ''
-                ax.text(j, i, text, ha='center', va='center', fontsize=6)
+                dark = False
+                if np.isfinite(values[i, j]):
+                    r, g, b, _ = im.cmap(im.norm(values[i, j]))
+                    dark = 0.3 * r + 0.6 * g + 0.1 * b < 0.5
+                ax.text(j, i, text, ha='center', va='center', fontsize=6,
+                        color='white' if dark else 'black')
         ax.set_xticks(range(len(cases)), cases, rotation=60, ha='right', fontsize=7)
         ax.set_yticks(range(len(laws)), laws, fontsize=8)
         fig.colorbar(im, ax=ax, label=unit or None)
