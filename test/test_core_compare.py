@@ -9,6 +9,7 @@ import pytest
 
 from smart_beam_core.compare import (BAR, LAWS, NOMINAL, RECORD_KEYS, all_cases, compare,
                                      limit_available, settling_time, with_actuator_gain)
+from smart_beam_core.plant import BeamPlant
 
 LIMIT_MISSING = ('smart_beam_core.limit (issue 7 item 3, built on another branch) is not in '
                  'this tree: this test runs against it once it is merged')
@@ -88,12 +89,14 @@ def test_the_metrics_are_those_of_the_run(model, ctrl_cfg, small):
     from smart_beam_core.experiment import simulate
     r = simulate(model, ctrl_cfg.replace(law='modal_smc'), 3.0, plant_dt=5e-4)
     rec = {(x['law'], x['case']): x for x in small['records']}['modal_smc', NOMINAL]
-    assert rec['tip_peak_2p4_2p6_mm'] == r.summary()['tip_peak_2p4_2p6_mm']
+    # compare steps a period at a time (test below): equal to round-off.
+    assert rec['tip_peak_2p4_2p6_mm'] == pytest.approx(r.summary()['tip_peak_2p4_2p6_mm'],
+                                                       rel=1e-9)
     assert rec['settling_time_0p2mm_s'] == r.summary()['settling_time_0p2mm_s']
     last = r.t >= 2.0 - 1e-9
-    assert rec['late_peak_mm'] == pytest.approx(np.max(np.abs(r.tip[last])) * 1e3, rel=1e-12)
+    assert rec['late_peak_mm'] == pytest.approx(np.max(np.abs(r.tip[last])) * 1e3, rel=1e-6)
     u_last = r.u_control[r.t_control >= 2.0 - 1e-9]
-    assert rec['u_rms_last_s_V'] == pytest.approx(np.sqrt(np.mean(u_last ** 2)), rel=1e-12)
+    assert rec['u_rms_last_s_V'] == pytest.approx(np.sqrt(np.mean(u_last ** 2)), rel=1e-6)
 
 
 @pytest.fixture(scope='module')
@@ -203,3 +206,30 @@ def test_compare_calls_the_limit_once_per_plant_as_its_contract_says(monkeypatch
         assert r['limit_settling_time_0p2mm_s'] == expected
         if r['settling_time_0p2mm_s'] is not None:
             assert r['limit_ratio'] == r['settling_time_0p2mm_s'] / expected
+
+
+@pytest.mark.parametrize('law,noise,delay', [('smc', 0.0, 0), ('smc_state', 0.0, 1),
+                                             ('modal_smc', 0.025, 0), ('lqg', 0.025, 1)])
+def test_the_period_stepper_is_simulate(model, ctrl_cfg, law, noise, delay):
+    """compare steps the plant a period at a time: the same run as simulate() to round-off."""
+    from smart_beam_core.compare import PeriodStepper
+    from smart_beam_core.control_law import DelayedLaw
+    from smart_beam_core.controller import build_controller
+    from smart_beam_core.experiment import simulate
+    cfg = ctrl_cfg.replace(**LAWS[law])
+    plant_model = build_beam_model_soft(model)
+    ctl = build_controller(model, cfg)
+    ctl = DelayedLaw(ctl, delay) if delay else ctl
+    ref = simulate(model, cfg, 3.0, plant_dt=5e-4, controller=ctl,
+                   plant=BeamPlant(plant_model, sensor_noise_std=noise, seed=3))
+    t, tip, t_u, u = PeriodStepper(plant_model, 0.0025, 5e-4).run(ctl, 3.0, noise, 3)
+    np.testing.assert_array_equal(t, ref.t)   # the same floats: windows select the same samples
+    np.testing.assert_array_equal(t_u, ref.t_control)
+    # Phi^5 x against five steps of Phi: round-off, amplified a little by the switching.
+    assert np.max(np.abs(tip - ref.tip)) <= 1e-9 * np.max(np.abs(ref.tip))
+    np.testing.assert_allclose(u, ref.u_control, rtol=0, atol=1e-7)
+
+
+def build_beam_model_soft(model):
+    from smart_beam_core.model import build_beam_model
+    return build_beam_model(model.config, stiffness_scale=0.9, damping_scale=0.5)

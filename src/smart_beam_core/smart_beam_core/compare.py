@@ -4,7 +4,8 @@ Each law keeps its nominal design (``config/controller.yaml``) while the plant c
 stiffness x0.8 ... x1.2 by damping x0.5, x1, x2, and on the nominal beam 1 % sensor noise
 (of the peak open-loop sensor voltage), one extra control period of delay, and the actuator
 gain x0.8 and x1.2. Every case is the 15 mm release offline, 10 s, the plant stepped exactly
-every 0.5 ms (:func:`~.experiment.simulate`, the loop the nodes run). Per case: the tip peak
+every 0.5 ms (the loop of :func:`~.experiment.simulate` and of the nodes, a period at a time:
+:class:`PeriodStepper`). Per case: the tip peak
 over 2.4-2.6 s, the settling time to 0.2 mm (the last time |tip| >= 0.2 mm; null when the run
 ends above it), its ratio to the physical limit of the same plant (:mod:`.limit`: the
 earliest settling any input held every period within +-200 V could give), the rms voltage
@@ -29,8 +30,9 @@ import numpy as np
 
 from .config import ConfigError, default_config_path, load_controller_config, load_model_config
 from .control_law import DelayedLaw, NotLinearisable
+from .discretize import zoh
 from .controller import build_controller
-from .experiment import simulate
+from .experiment import simulate, summarize
 from .linear_loop import spectral_radius
 from .model import BeamModel, build_beam_model
 from .plant import BeamPlant
@@ -110,7 +112,7 @@ def with_actuator_gain(model: BeamModel, scale: float) -> BeamModel:
 
 
 # ------------------------------------------------------------------------------ the workers
-# Each worker process keeps the models and laws it has built (laws are reset by simulate).
+# Each worker process keeps the models, steppers and laws it has built (a run resets its law).
 
 _CONTEXT: dict = {}
 _CACHE: dict = {}
@@ -155,10 +157,76 @@ def _limit_task(plant_key: tuple[float, float, float]):
         return plant_key, None
     ks, ds, g = plant_key
     cfg = _CONTEXT['ctrl_cfg']
+    extra = {}
+    if _CONTEXT.get('limit_cache_dir') is not None:
+        extra['cache_dir'] = _CONTEXT['limit_cache_dir']
     result = physical_limit(_plant_model(ks, ds), period=cfg.period,
                             voltage_limit=cfg.voltage_limit, duration=_CONTEXT['duration'],
-                            plant_step=PLANT_STEP, actuator_gain_scale=g)
+                            plant_step=PLANT_STEP, actuator_gain_scale=g, **extra)
     return plant_key, result.to_json()
+
+
+class PeriodStepper:
+    """The plant of :func:`~.experiment.simulate` stepped a whole control period at a time.
+
+    Within a period the held voltage is constant, so the state at the next control instant
+    and the tip at the ``n`` plant steps in between are ``Phi^n x + Gamma_n u`` and
+    ``P x + g u`` with matrices formed once from the same exact plant step (``BeamPlant``'s
+    ZOH): the same samples as ``simulate`` to round-off, a few times faster (one product per
+    period instead of ``n`` steps and reads).
+
+    Parameters
+    ----------
+    model : BeamModel
+        The plant.
+    period, plant_step : float
+        s; ``plant_step`` divides ``period``.
+    """
+
+    def __init__(self, model: BeamModel, period: float, plant_step: float):
+        self.model = model
+        self.n_sub = round(period / plant_step)
+        self.plant_step = plant_step
+        Phi, Gamma = zoh(model.A, model.B, plant_step)   # what BeamPlant steps with
+        g = Gamma[:, 0]
+        P, G = np.eye(model.n_states), np.zeros(model.n_states)
+        tips, tip_u = [], []
+        for _ in range(self.n_sub):
+            P, G = Phi @ P, Phi @ G + g
+            tips.append(model.tip_row @ P)
+            tip_u.append(float(model.tip_row @ G))
+        self.Phi_period, self.Gamma_period = P, G
+        self.tip_rows, self.tip_u = np.array(tips), np.array(tip_u)
+        self.c = model.C[0]
+
+    def run(self, controller, duration: float, noise_std: float = 0.0, seed: int | None = None):
+        """The release under ``controller``: ``(t, tip, t_control, u_control)``.
+
+        The sensor noise is drawn as ``BeamPlant`` draws it (one normal per plant sample, the
+        controller seeing those of the control instants), so a seed gives the same noise.
+        """
+        n_periods = math.ceil(duration / (self.n_sub * self.plant_step) - 1e-9)
+        n = n_periods * self.n_sub + 1
+        t = np.concatenate([[0.0], np.cumsum(np.full(n - 1, self.plant_step))])
+        noise = (noise_std * np.random.default_rng(seed).standard_normal(n) if noise_std
+                 else np.zeros(n))
+        tip = np.empty(n)
+        u_c = np.empty(n_periods)
+        x = self.model.x0.astype(float).copy()
+        tip[0] = self.model.tip_row @ x
+        controller.reset()
+        sensor_only = controller.sensor_only
+        for k in range(n_periods):
+            i = k * self.n_sub
+            if sensor_only:
+                out = controller.update(sensor_voltage=float(self.c @ x) + noise[i])
+            else:
+                out = controller.update(state=x.copy())
+            u = out.voltage
+            u_c[k] = u
+            tip[i + 1:i + 1 + self.n_sub] = self.tip_rows @ x + self.tip_u * u
+            x = self.Phi_period @ x + self.Gamma_period * u
+        return t, tip, t[:-1:self.n_sub], u_c
 
 
 def settling_time(t: np.ndarray, tip: np.ndarray, band: float = 2e-4) -> float | None:
@@ -187,16 +255,16 @@ def _run_task(task: tuple[str, Case]):
         rho = spectral_radius(plant_model, controller)
     except NotLinearisable:
         rho = None
-    plant = BeamPlant(plant_model, sensor_noise_std=case.noise_fraction * _CONTEXT['y_peak'],
-                      seed=_CONTEXT['seed'])
-    r = simulate(_nominal(), _law_config(law_name), duration, plant=plant, plant_dt=PLANT_STEP,
-                 controller=controller)
-    tip = r.tip
+    key = ('stepper', case.stiffness_scale, case.damping_scale, case.actuator_gain_scale)
+    if key not in _CACHE:
+        _CACHE[key] = PeriodStepper(plant_model, law.period, PLANT_STEP)
+    t, tip, t_u, u = _CACHE[key].run(controller, duration,
+                                     case.noise_fraction * _CONTEXT['y_peak'], _CONTEXT['seed'])
     finite = bool(np.all(np.isfinite(tip)))
-    settling = settling_time(r.t, tip)
-    last = r.t >= duration - 1.0 - 1e-9
-    last_u = r.t_control >= duration - 1.0 - 1e-9
-    summary = r.summary()
+    settling = settling_time(t, tip)
+    last = t >= duration - 1.0 - 1e-9
+    last_u = t_u >= duration - 1.0 - 1e-9
+    summary = summarize(t, tip, t_u, u, voltage_limit=law.voltage_limit)
     record = {
         'law': law_name,
         'sensor_only': bool(law.sensor_only),
@@ -210,11 +278,11 @@ def _run_task(task: tuple[str, Case]):
         'settling_time_0p2mm_s': settling,
         'limit_settling_time_0p2mm_s': None,
         'limit_ratio': None,
-        'u_rms_last_s_V': float(np.sqrt(np.mean(r.u_control[last_u] ** 2))),
+        'u_rms_last_s_V': float(np.sqrt(np.mean(u[last_u] ** 2))),
         'late_peak_mm': float(np.max(np.abs(tip[last]))) * 1e3 if finite else None,
         'spectral_radius': rho,
     }
-    ending = classify_ending(r.t, tip, math.inf if rho is None else rho) if duration >= 5 else None
+    ending = classify_ending(t, tip, math.inf if rho is None else rho) if duration >= 5 else None
     return record, ending
 
 
@@ -258,7 +326,7 @@ def limit_available() -> bool:
 
 def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
             duration: float = DURATION, seed: int = 0, jobs: int | None = None,
-            progress: bool = False, use_limit: bool = True) -> dict:
+            progress: bool = False, use_limit: bool = True, limit_cache_dir=None) -> dict:
     """Run every law on every case; return ``{"records": [...], ...}``.
 
     Parameters
@@ -279,6 +347,9 @@ def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
         Draw a progress bar on stderr.
     use_limit : bool
         Compute the physical limit of every plant (when :mod:`.limit` is installed).
+    limit_cache_dir : path-like, optional
+        Where :func:`~.limit.physical_limit` keeps its results between runs (keyed by the
+        plant and every argument); None: solved in this run, once per plant.
 
     Returns
     -------
@@ -303,7 +374,8 @@ def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
             path = Path(controller_path or default_config_path('controller.yaml'))
             raise ConfigError(f'{path.name}: {exc}') from None
     context = {'model_cfg': model_cfg, 'ctrl_cfg': ctrl_cfg, 'duration': float(duration),
-               'seed': seed, 'y_peak': peak_sensor_voltage(nominal, ctrl_cfg)}
+               'seed': seed, 'y_peak': peak_sensor_voltage(nominal, ctrl_cfg),
+               'limit_cache_dir': None if limit_cache_dir is None else str(limit_cache_dir)}
     have_limit = use_limit and limit_available()
     plant_keys = sorted({c.plant_key for c in cases}) if have_limit else []
     tasks = [(name, c) for name in laws for c in cases]
@@ -351,6 +423,9 @@ def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
     elif not have_limit:
         notes.append('smart_beam_core.limit is not installed: the limit columns are null '
                      '(no physical limit was computed)')
+    elif limit_cache_dir is not None:
+        notes.append(f'physical limits kept in {limit_cache_dir} between runs '
+                     '(--no-limit-cache solves them again)')
     result = {
         'records': records,
         'limits': [{'stiffness_scale': k[0], 'damping_scale': k[1], 'actuator_gain_scale': k[2],
@@ -559,6 +634,9 @@ def main(argv=None) -> int:
                     help='worker processes (default: the CPU count)')
     ap.add_argument('--no-limit', action='store_true',
                     help='do not compute the physical limit (its columns are null)')
+    ap.add_argument('--no-limit-cache', action='store_true',
+                    help="solve every plant's limit again (default: reuse the results the "
+                         "limit keeps in its cache directory, ~/.cache/smart_beam/limit)")
     ap.add_argument('--duration', type=float, default=DURATION,
                     help='beam time of each run, s (default 10; the bar is defined on 10 s)')
     args = ap.parse_args(argv)
@@ -567,10 +645,15 @@ def main(argv=None) -> int:
     if args.jobs is not None and args.jobs < 1:
         ap.error(f'--jobs: {args.jobs}; allowed >= 1')
     laws = None if not args.laws else [s.strip() for s in args.laws.split(',') if s.strip()]
+    cache = None
+    if not (args.no_limit or args.no_limit_cache) and limit_available():
+        from . import limit
+        cache = getattr(limit, 'default_cache_dir', lambda: None)()
     try:
         result = compare(laws, controller_path=args.controller, beam_path=args.beam,
                          duration=args.duration, seed=args.seed, jobs=args.jobs,
-                         progress=sys.stderr.isatty(), use_limit=not args.no_limit)
+                         progress=sys.stderr.isatty(), use_limit=not args.no_limit,
+                         limit_cache_dir=cache)
     except ConfigError as exc:
         print(f'smart-beam compare: error: {exc}', file=sys.stderr)
         return 2
