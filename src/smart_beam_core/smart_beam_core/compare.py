@@ -446,7 +446,7 @@ def bar_verdicts(records: list[dict], endings: dict, cases) -> dict:
     Per law: ``worst_grid_ratio`` (largest settling ratio to the limit over the grid, null if
     a point has none) and its case, ``max_grid_late_peak_mm``, ``nominal_tip_peak_mm``,
     ``extra_cases_bounded`` (no growing run among noise, delay and gain), and ``meets``
-    (null when the limit or a case is missing).
+    (null when the limit or a case is missing, and for a law that is not sensor-only).
     """
     by_law: dict = {}
     for r in records:
@@ -477,10 +477,11 @@ def bar_verdicts(records: list[dict], endings: dict, cases) -> dict:
         }
         complete = (worst is not None and nominal_peak is not None and len(extra) == 4
                     and v['max_grid_late_peak_mm'] is not None)
-        v['meets'] = (complete and v['sensor_only'] and v['worst_grid_ratio'] <= BAR['limit_ratio']
+        # The bar is for sensor-only laws: the state-feedback reference gets null.
+        v['meets'] = (v['worst_grid_ratio'] <= BAR['limit_ratio']
                       and v['max_grid_late_peak_mm'] <= BAR['late_peak_mm']
                       and nominal_peak <= BAR['nominal_tip_peak_mm']
-                      and v['extra_cases_bounded']) if complete else None
+                      and v['extra_cases_bounded']) if complete and v['sensor_only'] else None
         verdicts[law] = v
     return verdicts
 

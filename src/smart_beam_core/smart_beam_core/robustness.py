@@ -1,5 +1,7 @@
 """Robustness of the observer-based SMC to model mismatch and sensor noise.
 
+Superseded by :mod:`.compare` (every law, a wider grid, the physical limit); kept as it was.
+
 The controller keeps the nominal design; the plant's stiffness and damping are scaled and
 white noise is added to its sensor voltage. For every combination the release experiment runs
 offline (the same plant and controller objects the nodes wrap) and reports the tip peak over
