@@ -141,18 +141,6 @@ class Probe:
         rclpy.try_shutdown(context=self.context)
 
 
-def call_service(probe: Probe, srv_type, name: str, request, timeout: float = 30.0):
-    """Call the service ``name`` from the probe; return its response (fail after ``timeout``)."""
-    client = probe.node.create_client(srv_type, name)
-    try:
-        assert client.wait_for_service(timeout_sec=timeout), f'no service {name}'
-        future = client.call_async(request)
-        assert probe.spin_until(future.done, timeout), f'{name}: no response in {timeout} s'
-        return future.result()
-    finally:
-        probe.node.destroy_client(client)
-
-
 def parameter_value(value):
     """An rcl_interfaces ParameterValue as a Python value (None when not set)."""
     from rcl_interfaces.msg import ParameterType as T
@@ -173,14 +161,6 @@ def node_parameters(probe: Probe, node: str, names: Optional[List[str]] = None) 
     got = call_service(probe, GetParameters, f'{base}/get_parameters',
                        GetParameters.Request(names=names))
     return {n: parameter_value(v) for n, v in zip(names, got.values)}
-
-
-def describe_parameters(probe: Probe, node: str, names: List[str]) -> Dict:
-    """Descriptors of ``names`` in the running node ``node``: name to ParameterDescriptor."""
-    from rcl_interfaces.srv import DescribeParameters
-    got = call_service(probe, DescribeParameters, f'{NS}/{node}/describe_parameters',
-                       DescribeParameters.Request(names=names))
-    return {d.name: d for d in got.descriptors}
 
 
 #: Units a parameter description states, as a comma-separated field (``'..., s; ...'``).

@@ -1,14 +1,17 @@
-"""Controller node: the core's sliding mode controller (with its observer) over ROS 2.
+"""Controller node: any control law of the core over ROS 2.
 
-The design (balanced reduction, SMC gains, Kalman observer) is
+The law (``law:`` in the controller file: the paper's SMC with its observer by default, or
+dvf, ppf, lqg, modal_smc, super_twisting) is built by
 :func:`smart_beam_core.controller.build_controller`; this node feeds it samples and
 publishes its output.
 
 Topics (relative to the namespace)
 ----------------------------------
-subscribes ``sensor_voltage`` (Float64, V; observer feedback) or ``state``
-(Float64MultiArray; state feedback); publishes ``actuator_voltage`` (Float64, V, already
-saturated to the voltage limit), ``sliding_variable`` (Float64, s) and ``/diagnostics``.
+subscribes ``sensor_voltage`` (Float64, V; every law but the SMC with state feedback) or
+``state`` (Float64MultiArray; state feedback); publishes ``actuator_voltage`` (Float64, V,
+already saturated to the voltage limit), ``sliding_variable`` (Float64: the sliding variable
+s of the laws that have one, smc, modal_smc and super_twisting, one per command; nothing for
+dvf, ppf and lqg) and ``/diagnostics``.
 
 Modes
 -----
@@ -62,6 +65,8 @@ class ControllerNode(Node):
         self.model = build_beam_model(config.beam)
         self.ctrl = build_controller(self.model, cfg)
         self.design_time_s = time.monotonic() - t0
+        self.law = self.ctrl.name
+        self.feedback = 'observer' if self.ctrl.sensor_only else 'state'
         self.lockstep = params['mode'] == 'lockstep'
         install_runtime_validation(self, PARAMS, lambda changed: None)
 
@@ -101,7 +106,7 @@ class ControllerNode(Node):
         self.sub_clock = self.create_subscription(ClockMsg, CLOCK, self._on_clock, clock_qos())
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.get_logger().info(
-            f'{params["mode"]} controller ready: {self.feedback} feedback, '
+            f'{params["mode"]} controller ready: law {self.law}, {self.feedback} feedback, '
             f'period {self.period} s, '
             f'design {self.design_time_s:.3f} s')
 
@@ -173,10 +178,11 @@ class ControllerNode(Node):
         if out.saturated:
             self.saturated += 1
         self.pub_u.publish(Float64(data=float(out.voltage)))
-        self.pub_s.publish(Float64(data=float(out.sliding_variable)))
+        if self.ctrl.has_sliding_variable:
+            self.pub_s.publish(Float64(data=float(out.sliding_variable)))
 
     def _on_restart(self) -> None:
-        """Sim time went back: the plant restarted, so start the observer afresh."""
+        """Sim time went back: the plant restarted, so start the law afresh."""
         self.restarts += 1
         self.ctrl.reset()
         # In realtime the plant publishes a sample before its /clock, so a sample that came
@@ -201,6 +207,7 @@ class ControllerNode(Node):
         n, key = self.updates.total, ControllerStatus
         return level, message, {
             key.MODE: self.params['mode'],
+            key.LAW: self.law,
             key.FEEDBACK: self.feedback,
             key.PERIOD_S: self.period,
             key.SIM_TIME_S: self.get_clock().now().nanoseconds * 1e-9,

@@ -123,6 +123,7 @@ class ControllerStatus:
     """Keys of the controller's status on ``/diagnostics``."""
 
     MODE = 'mode'
+    LAW = 'law'
     FEEDBACK = 'feedback'
     PERIOD_S = 'period_s'
     SIM_TIME_S = 'sim_time_s'

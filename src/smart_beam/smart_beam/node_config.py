@@ -87,7 +87,7 @@ PLANT_PARAMS: List[ParamSpec] = [
 
 CONTROLLER_PARAMS: List[ParamSpec] = [
     beam_config_spec(' the controller is designed on (the nominal model)'),
-    controller_config_spec(' (YAML): period (s), voltage limit (V), gains'),
+    controller_config_spec(' (YAML): the law, period (s), voltage limit (V), gains'),
     ParamSpec('feedback', '', 'observer (estimate from the sensor voltage, V) or state (the '
               '24 states from the plant); "" = as in the controller file',
               one_of('', 'observer', 'state')),

@@ -8,7 +8,8 @@ import math
 import sys
 from pathlib import Path
 
-from .config import ConfigError, default_config_path, load_controller_config, load_model_config
+from .config import (LAWS, ConfigError, default_config_path, load_controller_config,
+                     load_model_config)
 
 
 def _positive_seconds(text: str) -> float:
@@ -50,7 +51,7 @@ def cmd_simulate(args) -> int:
 
     model_cfg, ctrl_cfg = _load(args)
     changes = {k: v for k, v in (("feedback", args.feedback), ("switching", args.switching),
-                                 ("period", args.period)) if v is not None}
+                                 ("period", args.period), ('law', args.law)) if v is not None}
     ctrl_cfg = ctrl_cfg.replace(**changes)
     model = build_beam_model(model_cfg)
     schedule = None
@@ -86,13 +87,16 @@ def cmd_simulate(args) -> int:
         files += experiment_figures(None if args.open_loop else result,
                                     result if args.open_loop else reference, out)
     summary.update({"feedback": None if args.open_loop else ctrl_cfg.feedback,
+                    'law': None if args.open_loop else ctrl_cfg.law,
                     "switching": None if args.open_loop else ctrl_cfg.switching,
                     "period_s": ctrl_cfg.period, "open_loop": args.open_loop,
                     "files": [str(f) for f in files]})
     if args.json:
         print(json.dumps(summary))
     else:
-        mode = "open loop" if args.open_loop else f"SMC, {ctrl_cfg.feedback} feedback, {ctrl_cfg.switching}"
+        mode = ("open loop" if args.open_loop
+                else f"SMC, {ctrl_cfg.feedback} feedback, {ctrl_cfg.switching}"
+                if ctrl_cfg.law == 'smc' else f'law {ctrl_cfg.law}, sensor voltage only')
         print(f"release from {model_cfg.initial_tip_displacement * 1e3:g} mm, {mode}, "
               f"{ctrl_cfg.period * 1e3:g} ms hold, {args.duration:g} s")
         for key in ("tip_peak_2p4_2p6_mm", "settling_time_0p2mm_s", "u_rms_4_5_V", "saturation_fraction"):
@@ -114,6 +118,12 @@ def cmd_bench(argv) -> int:
 
 def cmd_robustness(argv) -> int:
     from .robustness import main
+
+    return main(argv)
+
+
+def cmd_compare(argv) -> int:
+    from .compare import main
 
     return main(argv)
 
@@ -160,6 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="refit G on this model to Table 4's A + BH eigenvalues (least squares)")
     s = sub.add_parser("simulate", help="offline release experiment, CSV and figures")
     files(s)
+    s.add_argument('--law', choices=LAWS, help='control law (default: as in the controller file)')
     s.add_argument("--feedback", choices=("state", "observer"))
     s.add_argument("--switching", choices=("sign", "atan"))
     s.add_argument("--period", type=_positive_seconds, help="control period, s")
@@ -174,6 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("bench", help="exact discretisation vs solve_ivp benchmark", add_help=False)
     sub.add_parser("robustness", help="model mismatch and sensor noise table", add_help=False)
     sub.add_parser('limit', help='the physical limit of a plant (linear programs)', add_help=False)
+    sub.add_parser('compare', help='every control law on mismatched plants, against the limit',
+                   add_help=False)
     sub.add_parser("run", help="the closed-loop experiment over ROS 2 (plant, controller, logger)", add_help=False)
     return ap
 
@@ -191,6 +204,8 @@ def main(argv=None) -> int:
     if argv and argv[0] == 'limit':
         from .limit import main as limit_main
         return limit_main(argv[1:])
+    if argv and argv[0] == "compare":
+        return cmd_compare(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return {"design": cmd_design, "simulate": cmd_simulate}[args.command](args)
