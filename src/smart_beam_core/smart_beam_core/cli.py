@@ -21,6 +21,16 @@ def _positive_seconds(text: str) -> float:
     return v
 
 
+def _positive_volts(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number of volts') from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f'{text!r} V; allowed > 0')
+    return v
+
+
 def _load(args):
     model_cfg = load_model_config(args.beam or default_config_path("beam.yaml"))
     ctrl_cfg = load_controller_config(args.controller or default_config_path("controller.yaml"))
@@ -53,6 +63,16 @@ def cmd_simulate(args) -> int:
         from .disturbance import load_disturbance_schedule
 
         schedule = load_disturbance_schedule(args.disturbance)
+    excitation = None
+    if args.excitation:
+        from .excitation import Excitation
+
+        try:
+            excitation = Excitation(args.excitation, args.excitation_amplitude,
+                                    tuple(args.excitation_band), ctrl_cfg.period,
+                                    args.excitation_length, args.seed, args.excitation_start)
+        except ValueError as exc:
+            raise ConfigError(f'--excitation: {exc}') from None
     plant_dt = 0.0005 if abs(round(ctrl_cfg.period / 0.0005) * 0.0005 - ctrl_cfg.period) < 1e-12 else ctrl_cfg.period
     n_steps = args.duration / plant_dt
     show = n_steps > 2e5 and not args.quiet
@@ -61,11 +81,13 @@ def cmd_simulate(args) -> int:
         print(f"\r  simulating {args.duration:g} s: {frac * 100:3.0f} %", end="", file=sys.stderr, flush=True)
 
     result = simulate(model, ctrl_cfg, args.duration, open_loop=args.open_loop, plant_dt=plant_dt,
-                      progress=progress if show else None, disturbance=schedule)
+                      progress=progress if show else None, disturbance=schedule,
+                      excitation=excitation)
     if show:
         print(file=sys.stderr)
     reference = None if args.open_loop else simulate(model, ctrl_cfg, args.duration, open_loop=True,
-                                                     plant_dt=plant_dt, disturbance=schedule)
+                                                     plant_dt=plant_dt, disturbance=schedule,
+                                                     excitation=excitation)
     summary = result.summary()
     out = Path(args.out)
     files = [write_csv(out / ("open_loop.csv" if args.open_loop else "closed_loop.csv"), result)]
@@ -109,6 +131,12 @@ def cmd_robustness(argv) -> int:
     return main(argv)
 
 
+def cmd_identify(argv) -> int:
+    from .identify import main
+
+    return main(argv)
+
+
 def cmd_run(argv) -> int:
     try:
         from smart_beam.bringup import main
@@ -140,10 +168,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-figures", action="store_true", help="CSV only")
     s.add_argument('--disturbance', metavar='FILE',
                    help='tip force/impulse schedule, CSV or YAML (smart_beam_core.disturbance)')
+    s.add_argument('--excitation', choices=('multisine', 'chirp'),
+                   help='add an excitation voltage to the command (the whole voltage in open loop)')
+    s.add_argument('--excitation-amplitude', type=_positive_volts, default=20.0, metavar='V',
+                   help='peak excitation voltage, V (default 20)')
+    s.add_argument('--excitation-band', type=float, nargs=2, default=(5.0, 195.0),
+                   metavar=('LO', 'HI'), help='excited band, Hz (default 5 195)')
+    s.add_argument('--excitation-length', type=_positive_seconds, default=20.0, metavar='S',
+                   help='multisine period or chirp sweep, s (default 20)')
+    s.add_argument('--excitation-start', type=float, default=0.0, metavar='S',
+                   help='excitation from this time on, s (default 0)')
+    s.add_argument('--seed', type=int, default=0, help='excitation seed (default 0)')
     s.add_argument("--quiet", action="store_true", help="no progress line")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     sub.add_parser("bench", help="exact discretisation vs solve_ivp benchmark", add_help=False)
     sub.add_parser("robustness", help="model mismatch and sensor noise table", add_help=False)
+    sub.add_parser('identify', help='resonances of a logged run with an excitation', add_help=False)
     sub.add_parser("run", help="the closed-loop experiment over ROS 2 (plant, controller, logger)", add_help=False)
     return ap
 
@@ -158,6 +198,8 @@ def main(argv=None) -> int:
         return cmd_run(argv[1:])
     if argv and argv[0] == "robustness":
         return cmd_robustness(argv[1:])
+    if argv and argv[0] == 'identify':
+        return cmd_identify(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return {"design": cmd_design, "simulate": cmd_simulate}[args.command](args)

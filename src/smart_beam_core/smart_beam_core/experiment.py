@@ -14,6 +14,7 @@ import numpy as np
 from .config import ControllerConfig
 from .controller import build_controller
 from .disturbance import DisturbanceSchedule
+from .excitation import Excitation
 from .model import BeamModel
 from .plant import BeamPlant
 
@@ -74,6 +75,7 @@ def simulate(
     plant: BeamPlant | None = None,
     progress: Callable[[float], None] | None = None,
     disturbance: DisturbanceSchedule | None = None,
+    excitation: Excitation | None = None,
 ) -> SimulationResult:
     """Run the release experiment.
 
@@ -99,6 +101,9 @@ def simulate(
     disturbance : DisturbanceSchedule, optional
         Tip force and impulses by time, applied before the plant step at or after each row's
         time (:class:`~.disturbance.DisturbancePlayer`); deterministic like the rest.
+    excitation : Excitation, optional
+        Its sample of control instant k is added to the command (the whole voltage in open
+        loop); the sum is clipped to the voltage limit (and then counts as saturated).
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration: {duration!r} s; allowed > 0")
@@ -128,6 +133,10 @@ def simulate(
         else:
             out = controller.update(state=plant.x) if state_feedback else controller.update(sensor_voltage=yk)
             u, s, saturated = out.voltage, out.sliding_variable, out.saturated
+        if excitation is not None:
+            u += excitation.sample(k)
+            if abs(u) > cfg.voltage_limit:
+                u, saturated = math.copysign(cfg.voltage_limit, u), True
         t_c[k], u_c[k], s_c[k], sat[k] = t[i], u, s, saturated
         for _ in range(n_sub):
             u_s[i], s_s[i] = u, s
