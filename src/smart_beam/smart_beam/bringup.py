@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--out', default=None,
                     help='output directory (default: out/ros_<mode>_<closed|open>)')
     ap.add_argument('--json', action='store_true', help='print the summary as JSON')
+    ap.add_argument('--live', nargs='?', type=int, const=8765, default=None, metavar='PORT',
+                    help='serve the topics live to Foxglove on ws://127.0.0.1:PORT '
+                         '(default 8765; smart_beam.live)')
     return ap
 
 
@@ -104,6 +107,10 @@ def run(args: argparse.Namespace) -> int:
             f'{"no" if args.open_loop else feedback} feedback, '
             f'{args.duration} s, ROS domain {lease.domain_id}, output {out}')
         sup.start('logger', {'output_dir': str(out), 'mode': args.mode})
+        if args.live is not None:
+            sup.start('live', {'port': args.live})
+            say(f'smart-beam run: live view on ws://127.0.0.1:{args.live} '
+                '(Foxglove; layout config/foxglove_layout.json)')
         if not args.open_loop:
             sup.start('controller', {'mode': args.mode, 'feedback': feedback})
         plant = sup.start('plant', {'mode': args.mode, 'duration': args.duration,
@@ -129,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
                 say(f'smart-beam run: the plant did not finish within {budget:.0f} s')
             status = 1
         codes = {}
-        for name in ('plant', 'controller', 'logger'):
+        for name in ('plant', 'controller', 'logger', 'live'):
             if name in sup.procs:
                 codes[name] = sup.stop(name, timeout=90.0 if name == 'logger' else 10.0)
         for name, code in codes.items():

@@ -102,9 +102,9 @@ ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 def known_parameter_names() -> set:
     """Names declared by any smart_beam node (a shared ``/**`` section may give any of them)."""
-    from . import controller_node, logger_node, plant_node
+    from . import controller_node, live, logger_node, plant_node
     names = set(ROS_PARAMETERS)
-    for module in (plant_node, controller_node, logger_node):
+    for module in (plant_node, controller_node, logger_node, live):
         names.update(s.name for s in module.PARAMS)
     return names
 

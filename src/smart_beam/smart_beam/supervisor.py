@@ -31,6 +31,7 @@ NODE_MODULES = {
     'plant': 'smart_beam.plant_node',
     'controller': 'smart_beam.controller_node',
     'logger': 'smart_beam.logger_node',
+    'live': 'smart_beam.live',
 }
 DOMAIN_MIN, DOMAIN_MAX = 0, 101
 _LOCK_DIR = pathlib.Path(tempfile.gettempdir()) / 'smart_beam_domain_locks'

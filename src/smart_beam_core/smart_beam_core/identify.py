@@ -30,8 +30,8 @@ Inputs (``PATH``: a file, or a directory holding one)
 Sampling
     The estimate reaches the sensor's Nyquist frequency. At 2 kHz (plant step 0.5 ms) the
     first three modes (11.9, 61.4, 181 Hz) sit far below it. At the 400 Hz control rate the
-    limit is 200 Hz: mode 3 sits just below it and the modes above it (375, 594, 897 Hz)
-    fold into the band (to 24.5, 194, 97 Hz); the tool says so under ``notes``.
+    limit is 200 Hz: mode 3 sits just below it and the modes above it (376.8, 599.2, 914.4 Hz)
+    fold into the band (to 23.2, 199.2, 114.4 Hz); the tool says so under ``notes``.
 """
 
 from __future__ import annotations
@@ -481,7 +481,8 @@ def identify(path, beam_path=None, segment_s: float = 20.0, t_start: float = 0.0
 
 def format_result(result: dict) -> str:
     """Human-readable table of :func:`identify`'s result."""
-    lines = [f"{result['source']}: {result['duration_s']:.1f} s at {result['sample_rate_hz']:g} Hz, "
+    lines = [f"{result['source']}: {result['duration_s']:.1f} s at "
+             f"{result['sample_rate_hz']:g} Hz, "
              f"band {result['band_hz'][0]:.2f}-{result['band_hz'][1]:.1f} Hz",
              '  model Hz   identified Hz   error %   damping']
     for m, err in zip(result['model_resonances_hz'], result['errors_percent']):
@@ -490,7 +491,8 @@ def format_result(result: dict) -> str:
             continue
         ident = m * (1 + err / 100)
         k = int(np.argmin(np.abs(np.asarray(result['resonances_hz']) - ident)))
-        lines.append(f"  {m:9.3f}   {ident:13.3f}   {err:+7.3f}   {result['damping_ratios'][k]:.4f}")
+        zeta = result['damping_ratios'][k]
+        lines.append(f'  {m:9.3f}   {ident:13.3f}   {err:+7.3f}   {zeta:.4f}')
     lines += [f'  note: {n}' for n in result['notes']]
     lines += [f'  wrote {p}' for p in result['files']]
     return '\n'.join(lines)

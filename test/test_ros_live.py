@@ -1,0 +1,183 @@
+"""The live view (smart_beam.live): a Foxglove WebSocket client against a running suite."""
+import asyncio
+import json
+import pathlib
+import socket
+import struct
+import threading
+import time
+
+import pytest
+
+from ros_harness import REPO, domain_id, realtime_bar, requires_ros  # noqa: F401
+
+pytestmark = requires_ros
+
+SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']  # what Foxglove offers
+EXPECTED = {
+    '/smart_beam/tip_displacement': 'geometry_msgs/msg/PointStamped',
+    '/smart_beam/sensor_voltage': 'std_msgs/msg/Float64',
+    '/smart_beam/actuator_voltage': 'std_msgs/msg/Float64',
+    '/smart_beam/sliding_variable': 'std_msgs/msg/Float64',
+}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+class FoxgloveClient(threading.Thread):
+    """Connect (retrying until the server is up), subscribe to every channel, collect.
+
+    ``messages[topic]`` gets ``(wall_s, log_time_ns, payload)`` of every messageData frame;
+    it stops after ``idle_s`` without a frame once frames came, or at ``deadline_s``.
+    """
+
+    def __init__(self, port: int, deadline_s: float, idle_s: float = 3.0) -> None:
+        super().__init__(daemon=True)
+        self.port, self.deadline, self.idle = port, time.monotonic() + deadline_s, idle_s
+        self.server_info = None
+        self.channels = []
+        self.subprotocol = None
+        self.messages = {}
+        self.error = None
+
+    def run(self) -> None:
+        try:
+            asyncio.run(self._main())
+        except Exception as exc:  # reported by the test
+            self.error = exc
+
+    async def _main(self) -> None:
+        import websockets
+        while True:
+            try:
+                ws = await websockets.connect(f'ws://127.0.0.1:{self.port}',
+                                              subprotocols=SUBPROTOCOLS, open_timeout=2)
+                break
+            except (OSError, asyncio.TimeoutError, websockets.InvalidHandshake):
+                if time.monotonic() > self.deadline:
+                    raise
+                await asyncio.sleep(0.2)
+        async with ws:
+            self.subprotocol = ws.subprotocol
+            by_id = {}
+            last = None
+            while time.monotonic() < self.deadline:
+                if last is not None and time.monotonic() - last > self.idle:
+                    break
+                try:
+                    frame = await asyncio.wait_for(ws.recv(), 0.5)
+                except asyncio.TimeoutError:
+                    continue
+                if isinstance(frame, str):
+                    msg = json.loads(frame)
+                    if msg['op'] == 'serverInfo':
+                        self.server_info = msg
+                    elif msg['op'] == 'advertise':
+                        self.channels += msg['channels']
+                        subs = []
+                        for ch in msg['channels']:
+                            by_id[100 + ch['id']] = ch['topic']
+                            subs.append({'id': 100 + ch['id'], 'channelId': ch['id']})
+                        await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
+                    continue
+                assert frame[0] == 1, frame[:1]  # messageData
+                sub_id, log_time = struct.unpack_from('<IQ', frame, 1)
+                self.messages.setdefault(by_id[sub_id], []).append(
+                    (time.monotonic(), log_time, bytes(frame[13:])))
+                last = time.monotonic()
+
+
+def test_decimator_and_relay_pass_a_fixed_fraction_with_the_tip_stamp():
+    from geometry_msgs.msg import PointStamped
+    from rclpy.serialization import serialize_message
+    from smart_beam.live import Decimator, LiveRelay, cdr_header_stamp_ns
+    d = Decimator(10)
+    assert [i for i in range(35) if d.admit()] == [0, 10, 20, 30]
+    with pytest.raises(ValueError, match='every'):
+        Decimator(0)
+    msg = PointStamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 3, 500_000
+    cdr = serialize_message(msg)
+    assert cdr_header_stamp_ns(cdr) == 3_000_500_000
+    rates = {'tip_displacement': 2000.0, 'sensor_voltage': 2000.0, 'actuator_voltage': 400.0,
+             'sliding_variable': 400.0}
+    relay = LiveRelay(rates, max_rate_hz=200.0)
+    assert {t: d.every for t, d in relay.decimators.items()} == {
+        'tip_displacement': 10, 'sensor_voltage': 10, 'actuator_voltage': 2,
+        'sliding_variable': 2}
+    sent = [relay.offer('tip_displacement', cdr, 0) for _ in range(20)]
+    assert sent.count(True) == 2 and relay.received['tip_displacement'] == 20
+
+
+def test_the_layout_file_is_the_generated_one_and_plots_served_topics():
+    from smart_beam.live import layout_json
+    text = (REPO / 'config' / 'foxglove_layout.json').read_text()
+    assert text == layout_json()  # regenerate: python -c 'from smart_beam.live import ...'
+    layout = json.loads(text)
+    paths = [p['value'] for item in layout['content']['items']
+             for p in item['content']['config']['paths']]
+    assert {p.split('.')[0] for p in paths} == set(EXPECTED)
+    assert '/smart_beam/tip_displacement.point.z' in paths
+
+
+@realtime_bar
+def test_live_view_serves_the_topics_of_a_run_and_the_bag_has_the_same(capsys, domain_id,
+                                                                       tmp_path):
+    from geometry_msgs.msg import PointStamped
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64
+
+    from smart_beam.bringup import main
+    port = free_port()
+    client = FoxgloveClient(port, deadline_s=150.0)
+    client.start()
+    out = tmp_path / 'run'
+    code = main(['--duration', '3', '--domain-id', str(domain_id), '--out', str(out),
+                 '--live', str(port), '--json'])
+    client.join(timeout=30)
+    stdout = capsys.readouterr().out
+    assert code == 0, stdout
+    assert client.error is None, client.error
+    assert client.subprotocol in SUBPROTOCOLS
+    assert client.server_info['name'] == 'smart_beam'
+    advertised = {c['topic']: c for c in client.channels}
+    assert {t: c['schemaName'] for t, c in advertised.items()} == EXPECTED
+    assert all(c['encoding'] == 'cdr' and c['schemaEncoding'] == 'ros2msg'
+               for c in advertised.values())
+
+    types = {'geometry_msgs/msg/PointStamped': PointStamped, 'std_msgs/msg/Float64': Float64}
+    decoded = {t: [deserialize_message(p, types[EXPECTED[t]]) for _, _, p in client.messages[t]]
+               for t in EXPECTED}
+    tips = [m.point.z for m in decoded['/smart_beam/tip_displacement']]
+    assert all(abs(z) <= 0.0151 for z in tips) and max(abs(z) for z in tips) > 0.005
+    assert all(m.header.frame_id == 'beam_clamp' for m in decoded['/smart_beam/tip_displacement'])
+    assert all(abs(m.data) < 5.0 for m in decoded['/smart_beam/sensor_voltage'])  # 2.5 V peak
+    assert all(abs(m.data) <= 200.0 for m in decoded['/smart_beam/actuator_voltage'])
+    assert any(abs(m.data) > 1.0 for m in decoded['/smart_beam/actuator_voltage'])
+    for topic, frames in client.messages.items():
+        span = frames[-1][0] - frames[0][0]
+        rate = (len(frames) - 1) / span
+        # One in ten of the 2 kHz tip and sensor samples, one in two of the 400 Hz commands
+        # and s: 200 Hz of sim time, wall time in real time; best effort lost 7-12 % of
+        # the input on this loaded machine (187 Hz seen), and frames bunch in transit.
+        assert 100.0 <= rate <= 230.0, (topic, rate, len(frames), span)
+        stamps = [lt for _, lt, _ in frames]
+        assert stamps == sorted(stamps) and stamps[-1] <= 3.1e9  # sim time, ns
+
+    # The logger's bag: the same topics with the same schemas and encodings, so a layout
+    # made for the live view opens it too.
+    bag_topics = {}
+    for path in sorted((out / 'bag').glob('*.mcap')):
+        with open(path, 'rb') as f:
+            summary = make_reader(f).get_summary()
+            for ch in summary.channels.values():
+                schema = summary.schemas[ch.schema_id]
+                bag_topics[ch.topic] = (schema.name, schema.encoding, ch.message_encoding,
+                                        schema.data.decode())
+    assert bag_topics == {t: (c['schemaName'], c['schemaEncoding'], c['encoding'], c['schema'])
+                          for t, c in advertised.items()}
