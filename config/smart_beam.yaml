@@ -41,3 +41,9 @@
     bag_split_duration: 60.0  # s sim per bag file (bag_0.mcap, bag_1.mcap, ...); 0 = one file
     drain_timeout: 5.0        # s wall, longest drain of queued messages at shutdown
     write_figures: true
+
+/**/live:
+  ros__parameters:
+    port: 8765                # Foxglove WebSocket port (smart-beam run --live [PORT] overrides)
+    host: 127.0.0.1           # this machine only; 0.0.0.0 = every interface
+    max_rate_hz: 200.0        # Hz of sim time per channel at most (decimated by a whole factor)

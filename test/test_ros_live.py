@@ -181,3 +181,10 @@ def test_live_view_serves_the_topics_of_a_run_and_the_bag_has_the_same(capsys, d
                                         schema.data.decode())
     assert bag_topics == {t: (c['schemaName'], c['schemaEncoding'], c['encoding'], c['schema'])
                           for t, c in advertised.items()}
+
+
+def test_live_parameters_default_to_valid_values():
+    from smart_beam import live, params
+    for spec in live.PARAMS:
+        params.validate(spec, spec.default)
+    assert {s.name for s in live.PARAMS} <= params.known_parameter_names()

@@ -16,8 +16,10 @@ data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
     ('share/' + PACKAGE, ['package.xml']),
 ]
+LAYOUT = os.path.relpath(os.path.join(HERE, '..', '..', 'config', 'foxglove_layout.json'))
 if os.path.exists(PARAMS):
-    data_files.append(('share/' + PACKAGE + '/config', [PARAMS]))
+    data_files.append(('share/' + PACKAGE + '/config',
+                       [PARAMS] + ([LAYOUT] if os.path.exists(LAYOUT) else [])))
 
 setup(
     name=PACKAGE,
@@ -40,6 +42,7 @@ setup(
             'bringup = smart_beam.bringup:console_main',
             'bench_ros = smart_beam.bench_ros:main',
             'soak = smart_beam.soak:main',
+            'live = smart_beam.live:main',
         ],
     },
 )

@@ -31,6 +31,7 @@ Protocol
 from __future__ import annotations
 
 import math
+import os
 import struct
 import sys
 from typing import Dict, List, Optional, Tuple
@@ -262,7 +263,8 @@ def make_node(context=None, cli_args=None):
             self.server.stop()
             counts = ', '.join(f'{t} {self.relay.received[t]}/{self.relay.sent[t]}'
                                for t in self.relay.channels)
-            self.get_logger().info(f'stopped; received/sent: {counts}')
+            cpu = sum(os.times()[:2])
+            self.get_logger().info(f'stopped; received/sent: {counts}; CPU {cpu:.2f} s')
 
     return LiveNode()
 

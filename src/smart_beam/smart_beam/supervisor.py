@@ -187,7 +187,7 @@ def node_command(node: str, params_file: Optional[str] = None,
 #: runs at the default). The plant and controller are the control loop: a controller
 #: descheduled for 20 ms while the plant runs trips the watchdog (0 V), and on two cores
 #: they share the CPU with the logger and whatever else runs (a test, a probe).
-NODE_NICE = {'plant': -10, 'controller': -10, 'logger': 0}
+NODE_NICE = {'plant': -10, 'controller': -10, 'logger': 0, 'live': 15}
 
 
 def _child_setup(parent_pid: int, nice: int = 0):
