@@ -48,7 +48,8 @@ def test_the_parameter_file_has_one_shared_section_that_agrees_with_the_code():
     data = yaml.safe_load(PARAMS_FILE.read_text())
     assert list(data) == ['/**']
     given = data['/**']['ros__parameters']
-    specs = {s.name: s for m in _modules().values() for s in m.PARAMS}
+    from smart_beam import live
+    specs = {s.name: s for m in [*_modules().values(), live] for s in m.PARAMS}
     assert set(given) == set(specs) | {'use_sim_time'}
     # The files named here and the code's '' both mean the core's default file.
     same_file = {'beam_config': 'beam.yaml', 'controller_config': 'controller.yaml'}

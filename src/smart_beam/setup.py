@@ -37,6 +37,7 @@ ROS_EXECUTABLES = {
     'controller': 'smart_beam.controller_node:main',
     'logger': 'smart_beam.logger_node:main',
     'bringup': 'smart_beam.bringup:console_main',
+    'live': 'smart_beam.live:main',
 }
 CONSOLE_SCRIPTS = [
     'smart-beam-plant = smart_beam.plant_node:main',
@@ -79,8 +80,10 @@ data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
     ('share/' + PACKAGE, ['package.xml']),
 ]
+LAYOUT = os.path.relpath(os.path.join(HERE, '..', '..', 'config', 'foxglove_layout.json'))
 if os.path.exists(PARAMS):
-    data_files.append(('share/' + PACKAGE + '/config', [PARAMS]))
+    data_files.append(('share/' + PACKAGE + '/config',
+                       [PARAMS] + ([LAYOUT] if os.path.exists(LAYOUT) else [])))
 if os.path.exists(LAUNCH):
     data_files.append(('share/' + PACKAGE + '/launch', [LAUNCH]))
 

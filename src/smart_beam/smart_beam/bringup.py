@@ -124,6 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help='the nodes to start on this host, of plant, controller, logger '
                           '(default: all three). Without the plant, runs until stopped '
                           '(Ctrl-C, SIGTERM)')
+    ap.add_argument('--live', nargs='?', type=int, const=8765, default=None, metavar='PORT',
+                    help='serve the topics live to Foxglove on ws://127.0.0.1:PORT '
+                         '(default 8765; smart_beam.live)')
     return ap
 
 
@@ -248,6 +251,10 @@ def run(args: argparse.Namespace) -> int:
             f'{"no" if args.open_loop else feedback} feedback, '
             f'{args.duration} s, ROS domain {lease.domain_id}, {where}, nodes here: '
             f'{", ".join(nodes)}, output {out}')
+        if args.live is not None:
+            sup.start('live', {'port': args.live})
+            say(f'smart-beam run: live view on ws://127.0.0.1:{args.live} '
+                '(Foxglove; layout config/foxglove_layout.json)')
         for node in nodes:
             sup.start(node, dict(user_params[node], **managed[node]))
         plant = sup.procs.get('plant')
@@ -277,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
                 say(f'smart-beam run: the plant did not finish within {budget:.0f} s')
             status = 1
         codes = {}
-        for name in NODES:
+        for name in NODES + ('live',):
             if name in sup.procs:
                 codes[name] = sup.stop(name, timeout=90.0 if name == 'logger' else 10.0)
         for name, code in codes.items():

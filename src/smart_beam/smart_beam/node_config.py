@@ -117,6 +117,27 @@ LOGGER_PARAMS: List[ParamSpec] = [
 ]
 
 #: Parameters of each node, by node name.
+#: The live view (smart_beam.live): not one of the three nodes the plant waits for.
+LIVE_PARAMS = [
+    ParamSpec('port', 8765, 'TCP port of the Foxglove WebSocket server '
+              '(8765: the Foxglove default; 0 = any free port)', in_range(0, 65535)),
+    ParamSpec('host', '127.0.0.1', 'address the server listens on; 127.0.0.1 = this '
+              'machine only, 0.0.0.0 = every interface',
+              lambda v: None if v else 'must not be empty'),
+    ParamSpec('max_rate_hz', 200.0, 'most messages per second of sim time sent per channel, '
+              'Hz (each topic is decimated by a whole factor to at most this)',
+              in_range(1.0, 10000.0)),
+    # Shared with the other nodes (the /** section): the topics' rates follow from them.
+    ParamSpec('mode', 'realtime', 'the plant\'s pacing, realtime or lockstep: the sensor '
+              'voltage comes at every plant step (realtime) or control instant (lockstep)',
+              one_of('realtime', 'lockstep')),
+    ParamSpec('plant_step', 0.0005, 'plant step, s: the rate of the tip samples',
+              in_range(1e-6, 0.1)),
+    ParamSpec('controller_config', '', 'controller file of smart_beam_core, for the control '
+              'period (s); "" = config/controller.yaml', existing_file_or_empty),
+]
+
+
 NODE_PARAMS: Dict[str, List[ParamSpec]] = {
     'plant': PLANT_PARAMS, 'controller': CONTROLLER_PARAMS, 'logger': LOGGER_PARAMS}
 
@@ -124,7 +145,7 @@ NODE_PARAMS: Dict[str, List[ParamSpec]] = {
 def known_parameter_names() -> set:
     """Names declared by any smart_beam node (a shared ``/**`` section may give any of them)."""
     names = set(ROS_PARAMETERS)
-    for specs in NODE_PARAMS.values():
+    for specs in list(NODE_PARAMS.values()) + [LIVE_PARAMS]:
         names.update(s.name for s in specs)
     return names
 

@@ -34,6 +34,7 @@ NODE_MODULES = {
     'plant': 'smart_beam.plant_node',
     'controller': 'smart_beam.controller_node',
     'logger': 'smart_beam.logger_node',
+    'live': 'smart_beam.live',
 }
 DOMAIN_MIN, DOMAIN_MAX = 0, 101
 _LOCK_DIR = pathlib.Path(tempfile.gettempdir()) / 'smart_beam_domain_locks'
@@ -249,7 +250,7 @@ def ros_value_text(value: object) -> str:
 #: runs at the default). The plant and controller are the control loop: a controller
 #: descheduled for 20 ms while the plant runs trips the watchdog (0 V), and on two cores
 #: they share the CPU with the logger and whatever else runs (a test, a probe).
-NODE_NICE = {'plant': -10, 'controller': -10, 'logger': 0}
+NODE_NICE = {'plant': -10, 'controller': -10, 'logger': 0, 'live': 15}
 
 
 def _child_setup(parent_pid: int, nice: int = 0):

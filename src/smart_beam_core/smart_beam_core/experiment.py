@@ -15,6 +15,7 @@ from .config import ControllerConfig
 from .control_law import ControlLaw
 from .controller import build_controller
 from .disturbance import DisturbanceSchedule
+from .excitation import Excitation
 from .model import BeamModel
 from .plant import BeamPlant
 
@@ -76,6 +77,7 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     disturbance: DisturbanceSchedule | None = None,
     controller: ControlLaw | None = None,
+    excitation: Excitation | None = None,
 ) -> SimulationResult:
     """Run the release experiment.
 
@@ -104,6 +106,9 @@ def simulate(
     controller : ControlLaw, optional
         A law built already (it is reset first); default ``build_controller(model, cfg)``.
         Its period must be ``cfg.period``.
+    excitation : Excitation, optional
+        Its sample of control instant k is added to the command (the whole voltage in open
+        loop); the sum is clipped to the voltage limit (and then counts as saturated).
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration: {duration!r} s; allowed > 0")
@@ -141,6 +146,10 @@ def simulate(
         else:
             out = controller.update(state=plant.x) if state_feedback else controller.update(sensor_voltage=yk)
             u, s, saturated = out.voltage, out.sliding_variable, out.saturated
+        if excitation is not None:
+            u += excitation.sample(k)
+            if abs(u) > cfg.voltage_limit:
+                u, saturated = math.copysign(cfg.voltage_limit, u), True
         t_c[k], u_c[k], s_c[k], sat[k] = t[i], u, s, saturated
         for _ in range(n_sub):
             u_s[i], s_s[i] = u, s
