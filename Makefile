@@ -30,8 +30,9 @@ run: setup
 simulate: setup
 	$(VENV)/bin/smart-beam simulate --out out/simulate
 
+# ROS is part of this install: a ROS test that cannot import rclpy fails instead of skipping.
 test: setup
-	$(PY) -m pytest test
+	SMART_BEAM_REQUIRE_ROS=1 $(PY) -m pytest test
 
 bench: setup
 	$(VENV)/bin/smart-beam bench

@@ -7,6 +7,7 @@ Assertions are of the form "n messages within a (generous) timeout": this VM sta
 """
 from __future__ import annotations
 
+import os
 import pathlib
 import time
 from typing import Callable, Dict, List, Optional
@@ -17,20 +18,39 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 PARAMS_FILE = REPO / 'config' / 'smart_beam.yaml'
 NS = '/smart_beam'
 
+#: Set by ``make test`` (what CI runs): ROS is part of that install, so a missing rclpy or
+#: smart_beam is an error of every ROS test. Without it (a core-only checkout) they skip.
+REQUIRE_ROS = os.environ.get('SMART_BEAM_REQUIRE_ROS', '') not in ('', '0')
+ROS_MISSING = 'ROS is not importable'  # in the failure message of each such test
 
-def _ros_imports():
-    import rclpy  # noqa: F401  (import errors become a clear skip below)
-    from smart_beam import supervisor  # noqa: F401
+
+def _ros_import_error() -> Optional[str]:
+    """Return why rclpy or the node package cannot be imported, or None."""
+    try:
+        import rclpy  # noqa: F401
+        from smart_beam import supervisor  # noqa: F401
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        return f'{type(exc).__name__}: {exc}'
+    return None
 
 
-try:
-    _ros_imports()
-    ROS_AVAILABLE = True
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    ROS_AVAILABLE = False
-    ROS_IMPORT_ERROR = str(exc)
+ROS_IMPORT_ERROR = _ros_import_error()
+ROS_AVAILABLE = ROS_IMPORT_ERROR is None
 
-requires_ros = pytest.mark.skipif(not ROS_AVAILABLE, reason='rclpy or smart_beam not importable')
+
+@pytest.fixture
+def ros_required():
+    """Skip (or, with ``SMART_BEAM_REQUIRE_ROS=1``, fail) a test when ROS is not importable."""
+    if ROS_AVAILABLE:
+        return
+    if REQUIRE_ROS:
+        pytest.fail(f'SMART_BEAM_REQUIRE_ROS=1 (make test, CI) and {ROS_MISSING}: '
+                    f'{ROS_IMPORT_ERROR}', pytrace=False)
+    pytest.skip(f'rclpy or smart_beam not importable ({ROS_IMPORT_ERROR})')
+
+
+#: Mark of every ROS test (module ``pytestmark``): see :func:`ros_required`.
+requires_ros = pytest.mark.usefixtures('ros_required')
 
 #: For tests with a bar in real time (a tip peak over a window, a pace, what a logger
 #: behind a running plant had flushed when it was killed, a loop closed again within a
@@ -38,7 +58,8 @@ requires_ros = pytest.mark.skipif(not ROS_AVAILABLE, reason='rclpy or smart_beam
 #: in the code (seen: a controller stall near 2.2 s put a restarted run at 0.49 mm). One
 #: rerun, with fresh nodes, domain and probe; pytest reports it (R in the progress line,
 #: "rerun" in the summary). Deterministic tests (lockstep, parameters, files) get no rerun.
-realtime_bar = pytest.mark.flaky(reruns=1, reruns_delay=2)
+#: (A test that failed because ROS is missing is not rerun: nothing would change.)
+realtime_bar = pytest.mark.flaky(reruns=1, reruns_delay=2, rerun_except=ROS_MISSING)
 
 
 class Probe:
@@ -145,10 +166,8 @@ def status_where(probe: Probe, store: List, node: str, predicate: Callable[[Dict
 
 
 @pytest.fixture
-def domain_id():
+def domain_id(ros_required):
     """A ROS domain leased for one test (flock-based, shared with smart-beam run)."""
-    if not ROS_AVAILABLE:
-        pytest.skip('rclpy or smart_beam not importable')
     from smart_beam.supervisor import allocate_domain_id
     lease = allocate_domain_id(lo=20, hi=101)
     yield lease.domain_id

@@ -6,10 +6,12 @@ import pathlib
 
 import pytest
 
-rclpy = pytest.importorskip('rclpy')
+from ros_harness import ROS_AVAILABLE, requires_ros
 
-from smart_beam import diagnostics, params, recorder  # noqa: E402
-from smart_beam.supervisor import node_command, write_override_file  # noqa: E402
+pytestmark = requires_ros  # without ROS: an error under make test (CI), else a skip
+if ROS_AVAILABLE:
+    from smart_beam import diagnostics, params, recorder
+    from smart_beam.supervisor import node_command, write_override_file
 
 
 def test_gap_counter_counts_gaps_missing_samples_and_restarts():
