@@ -18,6 +18,30 @@ def runs(model, ctrl_cfg):
     return {k: simulate(model, cfg, 5.0, open_loop=ol, plant_dt=5e-4) for k, (cfg, ol) in cases.items()}
 
 
+# The README's table of this experiment as printed: tip peak over 2.4-2.6 s (mm), settling
+# to 0.2 mm (s; None: still above it when the 5 s run ends, "> 5 s"), rms command over
+# 4-5 s (V), each with the significant digits printed.
+README_EXPERIMENTS = {
+    'open': ((3.49, 3), None, (0.0, 1)),
+    'state_sign': ((0.225, 3), (2.43, 3), (200.0, 3)),
+    'state_atan': ((0.231, 3), (2.43, 3), (7e-6, 1)),
+    'observer_atan': ((0.159, 3), (2.38, 3), (2e-4, 1)),
+}
+
+
+@pytest.mark.parametrize('case', sorted(README_EXPERIMENTS))
+def test_the_readme_table_of_the_experiment(runs, case):
+    summary = runs[case].summary()
+    keys = ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V')
+    for key, printed in zip(keys, README_EXPERIMENTS[case]):
+        value = summary[key]
+        if printed is None:
+            assert value is None, (key, value)
+        else:
+            expected, digits = printed
+            assert float(f'{value:.{digits}g}') == expected, (key, value)
+
+
 def test_the_experiment_is_the_papers(ctrl_cfg, model):
     assert ctrl_cfg.period == 0.0025 and ctrl_cfg.gain_k == 200 and ctrl_cfg.voltage_limit == 200
     assert model.tip_row @ model.x0 == pytest.approx(0.015, rel=1e-12)

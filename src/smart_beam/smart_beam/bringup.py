@@ -167,7 +167,12 @@ def _fmt(value, unit: str, digits: int = 3, general: bool = False) -> str:
 def print_summary(summary: dict) -> None:
     """Print the human-readable summary of a run."""
     print(f"tip peak 2.4-2.6 s : {_fmt(summary.get('tip_peak_2p4_2p6_mm'), 'mm')}")
-    print(f"settling to 0.2 mm : {_fmt(summary.get('settling_time_0p2mm_s'), 's')}")
+    settling = summary.get('settling_time_0p2mm_s')
+    if settling is None and summary.get('duration_s') is not None:
+        settling_text = f"> {summary['duration_s']:.3g} s (above 0.2 mm at the end of the run)"
+    else:
+        settling_text = _fmt(settling, 's')
+    print(f'settling to 0.2 mm : {settling_text}')
     print(f"rms voltage 4-5 s  : {_fmt(summary.get('u_rms_4_5_V'), 'V', general=True)}")
     print(f"saturation fraction: {_fmt(summary.get('saturation_fraction'), '', 3)}")
     print(f"tip samples        : {summary.get('samples', {}).get('tip_displacement', 0)}, "

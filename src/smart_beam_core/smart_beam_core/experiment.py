@@ -159,7 +159,8 @@ def summarize(
     -------
     dict
         ``tip_peak_2p4_2p6_mm`` (peak |tip| over 2.4-2.6 s, mm; None if not covered),
-        ``settling_time_0p2mm_s`` (last time |tip| >= 0.2 mm, s; 0 if never),
+        ``settling_time_0p2mm_s`` (last time |tip| >= 0.2 mm, s; 0 if never; None if
+        the last sample is, i.e. not settled within the run),
         ``u_rms_4_5_V`` (rms voltage over 4-5 s, V; None if not covered),
         ``saturation_fraction`` (of the commands), ``duration_s``.
     """
@@ -169,7 +170,12 @@ def summarize(
     covered = t.size and w.any() and t[0] <= 2.4 + 1e-9 and t[-1] >= 2.6 - 1e-9
     peak = float(np.max(np.abs(tip[w])) * 1e3) if covered else None
     above = np.nonzero(np.abs(tip) >= 2e-4)[0]
-    settling = float(t[above[-1]]) if above.size else 0.0
+    if not above.size:
+        settling = 0.0
+    elif above[-1] == t.size - 1:
+        settling = None  # still above 0.2 mm at the end: not settled within the run
+    else:
+        settling = float(t[above[-1]])
     wu = _window(t_u, 4.0, 5.0) & (t_u < 5.0 - 1e-12)
     covered_u = wu.any() and t_u[0] <= 4.0 + 1e-9 and t[-1] >= 5.0 - 1e-9
     rms = float(np.sqrt(np.mean(u[wu] ** 2))) if covered_u else None
