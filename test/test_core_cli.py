@@ -2,12 +2,15 @@
 
 import csv
 import json
+import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from conftest import CONFIG_DIR
+from smart_beam_core import paper
 
 
 def run_cli(*args, timeout=300):
@@ -25,13 +28,50 @@ def test_design_json_has_the_tables():
     hsv = d["hankel_singular_values"]
     assert len(hsv) == 24 and hsv == sorted(hsv, reverse=True)
     assert d["G"] == [4.5552, -2.5701]
-    assert d["RC"] > d["RO"] > 0
+    # R^C and R^O as condition (72) defines them on the eigenvalues printed beside them
+    # (smallest |real part|, the structural zero of A + BH left out), and the paper's values
+    # (tolerances as in test_core_paper_tables.py).
+    ol = np.array([complex(*z) for z in d['open_loop_eigenvalues']])
+    cl = np.array([complex(*z) for z in d['closed_loop_eigenvalues']])
+    nonzero = np.delete(cl, np.argmin(np.abs(cl)))
+    assert d['RO'] == pytest.approx(np.min(np.abs(ol.real)), rel=1e-12)
+    assert d['RC'] == pytest.approx(np.min(np.abs(nonzero.real)), rel=1e-12)
+    assert d['RO'] == pytest.approx(paper.PAPER_RO, rel=1e-5)
+    assert d['RC'] == pytest.approx(paper.PAPER_RC, rel=3e-3)
+
+
+def _table_rows(text, title):
+    """Rows of one table of the design report: (index, model, paper or None, rest of line)."""
+    block = text.split(title, 1)[1].split('\n\n', 1)[0].splitlines()[2:]
+    rows = []
+    for line in block:
+        fields = line.split(maxsplit=4)
+        paper_value = float(fields[2]) if len(fields) > 2 else None
+        rows.append((int(fields[0]), float(fields[1]), paper_value, ' '.join(fields[3:])))
+    return rows
 
 
 def test_design_text_shows_paper_values_beside_the_model():
-    out = run_cli("design")
-    assert "Table 2" in out and "Table 3" in out and "Table 4" in out
-    assert "153.5" in out and "typo" in out and "R^C" in out
+    out = run_cli('design')
+    d = json.loads(run_cli('design', '--json'))
+    # Each printed value is the design's to the 5 significant digits printed (5e-5), beside
+    # the paper's printed value.
+    f = _table_rows(out, 'Table 2')
+    assert [r[0] for r in f] == list(range(1, 13))
+    np.testing.assert_allclose([r[1] for r in f], d['natural_frequencies_hz'], rtol=5e-5)
+    assert [r[2] for r in f[:4]] == list(paper.TABLE2_FREQUENCIES_HZ)
+    assert all(r[2] is None for r in f[4:])
+    assert [('typo' in r[3]) for r in f] == [i == 3 for i in range(12)]
+    assert '376.77 Hz' in f[3][3]  # the value Table 4's pair gives
+    hsv = _table_rows(out, 'Table 3')
+    assert [r[0] for r in hsv] == list(range(1, 25))
+    np.testing.assert_allclose([r[1] for r in hsv], d['hankel_singular_values'], rtol=5e-5)
+    assert [r[2] for r in hsv[:14]] == list(paper.TABLE3_HANKEL_SINGULAR_VALUES)
+    assert 'Table 4' in out
+    m = re.search(r'R\^C = (\S+) \(paper (\S+)\),\s+R\^O = (\S+) \(paper (\S+)\)', out)
+    assert m, out
+    assert float(m[1]) == pytest.approx(d['RC'], rel=5e-5) and float(m[2]) == paper.PAPER_RC
+    assert float(m[3]) == pytest.approx(d['RO'], rel=5e-5) and float(m[4]) == paper.PAPER_RO
 
 
 def test_simulate_json_and_files(tmp_path):

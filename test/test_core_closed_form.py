@@ -81,12 +81,28 @@ def test_reduced_model_keeps_the_dominant_response(model):
     assert err <= 2 * bt.hsv[12:].sum() * (1 + 1e-6)
 
 
+def _equivalent_control_spectrum(reduced, d):
+    """Eigenvalues of the reduced loop under the equivalent control u0 (eq. 68)."""
+    return np.linalg.eigvals(reduced.A + reduced.B @ d.u0_row[None, :])
+
+
 def test_sliding_surface_is_invariant_under_equivalent_control(model):
     reduced = reduce_model(model, 3)
     d = design_smc(model.A, model.B, reduced, G=np.array([4.5552, -2.5701]))
-    residual = d.S @ (model.A + model.B @ d.H[None, :])
-    assert np.abs(residual).max() < 1e-12 * np.abs(d.S @ model.A).max()
+    b = reduced.B.ravel()
+    # Regular form (eq. 59): z = Tr x_r leaves the input on z2 alone, so the surface
+    # s = z2 + G z1 (eq. 67) sees it through the last entry of B_r: B12 = b_r[-1].
+    np.testing.assert_allclose(d.Tr @ b, [0.0, 0.0, b[-1]], rtol=0, atol=1e-15 * np.abs(b).max())
+    assert d.B12 == pytest.approx(b[-1], rel=1e-12)
     assert d.S @ model.B.ravel() == pytest.approx(d.B12, rel=1e-9)
+    # Under u0 the reduced loop keeps s constant (one zero eigenvalue) and moves on the
+    # surface as z1' = (A11 - A12 G) z1: its spectrum is {0} and that of the sliding motion.
+    # (Not S (A + B H) = 0: H is built from that identity, so it holds to round-off always.)
+    ev = _equivalent_control_spectrum(reduced, d)
+    zero = np.argmin(np.abs(ev))
+    assert abs(ev[zero]) < 1e-9 * np.abs(ev).max()
+    np.testing.assert_allclose(np.sort_complex(np.delete(ev, zero)),
+                               np.sort_complex(d.sliding_eigenvalues), rtol=1e-9)
 
 
 def test_placed_sliding_poles_are_where_asked(model):
@@ -94,6 +110,10 @@ def test_placed_sliding_poles_are_where_asked(model):
     d = design_smc(model.A, model.B, reduced, sliding_poles=np.array([-30.0, -60.0]))
     np.testing.assert_allclose(np.sort(d.sliding_eigenvalues.real), [-60.0, -30.0], rtol=1e-8)
     np.testing.assert_allclose(d.sliding_eigenvalues.imag, 0, atol=1e-8)
+    # The same poles in the loop the controller closes: u0 on the reduced model gives
+    # {0, -30, -60} (computed from A_r, B_r and u0, not from the regular form).
+    ev = np.sort_complex(_equivalent_control_spectrum(reduced, d))
+    np.testing.assert_allclose(ev, [-60.0, -30.0, 0.0], rtol=0, atol=1e-8 * 60.0)
 
 
 def test_one_exact_step_is_the_matrix_exponential(model):

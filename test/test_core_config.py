@@ -1,6 +1,7 @@
 """Broken configurations: each gives one clear message naming the key and what is allowed."""
 
 import copy
+import dataclasses
 import subprocess
 import sys
 
@@ -101,8 +102,10 @@ def test_orders_are_checked_against_the_model(model):
 
 
 def test_configs_are_immutable_and_replace_validates(ctrl_cfg):
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         ctrl_cfg.period = 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ctrl_cfg.observer.order = 3
     with pytest.raises(ConfigError, match="period"):
         ctrl_cfg.replace(period=-1.0)
     assert ctrl_cfg.replace(period=0.001).period == 0.001

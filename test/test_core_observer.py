@@ -14,13 +14,22 @@ def filter_model(model):
     return reduce_model(model, 12)
 
 
-def test_mode_projectors_split_the_state_space(filter_model):
+def test_mode_projectors_split_the_state_space(model, filter_model):
     A = filter_model.A
     modes = mode_projectors(A)
     assert mode_count(A) == len(modes) == 6  # six lightly damped pairs
     freqs_hz = [w / (2 * np.pi) for w, _ in modes]
     assert freqs_hz == sorted(freqs_hz)
-    np.testing.assert_allclose(freqs_hz[:3], [11.88, 61.3, 178.9], rtol=2e-3)
+    # Each w is the modulus of the pair its P projects on: A on P's range has that pair.
+    for w, P in modes:
+        pair = np.linalg.eigvals(P @ A)
+        pair = pair[np.argsort(-np.abs(pair))][:2]
+        np.testing.assert_allclose(np.abs(pair), w, rtol=1e-9)
+        assert pair[0] == pytest.approx(np.conj(pair[1]), rel=1e-9)
+    # The filter model's first three modes are the beam's (the 24-state model's Table 2
+    # frequencies, from K and M): 2 %, against a factor of 5 between neighbouring modes;
+    # the 12-state balanced truncation moves mode 3 by 1.2 % (181.06 to 178.9 Hz).
+    np.testing.assert_allclose(freqs_hz[:3], model.natural_frequencies_hz()[:3], rtol=2e-2)
     total = sum(P for _, P in modes)
     np.testing.assert_allclose(total, np.eye(12), atol=1e-9)
     for _, P in modes:

@@ -16,7 +16,8 @@ def design(model, ctrl_cfg):
 
 def test_table2_first_three_frequencies_to_0p01_percent(model):
     f = model.natural_frequencies_hz()
-    np.testing.assert_allclose(f[:3], paper.TABLE2_FREQUENCIES_HZ[:3], rtol=1e-4)
+    # 5e-5: the print's 5 digits alone round 11.878 by up to 4.2e-5 (measured 4.1e-5).
+    np.testing.assert_allclose(f[:3], paper.TABLE2_FREQUENCIES_HZ[:3], rtol=5e-5)
 
 
 def test_table2_f4_is_the_typo_table4_implies(model):
@@ -35,7 +36,9 @@ def test_table4_open_loop_eigenvalues_to_1e_4(model):
 def test_table3_hankel_singular_values_to_1e_3(design):
     hsv = design.reduced.hsv
     assert hsv.size == 24 and np.all(np.diff(hsv) <= 0)
-    np.testing.assert_allclose(hsv[:14], paper.TABLE3_HANKEL_SINGULAR_VALUES, rtol=1e-3)
+    # 2e-4: measured 1.4e-4 on sigma_4 (printed 0.0006932, whose rounding alone is 7e-5),
+    # at most 2.1e-5 on the other 13.
+    np.testing.assert_allclose(hsv[:14], paper.TABLE3_HANKEL_SINGULAR_VALUES, rtol=2e-4)
 
 
 def test_reduced_input_signs_follow_the_convention(design):
@@ -49,15 +52,18 @@ def test_table4_closed_loop_eigenvalues_to_1e_3(design):
     nonzero = printed != paper.TABLE4_CLOSED_LOOP[-2]
     computed = paper.match_eigenvalues(cl, printed)
     rel = np.abs(computed[nonzero] - printed[nonzero]) / np.abs(printed[nonzero])
-    assert rel.max() < 1e-3
-    # The structural zero: tiny against the spread of the spectrum (|lambda| up to 1e5).
-    assert abs(computed[~nonzero][0]) < 1e-6
+    # 1e-4: measured 5.4e-5 (the real pole -43.536), 4e-5 or less on the other 22.
+    assert rel.max() < 1e-4
+    # The structural zero, round-off against a spectrum spanning 1e5 (measured 4.8e-10, the
+    # paper 1.06e-9): 1e-8.
+    assert abs(computed[~nonzero][0]) < 1e-8
 
 
 def test_conditions_of_proposition_2_and_performance_72(design):
     smc = design.smc
     assert smc.sliding_motion_hurwitz and smc.stable_except_zero and smc.performance_condition
-    assert smc.RO == pytest.approx(paper.PAPER_RO, rel=1e-4)
+    # 1e-5: the print's 5 digits round R^O by up to 8.5e-6 (measured 8e-7).
+    assert smc.RO == pytest.approx(paper.PAPER_RO, rel=1e-5)
     # R^C is the real part of a lightly damped 1148 rad/s pair: |lambda| matches to 3e-5, and
     # the 5-digit rounding of the printed G alone moves R^C by +-9e-4 relative (dRC/dG1 = 60).
     # 3e-3 covers both; the issue asked 1e-3, which this model misses (1.9e-3).
