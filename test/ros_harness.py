@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import re
 import time
 from typing import Callable, Dict, List, Optional
 
@@ -38,15 +39,20 @@ ROS_IMPORT_ERROR = _ros_import_error()
 ROS_AVAILABLE = ROS_IMPORT_ERROR is None
 
 
-@pytest.fixture
-def ros_required():
-    """Skip (or, with ``SMART_BEAM_REQUIRE_ROS=1``, fail) a test when ROS is not importable."""
+def check_ros() -> None:
+    """Skip (or, with ``SMART_BEAM_REQUIRE_ROS=1``, fail) the calling test without ROS."""
     if ROS_AVAILABLE:
         return
     if REQUIRE_ROS:
         pytest.fail(f'SMART_BEAM_REQUIRE_ROS=1 (make test, CI) and {ROS_MISSING}: '
                     f'{ROS_IMPORT_ERROR}', pytrace=False)
     pytest.skip(f'rclpy or smart_beam not importable ({ROS_IMPORT_ERROR})')
+
+
+@pytest.fixture
+def ros_required():
+    """:func:`check_ros` as a fixture (every ROS test, through :data:`requires_ros`)."""
+    check_ros()
 
 
 #: Mark of every ROS test (module ``pytestmark``): see :func:`ros_required`.
@@ -133,6 +139,80 @@ class Probe:
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+def call_service(probe: Probe, srv_type, name: str, request, timeout: float = 30.0):
+    """Call the service ``name`` from the probe; return its response (fail after ``timeout``)."""
+    client = probe.node.create_client(srv_type, name)
+    try:
+        assert client.wait_for_service(timeout_sec=timeout), f'no service {name}'
+        future = client.call_async(request)
+        assert probe.spin_until(future.done, timeout), f'{name}: no response in {timeout} s'
+        return future.result()
+    finally:
+        probe.node.destroy_client(client)
+
+
+def parameter_value(value):
+    """An rcl_interfaces ParameterValue as a Python value (None when not set)."""
+    from rcl_interfaces.msg import ParameterType as T
+    return {T.PARAMETER_BOOL: lambda v: v.bool_value,
+            T.PARAMETER_INTEGER: lambda v: v.integer_value,
+            T.PARAMETER_DOUBLE: lambda v: v.double_value,
+            T.PARAMETER_STRING: lambda v: v.string_value}.get(value.type, lambda v: None)(value)
+
+
+def node_parameters(probe: Probe, node: str, names: Optional[List[str]] = None) -> Dict:
+    """Parameters in force in the running node ``node`` (its parameter services): a dict of
+    name to value, of ``names`` or of every parameter it lists."""
+    from rcl_interfaces.srv import GetParameters, ListParameters
+    base = f'{NS}/{node}'
+    if names is None:
+        names = list(call_service(probe, ListParameters, f'{base}/list_parameters',
+                                  ListParameters.Request()).result.names)
+    got = call_service(probe, GetParameters, f'{base}/get_parameters',
+                       GetParameters.Request(names=names))
+    return {n: parameter_value(v) for n, v in zip(names, got.values)}
+
+
+def describe_parameters(probe: Probe, node: str, names: List[str]) -> Dict:
+    """Descriptors of ``names`` in the running node ``node``: name to ParameterDescriptor."""
+    from rcl_interfaces.srv import DescribeParameters
+    got = call_service(probe, DescribeParameters, f'{NS}/{node}/describe_parameters',
+                       DescribeParameters.Request(names=names))
+    return {d.name: d for d in got.descriptors}
+
+
+#: Units a parameter description states, as a comma-separated field (``'..., s; ...'``).
+UNIT_FIELD = re.compile(r', (s|m|V|V\^2|Hz|1/s|dimensionless|integer|bool)(?=$|[;:,]| \()')
+
+
+def states_its_unit(kind: str, description: str, accepts=None) -> bool:
+    """Whether a parameter's description says what its value is.
+
+    Numbers and booleans carry their unit (or ``integer``, ``bool``) as a comma-separated
+    field: ``'plant integration step, s; ...'``; a ``V`` elsewhere in the text (``'applies
+    0 V'``) does not count. Strings name a file, a directory, or at least two of the
+    values they take (``'realtime (...) or lockstep (...)'``): with ``accepts`` (a predicate),
+    words of the text it accepts, else alternatives joined by ``or``.
+    """
+    if kind in ('double', 'integer', 'bool'):
+        units = UNIT_FIELD.findall(description)
+        return bool(units) and (kind != 'bool' or 'bool' in units)
+    if re.search(r'\b(file|directory)\b', description):
+        return True
+    if accepts is not None:
+        return len({w for w in re.findall(r'[a-z_]+', description) if accepts(w)}) >= 2
+    return ' or ' in description
+
+
+def process_alive(pid: int) -> bool:
+    """True while ``pid`` runs (a zombie, exited but not yet reaped, counts as gone)."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
 
 
 def latest_status(store: List, node: str, after: float = 0.0):

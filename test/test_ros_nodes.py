@@ -7,16 +7,19 @@ are "until n messages arrive, within a generous timeout": this VM stalls for ten
 """
 import json
 import math
+import os
 import pathlib
 import signal
+import socket
 import time
 
 import numpy as np
 import pytest
 import yaml
 
-from ros_harness import (domain_id, node_logs, offline_simulation, probe,  # noqa: F401
-                         realtime_bar, requires_ros, supervisor, status_where, values)
+from ros_harness import (NS, domain_id, latest_status, node_logs,  # noqa: F401
+                         offline_simulation, probe, realtime_bar, requires_ros, status_where,
+                         supervisor, values)
 
 pytestmark = requires_ros
 
@@ -119,6 +122,7 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
     assert any(float(v['applied_voltage_V']) == 200.0 for v in seen), seen[-1]
     assert all(v['state_finite'] == 'True' for v in seen)
     assert all(np.all(np.isfinite(m.data)) for _, m in states)
+    assert {len(m.data) for _, m in states} == {24}  # publish_state: the model's 24 states
 
     # Runtime parameters: an invalid value is refused with a reason, a valid one is taken.
     client = probe.node.create_client(SetParameters, '/smart_beam/plant/set_parameters')
@@ -226,3 +230,189 @@ def test_logger_closes_csv_and_bag_cleanly_on_a_signal_mid_run(supervisor, probe
     assert meta['rosbag2_bagfile_information']['custom_data']['closed'] == 'true'
     assert meta['rosbag2_bagfile_information']['message_count'] == rows
     assert pathlib.Path(out / 'tip.png').exists()
+
+
+# ------------------------------------------------------- one closed loop, many observations
+
+#: What the suite's parameter file (config/smart_beam.yaml) gives and what the runs below
+#: override: node, parameter, the file's value, the override.
+OVERRIDES = [
+    ('plant', 'watchdog_periods', 8.0, 12.0),         # the file's /**/plant section
+    ('plant', 'controller_config', 'controller.yaml',  # the file's /** section
+     str(pathlib.Path(__file__).resolve().parent.parent / 'config' / 'controller.yaml')),
+    ('logger', 'flush_period', 0.5, 0.25),            # the file's /**/logger section
+]
+
+
+#: Sim seconds per wall second of that loop: a tenth of the messages of real time, so that
+#: on a loaded machine it neither starves nor is starved (its logger once published its
+#: status every 3-9 s at real time under a load average of 14).
+LOOP_RTF = 0.1
+
+
+class RunningLoop:
+    """A realtime closed loop (logger, controller, plant) on a domain of its own, watched by
+    a probe from before the plant's start; shared by the tests below (one start-up)."""
+
+    def __init__(self, tmp_path: pathlib.Path) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from std_msgs.msg import Float64MultiArray
+
+        from ros_harness import PARAMS_FILE, Probe
+        from smart_beam.interfaces import diagnostics_qos
+        from smart_beam.supervisor import Supervisor, allocate_domain_id
+        self.lease = allocate_domain_id(lo=20, hi=101)
+        self.sup = Supervisor(self.lease.domain_id, tmp_path / 'logs', str(PARAMS_FILE),
+                              cwd=str(tmp_path))
+        self.probe = Probe(self.lease.domain_id)
+        self.arrays = []  # (wall_s, DiagnosticArray): the header stamp tells the node's clock
+        self.probe.node.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: self.arrays.append((time.monotonic(), m)), diagnostics_qos())
+        self.diag = self.probe.diagnostics()
+        self.states = self.probe.subscribe('state', Float64MultiArray)
+        given = {}
+        for node, name, _, value in OVERRIDES:
+            given.setdefault(node, {})[name] = value
+        self.sup.start('logger', dict(given['logger'], output_dir=str(tmp_path / 'log'),
+                                      write_figures=False))
+        self.sup.start('controller')
+        self.sup.start('plant', dict(given['plant'], real_time_factor=LOOP_RTF))
+        running = status_where(self.probe, self.diag, 'controller',
+                               lambda v: int(v['updates']) > 20, 90.0)
+        assert running is not None, node_logs(self.sup, self.diag)
+
+    def close(self) -> None:
+        self.sup.stop_all()
+        self.probe.close()
+        self.lease.release()
+
+
+@pytest.fixture(scope='module')
+def loop(tmp_path_factory):
+    from ros_harness import check_ros
+    check_ros()  # (module scope runs before the function-scoped gate)
+    running = RunningLoop(tmp_path_factory.mktemp('loop'))
+    yield running
+    running.close()
+
+
+def test_overrides_win_over_the_parameter_file_and_every_node_runs_on_sim_time(loop):
+    from ros_harness import node_parameters
+    for node, name, in_file, override in OVERRIDES:
+        assert node_parameters(loop.probe, node, [name]) == {name: override}, (node, in_file)
+    for node in ('plant', 'controller', 'logger'):
+        assert node_parameters(loop.probe, node, ['use_sim_time']) == {'use_sim_time': True}
+    # And their clocks follow /clock: each node stamps its /diagnostics with its clock,
+    # sim time here (seconds since the release), not the epoch (1.7e9 s).
+    plant = status_where(loop.probe, loop.diag, 'plant', lambda v: True, 10.0,
+                         after=time.monotonic())
+    sim_now = float(values(plant)['sim_time_s'])
+    loop.probe.spin_for(1.5)
+    for node in ('plant', 'controller', 'logger'):
+        stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in loop.arrays
+                  if m.status and m.status[0].name == f'smart_beam/{node}']
+        assert stamps and 0.0 < stamps[-1] < sim_now + 5.0, (node, stamps[-3:], sim_now)
+
+
+def test_every_parameter_description_states_its_unit(loop):
+    """What `ros2 param describe` shows: each of the nodes' own parameters (not rclpy's)
+    says its unit (or bool, integer; files, choices for strings), see states_its_unit."""
+    from rcl_interfaces.msg import ParameterType
+
+    from ros_harness import describe_parameters, node_parameters, states_its_unit
+    kinds = {ParameterType.PARAMETER_BOOL: 'bool', ParameterType.PARAMETER_INTEGER: 'integer',
+             ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string'}
+    rclpy_own = {'use_sim_time', 'start_type_description_service'}
+    for node in ('plant', 'controller', 'logger'):
+        given = node_parameters(loop.probe, node)
+        names = sorted(n for n in given if n not in rclpy_own and not n.startswith('qos_'))
+        assert len(names) >= 4, given
+        described = describe_parameters(loop.probe, node, names)
+        for name in names:
+            kind = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}[
+                type(given[name])]
+            text = described[name].description
+            assert states_its_unit(kind, text), (node, name, kinds.get(described[name].type),
+                                                 text)
+
+
+#: Keys of each node's /diagnostics status that the README names (rates, overruns, latency,
+#: clamped and rejected commands, watchdog, catch-up and slips, gaps): all numbers but
+#: ``watchdog``.
+DOCUMENTED_KEYS = {
+    'plant': ['sim_time_s', 'step_rate_hz', 'tick_rate_hz', 'command_rate_hz', 'overruns',
+              'max_backlog_s', 'slips', 'slipped_s', 'caught_up_answered', 'caught_up_held',
+              'commands_clamped', 'commands_rejected', 'missed_commands', 'watchdog',
+              'watchdog_trips', 'applied_voltage_V', 'drift_s', 'latency_p50_ms',
+              'latency_p99_ms', 'latency_max_ms'],
+    'controller': ['sim_time_s', 'update_rate_hz', 'sample_rate_hz', 'deadline_misses',
+                   'restarts', 'saturation_fraction', 'compute_p99_ms'],
+    'logger': ['message_rate_hz', 'tip_samples', 'gaps', 'missing_samples', 'flushes'],
+}
+
+
+def test_every_node_publishes_diagnostics_at_1_hz_with_the_documented_keys(loop):
+    def walls(node):
+        return [w for w, st in loop.diag if st.name == f'smart_beam/{node}']
+    assert loop.probe.spin_until(lambda: all(len(walls(n)) >= 10 for n in DOCUMENTED_KEYS),
+                                 30.0), {n: len(walls(n)) for n in DOCUMENTED_KEYS}
+    for node, keys in DOCUMENTED_KEYS.items():
+        # 1 Hz on the node's steady clock, over 9 s or more: within 0.8-1.1 Hz. A starved
+        # node misses ticks (seen: a logger silent for 2.4 s under a load average of 7);
+        # a period of 0.5 s or 2 s is far outside.
+        w = walls(node)
+        rate = (len(w) - 1) / (w[-1] - w[0])
+        assert 0.8 <= rate <= 1.1, (node, rate, np.diff(w))
+        v = values(latest_status(loop.diag, node))
+        missing = [k for k in keys if k not in v]
+        assert not missing, (node, missing, sorted(v))
+        for key in keys:
+            if key != 'watchdog':
+                float(v[key])  # a number
+    assert values(latest_status(loop.diag, 'plant'))['watchdog'] in ('ok', 'tripped')
+    # The controller follows sim time: 400 Hz of it (2.5 ms periods) at LOOP_RTF.
+    rate = float(values(latest_status(loop.diag, 'controller'))['update_rate_hz'])
+    assert rate == pytest.approx(400.0 * LOOP_RTF, rel=0.25)
+
+
+def test_state_is_published_only_with_publish_state(loop):
+    """publish_state is false here (observer feedback): no writer on state, no message;
+    with it true the plant publishes the 24 states (test_plant_clamps_... above)."""
+    assert loop.probe.node.count_publishers(f'{NS}/state') == 0
+    assert loop.states == []
+    assert loop.probe.node.count_publishers(f'{NS}/sensor_voltage') == 1  # the graph is seen
+
+
+def test_the_transport_profile_is_in_force_udp_on_loopback_and_no_shared_memory(loop):
+    """supervisor.ros_env gives every node fastdds_loopback_udp.xml: the node processes
+    hold UDP sockets on 127.0.0.1 only and no Fast DDS shared-memory segment (which
+    rmw_fastrtps's LOCALHOST default maps from /dev/shm: fastrtps_*)."""
+    import psutil
+    for name, proc in loop.sup.procs.items():
+        maps = {line.split()[-1] for line in open(f'/proc/{proc.pid}/maps')
+                if '/dev/shm/' in line}
+        fds = set()
+        for fd in os.listdir(f'/proc/{proc.pid}/fd'):
+            try:
+                fds.add(os.readlink(f'/proc/{proc.pid}/fd/{fd}'))
+            except OSError:
+                pass  # closed meanwhile
+        fast_dds_shm = sorted(p for p in maps | fds if p.startswith('/dev/shm/') and
+                              ('fastrtps' in p or 'fastdds' in p or 'datasharing' in p))
+        assert not fast_dds_shm, (name, fast_dds_shm)
+        sockets = psutil.Process(proc.pid).net_connections(kind='inet')
+        assert sockets, name
+        assert {(s.type, s.laddr.ip) for s in sockets} == {(socket.SOCK_DGRAM, '127.0.0.1')}, \
+            (name, sockets)
+
+
+def test_tip_displacement_is_in_the_clamp_frame_at_the_beam_tip(loop):
+    from geometry_msgs.msg import PointStamped
+    beam = yaml.safe_load((pathlib.Path(__file__).resolve().parent.parent / 'config' /
+                           'beam.yaml').read_text())['beam']
+    tips = loop.probe.subscribe('tip_displacement', PointStamped)
+    assert loop.probe.spin_until(lambda: len(tips) >= 200, 30.0)
+    assert {m.header.frame_id for _, m in tips} == {'beam_clamp'}
+    assert {(m.point.x, m.point.y) for _, m in tips} == {(beam['length'], 0.0)}  # 0.276 m
+    assert all(abs(m.point.z) < beam['length'] for _, m in tips)  # a deflection, m

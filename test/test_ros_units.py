@@ -88,14 +88,19 @@ def test_param_validation_names_the_parameter():
 
 
 def test_every_node_parameter_has_a_unit_or_type_in_its_description():
+    from ros_harness import states_its_unit
     from smart_beam import controller_node, logger_node, plant_node
+    kinds = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
     for module in (plant_node, controller_node, logger_node):
         for spec in module.PARAMS:
-            text = spec.description
-            assert any(u in text for u in (', s', ' s;', ' s ', 'V', 'dimensionless', 'bool',
-                                           'integer', 'YAML', 'directory', 'realtime',
-                                           'observer')), (spec.name, text)
+            def accepts(word, spec=spec):
+                return spec.check is not None and spec.check(word) is None
+            assert states_its_unit(kinds[type(spec.default)], spec.description, accepts), \
+                (spec.name, spec.description)
             params.validate(spec, spec.default)  # every default is valid
+    # What the rule refuses: a unit only inside the text, a bool not called one.
+    assert not states_its_unit('double', 'periods after which the plant applies 0 V')
+    assert not states_its_unit('bool', 'publish the states, s')
 
 
 def test_latency_histogram_percentiles():
@@ -108,13 +113,19 @@ def test_latency_histogram_percentiles():
 
 
 def test_override_file_wins_over_the_node_section(tmp_path):
+    """The override file is a node section of its own, after the base file (rcl: the later
+    file wins). That the node then runs with the override: test_ros_nodes.py."""
+    import yaml
     path = write_override_file(tmp_path / 'o.yaml', 'logger', {'output_dir': '/x', 'a': True})
-    assert 'ros__parameters' in pathlib.Path(path).read_text()
+    assert yaml.safe_load(pathlib.Path(path).read_text()) == {
+        '/**/logger': {'ros__parameters': {'output_dir': '/x', 'a': True}}}
     cmd = node_command('logger', 'base.yaml', {'output_dir': '/x'},
                        override_file=tmp_path / 'o.yaml')
-    assert cmd[cmd.index('--params-file') + 1] == 'base.yaml'
-    assert cmd[-1] == str(tmp_path / 'o.yaml')
-    assert json.dumps(cmd)  # plain strings only
+    files = [cmd[i + 1] for i, arg in enumerate(cmd) if arg == '--params-file']
+    assert files == ['base.yaml', str(tmp_path / 'o.yaml')]
+    assert all(isinstance(arg, str) for arg in cmd)  # a valid argv
+    assert yaml.safe_load((tmp_path / 'o.yaml').read_text())['/**/logger']['ros__parameters'] \
+        == {'output_dir': '/x', 'use_sim_time': True}  # every node on sim time
 
 
 def _killed_run(directory: pathlib.Path, n_flushed: int, n_after: int):
@@ -146,11 +157,11 @@ def _killed_run(directory: pathlib.Path, n_flushed: int, n_after: int):
 
 
 def test_recover_bag_keeps_every_flushed_message_of_a_killed_writer(tmp_path):
-    from rosbags.highlevel import AnyReader
+    from rosbags.highlevel import AnyReader, AnyReaderError
     _killed_run(tmp_path / 'run', 400, 250)
     bag_dir = tmp_path / 'run' / 'bag'
     assert not recorder.bag_is_closed(bag_dir)
-    with pytest.raises(Exception):  # what a reader makes of the cut file
+    with pytest.raises(AnyReaderError, match='end magic'):  # the cut file has no footer
         with AnyReader([bag_dir]) as reader:
             list(reader.messages())
     report = recorder.recover_bag(bag_dir)
