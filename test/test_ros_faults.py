@@ -110,6 +110,63 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     assert np.max(np.abs(after)) < 0.3e-3, (np.max(np.abs(before)), np.max(np.abs(after)))
 
 
+def test_the_watchdog_applies_0_v_after_8_control_periods_without_a_valid_command(
+        supervisor, domain_id):
+    """Lockstep, a probe as the controller: it answers the first sample with 200 V and every
+    later one with NaN (rejected, yet an answer: the run goes on). The plant holds the last
+    valid command, 200 V, for 8 control periods of sim time (watchdog_periods), then applies
+    0 V. The tip series says when: it is the core plant's run with 200 V for the first j
+    plant steps and 0 V after (to 1e-9), and j is 8 periods, 40 steps (41: the comparison
+    of a sim time summed in 0.5 ms steps with 20 ms)."""
+    from geometry_msgs.msg import PointStamped
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+
+    from smart_beam.interfaces import clock_qos, data_qos
+    from smart_beam_core.config import default_config_path, load_model_config
+    from smart_beam_core.model import build_beam_model
+    from smart_beam_core.plant import BeamPlant
+    ctrl = Probe(domain_id, name='controller')  # the name the plant waits for
+    try:
+        command = ctrl.publisher('actuator_voltage', Float64)
+        samples = []
+
+        def answer(msg):
+            command.publish(Float64(data=200.0 if not samples else math.nan))
+            samples.append(msg.data)
+        ctrl.node.create_subscription(Float64, 'sensor_voltage', answer, data_qos())
+        ctrl.node.create_subscription(Clock, '/clock', lambda msg: None, clock_qos())
+        tips = ctrl.subscribe('tip_displacement', PointStamped)
+        plant = supervisor.start('plant', {'mode': 'lockstep', 'duration': 0.1,
+                                           'wait_for_logger': False})
+        assert ctrl.spin_until(lambda: plant.returncode is not None, 90.0), \
+            node_logs(supervisor)
+        assert plant.returncode == 0, node_logs(supervisor)
+        ctrl.spin_for(0.3)  # the last tips
+    finally:
+        ctrl.close()
+    assert len(samples) == 40, len(samples)  # one per control period of the 0.1 s run
+    t, z = _tip_series(tips)
+    np.testing.assert_allclose(t, np.arange(201) * 0.0005, rtol=0, atol=1e-9)
+
+    model = build_beam_model(load_model_config(default_config_path('beam.yaml')))
+    held = BeamPlant(model)
+    held_tips = []
+    runs = {}  # switch step j: the tip series with 200 V for j steps, then 0 V
+    for j in range(0, 201):
+        held_tips.append(held.tip_displacement)
+        switched = BeamPlant(model, x0=held.x)
+        series = list(held_tips)
+        for _ in range(j, 200):
+            switched.step(0.0, 0.0005)
+            series.append(switched.tip_displacement)
+        runs[j] = np.array(series)
+        held.step(200.0, 0.0005)
+    matches = [j for j, series in runs.items()
+               if np.max(np.abs(z - series)) <= 1e-9 * np.max(np.abs(z))]
+    assert matches in ([40], [41]), (matches, node_logs(supervisor))
+
+
 # ---------------------------------------------------------------------------- 2. plant
 
 @realtime_bar
@@ -214,6 +271,11 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
     assert abs(float(v['drift_s'])) < 0.05, v
 
 
+def type_name(msg_type) -> str:
+    """The ROS name of a message class, as the graph reports it: std_msgs/msg/String."""
+    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
+
+
 def rclpy_duration(seconds: float):
     from rclpy.duration import Duration
     return Duration(nanoseconds=int(seconds * 1e9))
@@ -227,7 +289,11 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
     controller answers every period of the backlog, with ``held`` the backlog runs on the
     last command; either way sim time catches up with wall time."""
     supervisor.start('controller')
-    plant = supervisor.start('plant', {'wait_for_logger': False, 'catch_up': catch_up})
+    # A watchdog window of 20 periods (50 ms): longer than most stalls of a loaded
+    # controller (which trip the default 20 ms), shorter than a held catch-up chunk (40
+    # periods without a command), which would trip it if counted in sim time alone.
+    plant = supervisor.start('plant', {'wait_for_logger': False, 'catch_up': catch_up,
+                                       'watchdog_periods': 20.0})
     diag = probe.diagnostics()
     before = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.0, 60.0)
     assert before is not None, node_logs(supervisor)
@@ -243,12 +309,45 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
     held = int(v1['caught_up_held']) - int(v0['caught_up_held'])
     assert answered + held >= 100, (answered, held, v1)  # 0.3 s = 120 periods behind
     if catch_up == 'answered':
-        # Most of it answered. Not all for sure: one answer later than catch_up_wait (2 ms;
-        # a VM stall of the controller alone) lets the rest of that chunk run held.
-        assert answered >= 60, (answered, held, v1)
+        # Nearly all answered (README: held <= 10 %): one answer later than catch_up_wait
+        # (2 ms; a stall of the controller alone) lets the rest of that 40-period chunk run
+        # held, which the rerun of a real-time bar is for.
+        assert held <= 0.1 * (answered + held), (answered, held, v1)
     else:
         assert answered == 0, (answered, held, v1)
     assert abs(float(v1['drift_s'])) < 0.02, v1  # caught up: within 8 periods of the wall
+    # No watchdog trip for the catch-up burst: the plant's own stall silenced the controller
+    # only in sim time (held: 120 periods without a command), not for 8 periods of wall time.
+    assert v1['watchdog_trips'] == v0['watchdog_trips'], (v0, v1)
+
+
+@realtime_bar
+def test_a_backlog_beyond_max_lag_is_given_up_as_a_slip(supervisor, probe):
+    """SIGSTOP the plant for 0.5 s with max_lag 0.2 s: the backlog (0.5 s) is given up and
+    counted as one slip of about that much, with a WARN in the log; sim time then goes on
+    one period behind the clock less the slip, instead of catching up."""
+    plant = supervisor.start('plant', dict(ALONE, max_lag=0.2))
+    diag = probe.diagnostics()
+    before = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.0, 60.0)
+    assert before is not None, node_logs(supervisor)
+    v0 = values(before)
+    os.kill(plant.pid, signal.SIGSTOP)
+    time.sleep(0.5)
+    os.kill(plant.pid, signal.SIGCONT)
+    after = status_where(probe, diag, 'plant', lambda v: True, 10.0,
+                         after=time.monotonic() + 1.0)
+    assert after is not None, node_logs(supervisor, diag)
+    v1 = values(after)
+    assert int(v1['slips']) - int(v0['slips']) == 1, (v0, v1)
+    slipped = float(v1['slipped_s']) - float(v0['slipped_s'])
+    # The 0.5 s stop less the period the plant runs behind, plus the delays of the stop and
+    # the resume on a loaded machine (tens of ms).
+    assert 0.45 <= slipped <= 0.8, (slipped, v1)
+    assert float(v1['max_backlog_s']) < 0.2, v1  # never caught up as a backlog
+    assert abs(float(v1['drift_s'])) < 0.02, v1  # paced again, the slip left behind
+    behind = float(v1['wall_elapsed_s']) - float(v1['sim_time_s'])
+    assert behind == pytest.approx(float(v1['slipped_s']), abs=0.05), v1
+    assert 'more than max_lag' in plant.output()
 
 
 @realtime_bar
@@ -268,12 +367,35 @@ def test_messages_of_the_wrong_type_crash_no_node(supervisor, probe, tmp_path):
              ('actuator_voltage', 'sensor_voltage', 'sliding_variable', 'state')]
     wrong += [garbage.publisher('tip_displacement', Float64),
               garbage.publisher('/clock', String)]
+    # Before concluding that nothing happened: the garbage is on the nodes' graph. Each
+    # wrong writer is seen on its topic beside a node's endpoint of the right type (state has
+    # none with observer feedback), no reader of the right type matched it (DDS matches by
+    # type), and a reader of its own type does get the garbage.
+    witness = garbage.subscribe('actuator_voltage', String)
+    own_type = {'/clock': 'rosgraph_msgs/msg/Clock',
+                f'{NS}/tip_displacement': 'geometry_msgs/msg/PointStamped'}
+
+    def on_graph(pub):
+        infos = (probe.node.get_publishers_info_by_topic(pub.topic_name)
+                 + probe.node.get_subscriptions_info_by_topic(pub.topic_name))
+        garbage_seen = any(i.node_name == 'garbage' and i.topic_type == type_name(pub.msg_type)
+                           for i in infos)
+        right = own_type.get(pub.topic_name, 'std_msgs/msg/Float64')
+        nodes_seen = pub.topic_name.endswith('/state') or any(
+            i.node_name in ('plant', 'controller', 'logger') and i.topic_type == right
+            for i in infos)
+        return garbage_seen and nodes_seen
+    assert probe.spin_until(lambda: all(on_graph(pub) for pub in wrong), 20.0), \
+        [pub.topic_name for pub in wrong if not on_graph(pub)]
     t0 = time.monotonic()
     while time.monotonic() - t0 < 2.0:
         for pub in wrong:
             pub.publish(pub.msg_type(data='garbage') if pub.msg_type is String
                         else pub.msg_type(data=1e9))
         probe.spin_for(0.005)
+        garbage.executor.spin_once(timeout_sec=0.0)
+    assert garbage.spin_until(lambda: len(witness) > 10, 5.0), len(witness)
+    assert [pub.get_subscription_count() for pub in wrong] == [1, 0, 0, 0, 0, 0]  # the witness
     garbage.close()
     n_tip, n_u = len(tips), len(u)
     assert probe.spin_until(lambda: len(tips) > n_tip + 1000 and len(u) > n_u + 200, 30.0), \
@@ -313,9 +435,17 @@ def _broken_controller(tmp_path):
     return str(path)
 
 
-def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(supervisor,
+def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(supervisor, probe,
                                                                             tmp_path):
-    """Each case: the node exits 2 before t = 0 with exactly one error line naming it."""
+    """Each case: the node exits 2 before t = 0 with exactly one error line naming it.
+
+    The plants run alone (no peers to wait for), so one that got past its checks would
+    start at once: no plant may publish /clock or a tip sample, nor log its start."""
+    from geometry_msgs.msg import PointStamped
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+    published = [probe.subscribe(topic, msg_type) for topic, msg_type in (
+        ('/clock', Clock), ('tip_displacement', PointStamped), ('sensor_voltage', Float64))]
     beam = tmp_path / 'beam_bad.yaml'
     beam.write_text(BROKEN_BEAM)
     cases = [
@@ -336,7 +466,8 @@ def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(sup
         ('logger', {'flush_period': 5.0}, "'flush_period'"),
         ('logger', {'output_dir': ''}, "'output_dir'"),
     ]
-    procs = [(node, expect, supervisor.start(node, overrides, name=f'{node}_{i}'))
+    procs = [(node, expect, supervisor.start(node, dict(ALONE, **overrides) if node == 'plant'
+                                             else overrides, name=f'{node}_{i}'))
              for i, (node, overrides, expect) in enumerate(cases)]
     # A wrongly typed value in the parameter file itself. (As a second file it would not
     # do: rcl silently keeps the type of the first file's value when merging files.)
@@ -348,17 +479,21 @@ def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(sup
     typo.write_text(text.replace('watchdog_periods: 8.0', 'watchdog_periods: eight'))
     other = Supervisor(supervisor.domain_id, tmp_path / 'logs_typo', str(typo),
                        cwd=str(tmp_path))
-    procs.append(('plant', "'watchdog_periods'", other.start('plant', name='plant_typo')))
+    procs.append(('plant', "'watchdog_periods'", other.start('plant', ALONE,
+                                                             name='plant_typo')))
     for node, expect, proc in procs:
-        code = proc.wait(90.0)
+        probe.spin_until(lambda: proc.returncode is not None, 90.0)  # and take any message
+        code = proc.returncode
         out = proc.output()
         assert code == 2, f'{node} {expect}: exit {code}\n{out}'
         errors = [line for line in out.splitlines() if 'error' in line]
         assert len(errors) == 1 and expect in errors[0], out
         assert errors[0].startswith(f'{node}: error: '), errors[0]
         assert 'Traceback' not in out, out
+        assert 'starting the' not in out, out  # the plant's log line at t = 0
     other.stop_all()
-    assert len(procs) >= 17
+    probe.spin_for(0.5)
+    assert [len(msgs) for msgs in published] == [0, 0, 0], 'a plant reached t = 0'
 
 
 # ---------------------------------------------------------------------------- 5. logger
@@ -444,32 +579,46 @@ def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
 
 def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_id, tmp_path):
     """A supervisor (smart-beam run, a test) killed without running its clean-up must not
-    leave its nodes behind: they get SIGINT from the kernel, and the logger closes its files."""
-    from smart_beam.recorder import read_csv
+    leave its nodes behind: they get SIGINT from the kernel, and the logger closes its files.
+
+    The supervisor runs the closed loop until the logger has flushed 300 kB (about 1 s of
+    the run), then dies (os._exit): every node exits, and the bag reads as a whole, as many
+    messages as the CSV has rows."""
+    from rosbags.highlevel import AnyReader
+
+    from ros_harness import process_alive
+    from smart_beam.recorder import bag_is_closed, read_csv
     out = tmp_path / 'log'
     script = (
-        'import os, sys, time\n'
+        'import os, pathlib, sys, time\n'
         'from smart_beam.supervisor import Supervisor\n'
         f'sup = Supervisor({domain_id}, {str(tmp_path / "logs")!r})\n'
-        f'p = sup.start("logger", {{"output_dir": {str(out)!r}}})\n'
-        'print(p.pid, flush=True)\n'
-        'time.sleep(float(sys.argv[1]))\n'
+        f'procs = [sup.start("logger", {{"output_dir": {str(out)!r}, "write_figures": False}}),\n'
+        '         sup.start("controller"), sup.start("plant")]\n'
+        'print(*[p.pid for p in procs], flush=True)\n'
+        f'csv = pathlib.Path({str(out / "log.csv")!r})\n'
+        'end = time.monotonic() + 60.0\n'
+        'while time.monotonic() < end and not (csv.exists() and csv.stat().st_size > 300e3):\n'
+        '    time.sleep(0.1)\n'
         'os._exit(9)\n')
-    proc = subprocess.run([sys.executable, '-c', script, '5'], capture_output=True, text=True,
-                          timeout=60)
-    pid = int(proc.stdout.split()[0])
+    proc = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                          timeout=120)
+    pids = dict(zip(('logger', 'controller', 'plant'), map(int, proc.stdout.split())))
+    assert len(pids) == 3, proc.stdout + proc.stderr
     end = time.monotonic() + 20.0
-    while time.monotonic() < end:
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            break
+    while time.monotonic() < end and any(process_alive(pid) for pid in pids.values()):
         time.sleep(0.1)
-    else:
+    alive = {name: pid for name, pid in pids.items() if process_alive(pid)}
+    for pid in alive.values():
         os.kill(pid, signal.SIGKILL)
-        pytest.fail(f'the logger (pid {pid}) outlived its supervisor by 20 s')
+    assert not alive, f'{alive} outlived their supervisor by 20 s'
     assert (out / 'summary.json').is_file(), (tmp_path / 'logs' / 'logger.log').read_text()
-    read_csv(out / 'log.csv')  # complete and parseable
+    log = read_csv(out / 'log.csv')  # complete and parseable
+    rows = sum(len(series['t']) for series in log.values())
+    assert len(log['tip_displacement']['t']) > 1000, 'the loop ran (0.5 s of tips at 2 kHz)'
+    assert bag_is_closed(out / 'bag')
+    with AnyReader([out / 'bag']) as reader:
+        assert sum(1 for _ in reader.messages()) == rows
 
 
 def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(supervisor, probe,
