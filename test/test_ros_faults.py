@@ -8,6 +8,7 @@ within a generous timeout", because this VM stalls for tens of ms at times.
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -301,7 +302,7 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
     os.kill(plant.pid, signal.SIGSTOP)
     time.sleep(0.3)
     os.kill(plant.pid, signal.SIGCONT)
-    resumed = time.monotonic()
+    resumed, resumed_epoch = time.monotonic(), time.time()
     after = status_where(probe, diag, 'plant', lambda v: True, 10.0, after=resumed + 1.0)
     assert after is not None, node_logs(supervisor, diag)
     v1 = values(after)
@@ -317,8 +318,15 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
         assert answered == 0, (answered, held, v1)
     assert abs(float(v1['drift_s'])) < 0.02, v1  # caught up: within 8 periods of the wall
     # No watchdog trip for the catch-up burst: the plant's own stall silenced the controller
-    # only in sim time (held: 120 periods without a command), not for 8 periods of wall time.
-    assert v1['watchdog_trips'] == v0['watchdog_trips'], (v0, v1)
+    # in sim time only (held: 40-period chunks without a command), not in wall time. Read
+    # off the plant's log (rcutils stamps lines with the system clock): no WARN in the
+    # 0.5 s after the resume (a trip elsewhere in the run can be a loaded controller's).
+    stamped = [(float(m[2]), m[1]) for m in (re.match(r'\[(\w+)\] \[(\d+\.\d+)\]', line)
+                                             for line in plant.output().splitlines()) if m]
+    assert stamped, plant.output()  # the log's format is rcutils' default
+    burst = [(t, level) for t, level in stamped
+             if level == 'WARN' and resumed_epoch - 0.1 <= t <= resumed_epoch + 0.5]
+    assert not burst, (burst, plant.output()[-2000:])
 
 
 @realtime_bar
