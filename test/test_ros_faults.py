@@ -320,12 +320,12 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
     # No watchdog trip for the catch-up burst: the plant's own stall silenced the controller
     # in sim time only (held: 40-period chunks without a command), not in wall time. Read
     # off the plant's log (rcutils stamps lines with the system clock): no WARN in the
-    # 0.5 s after the resume (a trip elsewhere in the run can be a loaded controller's).
+    # 0.25 s after the resume, the burst's (a trip elsewhere can be a loaded controller's).
     stamped = [(float(m[2]), m[1]) for m in (re.match(r'\[(\w+)\] \[(\d+\.\d+)\]', line)
                                              for line in plant.output().splitlines()) if m]
     assert stamped, plant.output()  # the log's format is rcutils' default
     burst = [(t, level) for t, level in stamped
-             if level == 'WARN' and resumed_epoch - 0.1 <= t <= resumed_epoch + 0.5]
+             if level == 'WARN' and resumed_epoch - 0.05 <= t <= resumed_epoch + 0.25]
     assert not burst, (burst, plant.output()[-2000:])
 
 

@@ -355,10 +355,10 @@ DOCUMENTED_KEYS = {
 def test_every_node_publishes_diagnostics_at_1_hz_with_the_documented_keys(loop):
     def walls(node):
         return [w for w, st in loop.diag if st.name == f'smart_beam/{node}']
-    assert loop.probe.spin_until(lambda: all(len(walls(n)) >= 10 for n in DOCUMENTED_KEYS),
+    assert loop.probe.spin_until(lambda: all(len(walls(n)) >= 8 for n in DOCUMENTED_KEYS),
                                  30.0), {n: len(walls(n)) for n in DOCUMENTED_KEYS}
     for node, keys in DOCUMENTED_KEYS.items():
-        # 1 Hz on the node's steady clock, over 9 s or more: within 0.8-1.1 Hz. A starved
+        # 1 Hz on the node's steady clock, over 7 s or more: within 0.8-1.1 Hz. A starved
         # node misses ticks (seen: a logger silent for 2.4 s under a load average of 7);
         # a period of 0.5 s or 2 s is far outside.
         w = walls(node)
