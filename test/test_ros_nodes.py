@@ -283,8 +283,8 @@ class RunningLoop:
         assert running is not None, node_logs(self.sup, self.diag)
 
     def close(self) -> None:
+        self.probe.close()  # first: the plant's drain then waits for the logger's acks only
         self.sup.stop_all()
-        self.probe.close()
         self.lease.release()
 
 
