@@ -36,6 +36,7 @@
     wait_for_logger: true
     start_timeout: 60.0       # s wall
     lockstep_timeout: 5.0     # s wall
+    disturbance_schedule: ""  # tip force/impulse schedule (CSV or YAML) on sim time; "" = none
 
     # --- controller
     feedback: ""              # "" = as in controller.yaml; observer | state

@@ -333,3 +333,151 @@ def test_a_run_that_cannot_keep_real_time_slips_and_says_so():
     assert loop.pacer.slips == 1 and loop.steps == 5
     assert any(level == 'warn' and 'cannot keep real time' in text for level, text in log.lines)
     assert abs(loop.drift_s) < PERIOD
+
+
+# ----------------------------------------------------------------------------- disturbances
+
+def test_tip_force_and_impulse_messages_are_checked_applied_counted_and_logged(model):
+    from smart_beam_core.disturbance import TIP_FORCE_LIMIT_N, TIP_IMPULSE_LIMIT_NS
+    from smart_beam_core.plant import BeamPlant
+    plant = BeamPlant(model, x0=np.zeros(model.n_states))
+    loop, _, _, _, log, _ = make_loop(plant=plant, outputs=Outputs(plant))
+    dist = loop.disturbances
+    loop.start()
+    loop.command(0.0)  # one period: the messages below come at t = 2.5 ms
+    assert dist.tip_force(0.5) and plant.tip_force == 0.5
+    assert ('info', 'tip force 0.5 N from t = 0.0025 s on (was 0 N)') in log.lines
+    for bad in (math.nan, math.inf, -math.inf, TIP_FORCE_LIMIT_N * 1.001, -6.0):
+        assert not dist.tip_force(bad)
+    assert plant.tip_force == 0.5  # the last good force is kept
+    assert (dist.forces_accepted, dist.forces_rejected) == (1, 5)
+    assert log.lines[-1] == ('warn', 'tip_force: -6.0 N is out of range; allowed finite, '
+                                     '[-5, 5] N: rejected; the tip force stays 0.5 N')
+    assert dist.tip_force(TIP_FORCE_LIMIT_N) and plant.tip_force == TIP_FORCE_LIMIT_N
+
+    x = plant.x
+    for bad in (math.nan, TIP_IMPULSE_LIMIT_NS * 1.001, -1.0):
+        assert not dist.tip_impulse(bad)
+    np.testing.assert_array_equal(plant.x, x)  # a rejected impulse changes nothing
+    assert dist.last_impulse_t_s is None
+    assert dist.tip_impulse(0.01)
+    # The core's impulse: the velocities jump by M^-1 f J, the positions do not move.
+    np.testing.assert_array_equal(plant.x, x + model.B_tip[:, 0] * 0.01)
+    assert (dist.impulses_accepted, dist.impulses_rejected) == (1, 3)
+    assert dist.last_impulse_t_s == plant.t == pytest.approx(PERIOD)
+    assert log.lines[-1] == ('info', 'tip impulse 0.01 N s at t = 0.0025 s')
+    # The force is held over the following steps: the next period steps like the core's
+    # plant with that force.
+    ref = BeamPlant(model, x0=plant.x)
+    ref.tip_force = TIP_FORCE_LIMIT_N
+    for _ in range(5):
+        ref.step(0.0, STEP)
+    loop.command(0.0)
+    np.testing.assert_array_equal(plant.x, ref.x)
+
+
+def _schedule():
+    from smart_beam_core.disturbance import DisturbanceSchedule
+    # A held force, an impulse between two plant steps (due at the next step, 0.1005 s), a
+    # row with both on a control instant, the force taken off.
+    return DisturbanceSchedule.from_rows([(0.02, 0.8), (0.1003, 0.8, 0.004),
+                                          (0.2, -0.5, -0.002), (0.3, 0.0)])
+
+
+def test_a_lockstep_loop_with_a_schedule_is_the_offline_simulation_with_it(model, ctrl_cfg):
+    """As the undisturbed equality test above: the schedule played by the loop before each
+    plant step is what :func:`smart_beam_core.experiment.simulate` plays."""
+    from smart_beam_core.controller import build_controller
+    from smart_beam_core.experiment import simulate
+    from smart_beam_core.plant import BeamPlant
+
+    class Recorder(Outputs):
+        def __init__(self):
+            self.tips, self.samples = [], []
+
+        def tip(self, t_s, z_m):
+            self.tips.append(z_m)
+
+        def sensor(self, voltage_V):
+            self.samples.append(voltage_V)
+
+        def clock(self, t_s):
+            pass
+
+    cfg = ctrl_cfg.replace(feedback='observer')
+    schedule = _schedule()
+    out = Recorder()
+    loop, _, _, _, log, _ = make_loop(plant=BeamPlant(model), outputs=out, duration=0.4,
+                                      period=cfg.period, disturbance_schedule=schedule)
+    controller = build_controller(model, cfg)
+    loop.start()
+    while not loop.finished:
+        loop.command(controller.update(sensor_voltage=out.samples[-1]).voltage)
+    ref = simulate(model, cfg, duration=0.4, plant_dt=STEP, disturbance=schedule)
+    plain = simulate(model, cfg, duration=0.4, plant_dt=STEP)
+    scale = np.max(np.abs(ref.tip))
+    # Same arithmetic in the same order: equal to rounding (1e-12 of the 15 mm release).
+    np.testing.assert_allclose(out.tips, ref.tip, rtol=0, atol=1e-12 * scale)
+    assert np.max(np.abs(ref.tip - plain.tip)) > 1e-2 * scale  # the schedule mattered
+    assert loop.disturbances.schedule_rows_applied == loop.disturbances.schedule_rows == 4
+    rows = [text for level, text in log.lines if text.startswith('schedule row')]
+    assert rows[1] == ('schedule row 2 of 4 (t_s = 0.1003): tip force 0.8 N, tip impulse '
+                       '0.004 N s at t = 0.1005 s')
+    assert len(rows) == 4 and loop.disturbances.last_impulse_t_s == pytest.approx(0.2)
+
+
+def test_a_realtime_loop_plays_the_schedule_on_sim_time_however_the_ticks_fall(model):
+    """Open loop (0 V) in real time: ticks of uneven wall time advance different numbers of
+    periods, and the rows still land on the same plant steps as offline."""
+    from smart_beam_core.config import default_config_path, load_controller_config
+    from smart_beam_core.experiment import simulate
+    from smart_beam_core.plant import BeamPlant
+    cfg = load_controller_config(default_config_path('controller.yaml'))
+
+    class Tips(Outputs):
+        def __init__(self):
+            self.tips = []
+
+        def tip(self, t_s, z_m):
+            self.tips.append(z_m)
+
+        def sensor(self, voltage_V):
+            pass
+
+        def clock(self, t_s):
+            pass
+
+    schedule = _schedule()
+    out = Tips()
+    loop, _, _, clock, _, _ = make_loop(lockstep=False, plant=BeamPlant(model), outputs=out,
+                                        duration=0.4, wait_for_controller=False,
+                                        disturbance_schedule=schedule)
+    t0 = clock.now
+    loop.start()
+    rng = np.random.default_rng(3)
+    while not loop.finished:
+        clock.now += rng.uniform(0.0005, 0.02)  # 0 to 8 periods per tick
+        loop.tick()
+    assert clock.now - t0 > 0.4
+    ref = simulate(model, cfg, duration=0.4, plant_dt=STEP, open_loop=True,
+                   disturbance=schedule)
+    np.testing.assert_allclose(out.tips, ref.tip, rtol=0, atol=1e-12 * np.max(np.abs(ref.tip)))
+
+
+def test_a_dense_schedule_is_logged_row_by_row_only_up_to_a_bound(model):
+    from smart_beam_core.disturbance import DisturbanceSchedule
+    from smart_beam_core.plant import BeamPlant
+
+    from smart_beam.disturbance_input import SCHEDULE_LOG_ROWS
+    n = SCHEDULE_LOG_ROWS + 50
+    schedule = DisturbanceSchedule.from_rows([(k * STEP, 0.001 * k) for k in range(n)])
+    loop, _, _, _, log, _ = make_loop(plant=BeamPlant(model), duration=n * STEP,
+                                      wait_for_controller=False,
+                                      disturbance_schedule=schedule)
+    loop.start()
+    while not loop.finished:
+        loop.poll_lockstep()
+    assert loop.disturbances.schedule_rows_applied == n
+    rows = [text for _, text in log.lines if text.startswith('schedule')]
+    assert len(rows) == SCHEDULE_LOG_ROWS + 1 and 'without a line each' in rows[-1]
+    assert loop.plant.tip_force == pytest.approx(0.001 * (n - 1))

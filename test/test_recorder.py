@@ -47,3 +47,25 @@ def test_a_segment_summarises_what_it_logged_with_its_gaps(tmp_path):
     write_figures(tmp_path / 'run')
     for name in ('tip.png', 'voltage.png', 'sliding.png'):
         assert (tmp_path / 'run' / name).stat().st_size > 1000
+
+
+def test_a_topic_added_mid_run_is_in_the_bag_only_once_it_has_a_message(tmp_path):
+    from rosbags.highlevel import AnyReader
+    tip_topic, force_topic = TOPICS[0][0], '/smart_beam/tip_force'
+    quiet = Segment(tmp_path / 'quiet', TOPICS, plant_step_s=STEP)
+    tapped = Segment(tmp_path / 'tapped', TOPICS, plant_step_s=STEP)
+    for seg in (quiet, tapped):
+        for i in range(100):
+            seg.bag.write(tip_topic, _float64_cdr(0.0), i * 500_000)
+            if seg is tapped and i in (40, 60):
+                seg.add_topic(force_topic, 'std_msgs/msg/Float64')  # the second call: a no-op
+                seg.csv.write(i * STEP, 0.0, 'tip_force', 0.25 * i)
+                seg.bag.write(force_topic, _float64_cdr(0.25 * i), i * 500_000)
+        seg.close()
+    with AnyReader([tmp_path / 'quiet' / 'bag']) as reader:
+        assert force_topic not in {c.topic for c in reader.connections}
+    with AnyReader([tmp_path / 'tapped' / 'bag']) as reader:
+        forces = [(t, reader.deserialize(raw, c.msgtype).data)
+                  for c, t, raw in reader.messages() if c.topic == force_topic]
+    assert forces == [(20_000_000, 10.0), (30_000_000, 15.0)]
+    assert read_csv(tmp_path / 'tapped' / 'log.csv')['tip_force']['value'] == [10.0, 15.0]

@@ -12,6 +12,8 @@ ACTUATOR_VOLTAGE = 'actuator_voltage'  # std_msgs/Float64, V
 TIP_DISPLACEMENT = 'tip_displacement'  # geometry_msgs/PointStamped, m, sim-time stamp
 STATE = 'state'                        # std_msgs/Float64MultiArray, the model's states
 SLIDING_VARIABLE = 'sliding_variable'  # std_msgs/Float64, s
+TIP_FORCE = 'tip_force'                # std_msgs/Float64, N at the tip, held until the next
+TIP_IMPULSE = 'tip_impulse'            # std_msgs/Float64, N s at the tip, applied at once
 CLOCK = '/clock'                       # rosgraph_msgs/Clock
 DIAGNOSTICS = '/diagnostics'           # diagnostic_msgs/DiagnosticArray
 
@@ -38,6 +40,9 @@ CONTROLLER_SAMPLE_DEPTH = 10
 # The logger's readers: it may be descheduled for seconds (or lag behind a lock-step
 # run); the reader cache holds the backlog instead of dropping it.
 LOGGER_DEPTH = 200_000
+# The plant's and the logger's disturbance readers: taps come by hand or from a script;
+# a burst of this many queued while the plant is busy is still taken and counted.
+DISTURBANCE_DEPTH = 1000
 
 
 def data_qos(depth: int = DATA_DEPTH):
@@ -117,6 +122,14 @@ class PlantStatus:
     WORK_P99_MS = 'work_p99_ms'
     TIP_M = 'tip_m'
     STATE_FINITE = 'state_finite'
+    TIP_FORCE_N = 'tip_force_N'
+    TIP_FORCES_ACCEPTED = 'tip_forces_accepted'
+    TIP_FORCES_REJECTED = 'tip_forces_rejected'
+    TIP_IMPULSES_ACCEPTED = 'tip_impulses_accepted'
+    TIP_IMPULSES_REJECTED = 'tip_impulses_rejected'
+    LAST_TIP_IMPULSE_T_S = 'last_tip_impulse_t_s'
+    SCHEDULE_ROWS = 'schedule_rows'
+    SCHEDULE_ROWS_APPLIED = 'schedule_rows_applied'
 
 
 class ControllerStatus:

@@ -1,7 +1,8 @@
 """Logger node: records a run to CSV and to a rosbag2-style MCAP bag, then summarises it.
 
 Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage`` and
-``sliding_variable`` (relative to the namespace). Files, in ``output_dir``:
+``sliding_variable``, and the disturbances ``tip_force`` and ``tip_impulse`` (relative to the
+namespace). Files, in ``output_dir``:
 
 ``log.csv``
     every message, see :mod:`smart_beam.recorder`;
@@ -43,9 +44,9 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, LOGGER_DEPTH, LOGGER_NODE, NAMESPACE, SENSOR_VOLTAGE,
-                         SLIDING_VARIABLE, TIP_DISPLACEMENT, LoggerStatus, data_qos,
-                         seconds_from_stamp)
+from .interfaces import (ACTUATOR_VOLTAGE, DISTURBANCE_DEPTH, LOGGER_DEPTH, LOGGER_NODE,
+                         NAMESPACE, SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT,
+                         TIP_FORCE, TIP_IMPULSE, LoggerStatus, data_qos, seconds_from_stamp)
 from .meters import RateMeter
 from .node_config import LOGGER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation
@@ -98,6 +99,11 @@ class LoggerNode(Node):
         self.topics = [(self.sub_tip.topic_name, 'geometry_msgs/msg/PointStamped')] + [
             (self.topic_of[k], 'std_msgs/msg/Float64')
             for k in (SENSOR_VOLTAGE, ACTUATOR_VOLTAGE, SLIDING_VARIABLE)]
+        # Disturbances come now and then: in a segment's bag from its first message on.
+        for key in (TIP_FORCE, TIP_IMPULSE):
+            sub = self.create_subscription(Float64, key, self._on_disturbance(key),
+                                           data_qos(DISTURBANCE_DEPTH))
+            self.topic_of[key] = sub.topic_name
         self.segment_index = 0
         self.seg = Segment(self.out, self.topics, p['plant_step'], p['bag_split_duration'])
         self.last_tip_ns = None  # stamp of the latest tip sample, sim ns
@@ -165,6 +171,19 @@ class LoggerNode(Node):
                               else self.get_clock().now().nanoseconds)
                     t_ns = (latest + STAMP_TOLERANCE_NS) // step_ns * step_ns
             seg.next_ns[key] = t_ns + step_ns
+            self._record(key, t_ns * 1e-9, t_ns, msg.data, msg)
+        return callback
+
+    def _on_disturbance(self, key: str):
+        # Not on a grid, so not stamped by count: stamped with this node's sim time when it
+        # takes the message (the newest /clock; the latest tip without one), which trails
+        # the plant's by the logger's lag. The plant logs the exact instant it applied it.
+        def callback(msg: Float64) -> None:
+            clock = self.get_clock()
+            t_ns = clock.now().nanoseconds if clock.ros_time_is_active else 0
+            if t_ns <= 0:
+                t_ns = self.last_tip_ns or 0
+            self.seg.add_topic(self.topic_of[key], 'std_msgs/msg/Float64')
             self._record(key, t_ns * 1e-9, t_ns, msg.data, msg)
         return callback
 

@@ -10,8 +10,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Dict, List, Optional, Sequence
 
-from .params import (ROS_PARAMETERS, ParamSpec, declare_all, existing_file_or_empty, in_range,
-                     non_negative, one_of, positive, resolve_config_path)
+from .params import (ROS_PARAMETERS, ParameterError, ParamSpec, declare_all,
+                     existing_file_or_empty, in_range, non_negative, one_of, positive,
+                     resolve_config_path)
 
 
 def beam_config_spec(use: str = '') -> ParamSpec:
@@ -29,6 +30,14 @@ def controller_config_spec(use: str) -> ParamSpec:
 def mode_spec(meaning: str) -> ParamSpec:
     """Return the ``mode`` parameter (realtime or lockstep); ``meaning`` for this node."""
     return ParamSpec('mode', 'realtime', meaning, one_of('realtime', 'lockstep'))
+
+
+def existing_schedule_or_empty(value: str) -> Optional[str]:
+    """Check that ``disturbance_schedule`` is empty (none) or names a file."""
+    if value == '' or resolve_config_path(value, 'x.csv').is_file():
+        return None
+    return 'no such file (give an absolute path, a path relative to the working ' \
+           'directory or to the repository config/ directory, or "" for none)'
 
 
 PLANT_PARAMS: List[ParamSpec] = [
@@ -83,6 +92,10 @@ PLANT_PARAMS: List[ParamSpec] = [
     ParamSpec('lockstep_timeout', 5.0, 'lockstep: wall time to wait for the command that '
               'answers a sample; then the watchdog applies 0 V and the run goes on, s',
               positive, read_only=False),
+    ParamSpec('disturbance_schedule', '', 'tip force and impulse schedule file of '
+              'smart_beam_core (CSV or YAML, rows t_s, tip_force_N[, tip_impulse_Ns]), played '
+              'on sim time as the offline simulation plays it; "" = none',
+              existing_schedule_or_empty),
 ]
 
 CONTROLLER_PARAMS: List[ParamSpec] = [
@@ -141,11 +154,14 @@ class NodeConfig:
         The beam model file, for a node with a ``beam_config`` parameter.
     controller : smart_beam_core.config.ControllerConfig or None
         The controller file, for a node with a ``controller_config`` parameter.
+    disturbance : smart_beam_core.disturbance.DisturbanceSchedule or None
+        The schedule file of a ``disturbance_schedule`` parameter; None when it is "".
     """
 
     params: Dict[str, Any]
     beam: Optional[Any] = None
     controller: Optional[Any] = None
+    disturbance: Optional[Any] = None
 
 
 def load_node_config(node, specs: Sequence[ParamSpec]) -> NodeConfig:
@@ -158,13 +174,20 @@ def load_node_config(node, specs: Sequence[ParamSpec]) -> NodeConfig:
     smart_beam_core.config.ConfigError
         For a config file that does not load (one line naming the file and key).
     """
-    from smart_beam_core.config import load_controller_config, load_model_config
+    from smart_beam_core.config import ConfigError, load_controller_config, load_model_config
+    from smart_beam_core.disturbance import load_disturbance_schedule
 
     params = declare_all(node, specs, known_parameter_names())
-    beam = controller = None
+    beam = controller = disturbance = None
     if 'beam_config' in params:
         beam = load_model_config(resolve_config_path(params['beam_config'], 'beam.yaml'))
     if 'controller_config' in params:
         controller = load_controller_config(
             resolve_config_path(params['controller_config'], 'controller.yaml'))
-    return NodeConfig(params, beam, controller)
+    if params.get('disturbance_schedule'):
+        value = params['disturbance_schedule']
+        try:
+            disturbance = load_disturbance_schedule(resolve_config_path(value, 'x.csv'))
+        except ConfigError as exc:  # names the file, the row, the column and the value
+            raise ParameterError(f"parameter 'disturbance_schedule' = {value!r}: {exc}") from None
+    return NodeConfig(params, beam, controller, disturbance)

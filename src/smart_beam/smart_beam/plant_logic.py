@@ -17,6 +17,9 @@ timers; it forwards their callbacks to a :class:`PlantLoop`, which steps
   trips the watchdog and the run goes on.
 * Commands go through a :class:`smart_beam.watchdog.CommandWatchdog`: checked, clamped,
   0 V when they stop.
+* Disturbances (tip force and impulse messages, a schedule on sim time) go through a
+  :class:`smart_beam.disturbance_input.DisturbanceInput`; its schedule is applied before
+  every plant step, as in the core's offline simulation.
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ import math
 import time
 from typing import Callable, Dict, Iterable, Optional, Protocol
 
+from .disturbance_input import DisturbanceInput
 from .meters import LatencyHistogram, RateMeter
 from .pacing import AnsweredCatchUp, RealtimePacer
 from .watchdog import CommandWatchdog
@@ -193,6 +197,8 @@ class PlantLoop:
         Called once when the run has covered ``duration``.
     clock : callable
         Wall clock in s (``time.monotonic``); tests pass made-up times.
+    disturbance_schedule : smart_beam_core.disturbance.DisturbanceSchedule, optional
+        Tip force and impulse rows played on sim time (:attr:`disturbances`).
     """
 
     def __init__(self, plant, outputs: PlantOutputs, log: Log, *, period: float,
@@ -201,7 +207,8 @@ class PlantLoop:
                  max_lag: float, catch_up: str, catch_up_wait: float,
                  wait_for_controller: bool, lockstep_timeout: float, publish_state: bool,
                  on_finished: Callable[[], None] = lambda: None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 disturbance_schedule=None) -> None:
         self.plant = plant
         self.out = outputs
         self.log = log
@@ -219,6 +226,8 @@ class PlantLoop:
         self.n_periods = math.ceil(duration / self.period - 1e-9) if duration > 0 else 0
         self.commands = CommandWatchdog(voltage_limit, watchdog_periods * self.period,
                                         wall_rate=None if lockstep else self.rtf)
+        # The node hands it the tip_force and tip_impulse messages.
+        self.disturbances = DisturbanceInput(plant, log, disturbance_schedule)
         self.command_meter = RateMeter()
         self.pacer = RealtimePacer(self.period, self.rtf, max_catch_up, max_lag, self.n_periods)
         self.catch_up = AnsweredCatchUp(catch_up_wait)
@@ -334,6 +343,7 @@ class PlantLoop:
         since = self.commands.check(self.plant.t, self.clock(), self.resumed_wall)
         if since is not None:
             self.log.warn(f'no valid command for {since:.4f} s of sim time: applying 0 V')
+        self.disturbances.before_step()
         self.plant.step(self.commands.voltage, self.step_s)
         self.steps += 1
         self.step_meter.tick()

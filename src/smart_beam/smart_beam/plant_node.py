@@ -10,7 +10,9 @@ Topics (relative to the node's namespace, ``/smart_beam`` by default)
 publishes ``sensor_voltage`` (Float64, V), ``tip_displacement`` (PointStamped, m, sim-time
 stamp; point.x = beam length, point.z = deflection), ``state`` (Float64MultiArray, only
 with ``publish_state``), ``/clock`` and ``/diagnostics``; subscribes ``actuator_voltage``
-(Float64, V).
+(Float64, V), ``tip_force`` (Float64, N at the tip, held until the next message) and
+``tip_impulse`` (Float64, N s at the tip, applied at once); see
+:mod:`smart_beam.disturbance_input`.
 
 Modes
 -----
@@ -29,6 +31,7 @@ lockstep
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -41,9 +44,10 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, CONTROLLER_NODE, LOGGER_NODE,
-                         NAMESPACE, PLANT_COMMAND_DEPTH, PLANT_NODE, PLANT_PUBLISH_DEPTH,
-                         SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT, PlantStatus, clock_qos,
+from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, CONTROLLER_NODE,
+                         DISTURBANCE_DEPTH, LOGGER_NODE, NAMESPACE, PLANT_COMMAND_DEPTH,
+                         PLANT_NODE, PLANT_PUBLISH_DEPTH, SENSOR_VOLTAGE, STATE,
+                         TIP_DISPLACEMENT, TIP_FORCE, TIP_IMPULSE, PlantStatus, clock_qos,
                          data_qos, time_from_seconds)
 from .node_config import PLANT_PARAMS as PARAMS, load_node_config
 from .params import ParameterError, install_runtime_validation
@@ -89,7 +93,7 @@ class PlantNode(Node):
             catch_up_wait=params['catch_up_wait'],
             wait_for_controller=params['wait_for_controller'],
             lockstep_timeout=params['lockstep_timeout'], publish_state=params['publish_state'],
-            on_finished=self._on_finished)
+            on_finished=self._on_finished, disturbance_schedule=config.disturbance)
         install_runtime_validation(self, PARAMS, self._on_params)
 
         # A writer keeps each sample until every reader acknowledged it, within its depth:
@@ -102,6 +106,13 @@ class PlantNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, CLOCK, clock_qos())
         self.sub_cmd = self.create_subscription(Float64, ACTUATOR_VOLTAGE, self._on_command,
                                                 data_qos(PLANT_COMMAND_DEPTH))
+        disturbances = self.loop.disturbances
+        self.sub_tip_force = self.create_subscription(
+            Float64, TIP_FORCE, lambda msg: disturbances.tip_force(msg.data),
+            data_qos(DISTURBANCE_DEPTH))
+        self.sub_tip_impulse = self.create_subscription(
+            Float64, TIP_IMPULSE, lambda msg: disturbances.tip_impulse(msg.data),
+            data_qos(DISTURBANCE_DEPTH))
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.wants_exit = False
         self.exit_code = 0
@@ -113,6 +124,10 @@ class PlantNode(Node):
         self.get_logger().info(
             f'{params["mode"]} plant ready: {model.n_states} states, step {step} s, '
             f'period {period} s, tip {self.plant.tip_displacement * 1e3:.3f} mm')
+        if config.disturbance is not None:
+            self.get_logger().info(
+                f"disturbance schedule {params['disturbance_schedule']}: "
+                f'{len(config.disturbance.events)} rows up to t = {config.disturbance.end_s:g} s')
 
     def _on_params(self, changed) -> None:
         if 'watchdog_periods' in changed:
@@ -198,6 +213,7 @@ class PlantNode(Node):
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
         loop, commands, K = self.loop, self.loop.commands, PlantStatus
+        dist = loop.disturbances
         if commands.tripped:
             level, message = diag.WARN, 'watchdog: no command, holding 0 V'
         elif not loop.started:
@@ -244,6 +260,15 @@ class PlantNode(Node):
             K.WORK_P99_MS: loop.work.percentile(99) * 1e3,
             K.TIP_M: float(self.plant.tip_displacement),
             K.STATE_FINITE: bool(np.all(np.isfinite(self.plant.x))),
+            K.TIP_FORCE_N: self.plant.tip_force,
+            K.TIP_FORCES_ACCEPTED: dist.forces_accepted,
+            K.TIP_FORCES_REJECTED: dist.forces_rejected,
+            K.TIP_IMPULSES_ACCEPTED: dist.impulses_accepted,
+            K.TIP_IMPULSES_REJECTED: dist.impulses_rejected,
+            K.LAST_TIP_IMPULSE_T_S: (math.nan if dist.last_impulse_t_s is None
+                                     else dist.last_impulse_t_s),
+            K.SCHEDULE_ROWS: dist.schedule_rows,
+            K.SCHEDULE_ROWS_APPLIED: dist.schedule_rows_applied,
         }
 
 

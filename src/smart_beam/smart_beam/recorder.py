@@ -426,6 +426,12 @@ class Segment:
         self.next_ns = {}         # per Float64 topic: stamp of its next message, sim ns
         self.closed = False
 
+    def add_topic(self, topic: str, msg_type: str) -> None:
+        """Register ``topic`` in the bag if it is not yet (a topic that may stay silent)."""
+        if topic not in self.counts:
+            self.bag.add_topic(topic, msg_type)
+            self.counts[topic] = 0
+
     def flush(self) -> None:
         """Hand the buffered rows and messages to the OS."""
         self.csv.flush()
