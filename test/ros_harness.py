@@ -271,14 +271,23 @@ def probe(domain_id):
     p.close()
 
 
-def offline_simulation(duration: float, feedback: str = 'observer'):
-    """The core's offline run of the default configuration at the plant's 0.5 ms step."""
+def offline_simulation(duration: float, feedback: str = 'observer', disturbance=None,
+                       open_loop: bool = False, initial_tip_displacement=None):
+    """The core's offline run of the default configuration at the plant's 0.5 ms step.
+
+    ``disturbance`` (a DisturbanceSchedule), ``open_loop`` and ``initial_tip_displacement``
+    (m; default: the beam file's) as the plant node's parameters would give them.
+    """
     from smart_beam_core.config import default_config_path, load_controller_config, load_model_config
     from smart_beam_core.experiment import simulate
     from smart_beam_core.model import build_beam_model
-    model = build_beam_model(load_model_config(default_config_path('beam.yaml')))
+    model_cfg = load_model_config(default_config_path('beam.yaml'))
+    if initial_tip_displacement is not None:
+        model_cfg = model_cfg.replace(initial_tip_displacement=initial_tip_displacement)
+    model = build_beam_model(model_cfg)
     cfg = load_controller_config(default_config_path('controller.yaml')).replace(feedback=feedback)
-    return simulate(model, cfg, duration=duration, plant_dt=0.0005)
+    return simulate(model, cfg, duration=duration, plant_dt=0.0005, open_loop=open_loop,
+                    disturbance=disturbance)
 
 
 def node_logs(sup, diag: Optional[List] = None) -> str:

@@ -448,6 +448,8 @@ def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(sup
         ('/clock', Clock), ('tip_displacement', PointStamped), ('sensor_voltage', Float64))]
     beam = tmp_path / 'beam_bad.yaml'
     beam.write_text(BROKEN_BEAM)
+    taps = tmp_path / 'taps_bad.csv'
+    taps.write_text('t_s,tip_force_N\n1.0,0.5\n2.0,9.0\n')  # beyond the 5 N limit
     cases = [
         ('plant', {'plant_step': -0.001}, "'plant_step'"),
         ('plant', {'plant_step': 0.0007}, "'plant_step'"),  # does not divide 2.5 ms
@@ -461,6 +463,10 @@ def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(sup
         ('plant', {'plant_stepp': 0.001}, "'plant_stepp'"),  # misspelt: not silently ignored
         ('plant', {'catch_up': 'sometimes'}, "'catch_up'"),
         ('plant', {'catch_up_wait': 0.0}, "'catch_up_wait'"),
+        ('plant', {'disturbance_schedule': '/nonexistent/taps.csv'}, "'disturbance_schedule'"),
+        ('plant', {'disturbance_schedule': str(taps)},
+         "'disturbance_schedule' = '%s': taps_bad.csv: row 2: tip_force_N: '9.0' N is out of "
+         'range; allowed finite, [-5, 5] N' % taps),
         ('controller', {'feedback': 'telepathy'}, "'feedback'"),
         ('controller', {'controller_config': _broken_controller(tmp_path)}, 'period'),
         ('logger', {'flush_period': 5.0}, "'flush_period'"),

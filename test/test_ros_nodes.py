@@ -232,6 +232,218 @@ def test_logger_closes_csv_and_bag_cleanly_on_a_signal_mid_run(supervisor, probe
     assert pathlib.Path(out / 'tip.png').exists()
 
 
+# ------------------------------------------------------------------------- disturbances
+
+def test_the_plant_checks_counts_and_logs_disturbances_and_the_logger_records_them(
+        supervisor, probe, tmp_path):
+    """tip_force and tip_impulse as `ros2 topic pub` sends them: the core's limits (finite,
+    5 N, 0.05 N s) decide, the last good force is held, /diagnostics counts each kind, the
+    plant logs a line per message, and the logger keeps every message (CSV and bag)."""
+    from rosbags.highlevel import AnyReader
+    from std_msgs.msg import Float64
+
+    from smart_beam.recorder import read_csv
+    out = tmp_path / 'log'
+    logger = supervisor.start('logger', {'output_dir': str(out), 'write_figures': False})
+    plant = supervisor.start('plant', {'wait_for_controller': False})
+    diag = probe.diagnostics()
+    force = probe.publisher('tip_force', Float64)
+    impulse = probe.publisher('tip_impulse', Float64)
+    running = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 0.2, 60.0)
+    assert running is not None and probe.spin_until(
+        lambda: force.get_subscription_count() >= 2 and impulse.get_subscription_count() >= 2,
+        30.0), node_logs(supervisor, diag)
+    probe.spin_for(0.3)  # let the readers' side of the match settle
+    forces = [0.5, math.nan, 7.0, -5.5, 0.0]    # 0.5 and 0.0 taken
+    impulses = [0.002, math.inf, 0.2, -0.001]   # 0.002 and -0.001 taken
+    for value in forces:
+        force.publish(Float64(data=value))
+    for value in impulses:
+        impulse.publish(Float64(data=value))
+    counted = status_where(
+        probe, diag, 'plant',
+        lambda v: (int(v['tip_forces_accepted']), int(v['tip_forces_rejected']),
+                   int(v['tip_impulses_accepted']), int(v['tip_impulses_rejected']))
+        == (2, 3, 2, 2), 30.0)
+    assert counted is not None, node_logs(supervisor, diag)
+    v = values(counted)
+    assert float(v['tip_force_N']) == 0.0  # the last good force, in the order sent
+    assert 0.0 < float(v['last_tip_impulse_t_s']) <= float(v['sim_time_s'])
+    assert (v['schedule_rows'], v['schedule_rows_applied']) == ('0', '0')
+    assert plant.stop() == 0 and logger.stop(60.0) == 0, node_logs(supervisor)
+
+    text = plant.output()
+    for line in ('tip force 0.5 N from t = ', 'tip force 0 N from t = ',
+                 'tip impulse 0.002 N s at t = ', 'tip impulse -0.001 N s at t = ',
+                 'tip_force: 7.0 N is out of range; allowed finite, [-5, 5] N: rejected; '
+                 'the tip force stays 0.5 N',
+                 'tip_impulse: inf N s is out of range'):
+        assert line in text, (line, text[-3000:])
+    assert text.count(': rejected;') == 5
+    log = read_csv(out / 'log.csv')
+    np.testing.assert_array_equal(log['tip_force']['value'], forces)  # NaN as NaN
+    np.testing.assert_array_equal(log['tip_impulse']['value'], impulses)
+    tips = log['tip_displacement']['t']
+    for topic in ('tip_force', 'tip_impulse'):  # stamped with sim time within the run
+        stamps = log[topic]['t']
+        assert tips[0] < stamps[0] and stamps == sorted(stamps) and stamps[-1] <= tips[-1] + 1.0
+    with AnyReader([out / 'bag']) as reader:
+        got = {}
+        for c, _, raw in reader.messages():
+            name = c.topic.rsplit('/', 1)[-1]
+            if name in ('tip_force', 'tip_impulse'):
+                got.setdefault(name, []).append(reader.deserialize(raw, c.msgtype).data)
+    np.testing.assert_array_equal(got['tip_force'], forces)
+    np.testing.assert_array_equal(got['tip_impulse'], impulses)
+
+
+def test_a_lockstep_run_with_a_disturbance_schedule_equals_the_offline_one(
+        capsys, domain_id, tmp_path):
+    """`smart-beam run --mode lockstep --plant-param disturbance_schedule:=FILE`: the plant
+    plays the rows on the sim-time grid as the offline simulation does, to rounding."""
+    import re
+
+    from smart_beam_core.disturbance import load_disturbance_schedule
+
+    from smart_beam.recorder import read_csv
+    taps = tmp_path / 'taps.yaml'
+    # A held force, an impulse between two plant steps (due at the step of 0.2505 s), force
+    # and impulse together, the force taken off.
+    taps.write_text(yaml.safe_dump({'schedule': [
+        [0.1, 0.8], [0.2503, 0.8, 0.004], [0.5, -0.5, -0.002], [0.7, 0.0]]}))
+    out = tmp_path / 'run'
+    code, summary = _bringup(capsys, '--mode', 'lockstep', '--duration', '1.0',
+                             '--domain-id', str(domain_id), '--out', str(out),
+                             '--plant-param', f'disturbance_schedule:={taps}')
+    assert code == 0, summary
+    ref = offline_simulation(1.0, disturbance=load_disturbance_schedule(taps))
+    log = read_csv(out / 'log.csv')
+    t = np.array(log['tip_displacement']['t'])
+    tip = np.array(log['tip_displacement']['value'])
+    assert t.shape == ref.t.shape
+    np.testing.assert_allclose(t, ref.t, rtol=0, atol=1e-9)
+    scale = np.max(np.abs(ref.tip))
+    # Lock-step runs the offline loop message for message: equal to rounding.
+    assert np.max(np.abs(tip - ref.tip)) <= 1e-9 * scale
+    np.testing.assert_allclose(log['actuator_voltage']['value'], ref.u_control, rtol=1e-9,
+                               atol=1e-9 * 200)
+    undisturbed = offline_simulation(1.0)
+    assert np.max(np.abs(tip - undisturbed.tip)) > 1e-2 * scale  # the schedule was played
+    rows = re.findall(r'schedule row (\d) of 4 \(t_s = [\d.]+\): .* at t = ([\d.]+) s',
+                      (out / 'logs' / 'plant.log').read_text())
+    assert rows == [('1', '0.1000'), ('2', '0.2505'), ('3', '0.5000'), ('4', '0.7000')]
+
+
+#: The tap of the real-time test, N s: a 4.2 mm first tip peak (0.82 m per N s), above the
+#: 2 mm the issue asks for even if the first peak were lower by half.
+TAP_NS = 0.005
+#: Sim time after which the probe taps, s; the beam starts at rest (released from 0 mm).
+TAP_AFTER_S = 0.5
+
+
+def _time_back_under_0p2mm(t, tip, t_tap):
+    """Time from the tap to the last |tip| >= 0.2 mm, s, by the core's rule (None: not back
+    for at least SETTLE_HOLD_S before the end of the run)."""
+    from smart_beam_core.experiment import summarize
+    after = t >= t_tap - 1e-9
+    return summarize(t[after] - t_tap, tip[after], t[after], 0 * tip[after])[
+        'settling_time_0p2mm_s']
+
+
+def _tap_run(tmp_path, beam, closed: bool, duration: float, real_time_factor: float = 1.0):
+    """A real-time run from rest in which a probe publishes one tip impulse, as `ros2 topic
+    pub --once /smart_beam/tip_impulse std_msgs/msg/Float64 "{data: 0.005}"` does, once
+    sim time passed TAP_AFTER_S. Returns the sim time the plant applied it (its log line),
+    the logger's tip series and its tip_impulse records."""
+    import re
+
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+
+    from ros_harness import PARAMS_FILE, Probe
+    from smart_beam.interfaces import seconds_from_stamp
+    from smart_beam.recorder import read_csv
+    from smart_beam.supervisor import Supervisor, allocate_domain_id
+    out = tmp_path / ('closed' if closed else 'open')
+    with allocate_domain_id(lo=20, hi=101) as lease, \
+            Supervisor(lease.domain_id, out / 'logs', str(PARAMS_FILE), cwd=str(tmp_path)) as sup:
+        probe = Probe(lease.domain_id)
+        try:
+            clock = probe.subscribe('/clock', Clock)
+            tap = probe.publisher('tip_impulse', Float64)
+            sup.start('logger', {'output_dir': str(out), 'write_figures': False})
+            if closed:
+                sup.start('controller', {'beam_config': str(beam)})
+            plant = sup.start('plant', {'beam_config': str(beam), 'duration': duration,
+                                        'wait_for_controller': closed,
+                                        'real_time_factor': real_time_factor})
+
+            def due():
+                return (clock and seconds_from_stamp(clock[-1][1].clock) >= TAP_AFTER_S
+                        and tap.get_subscription_count() >= 2)  # the plant and the logger
+            assert probe.spin_until(due, 90.0), node_logs(sup)
+            tap.publish(Float64(data=TAP_NS))
+            assert probe.spin_until(lambda: not plant.running(),
+                                    duration / real_time_factor + 60.0), \
+                node_logs(sup)
+        finally:
+            probe.close()
+        assert plant.returncode == 0 and sup.stop('logger', 60.0) == 0, node_logs(sup)
+        applied = re.findall(r'tip impulse ([\d.e-]+) N s at t = ([\d.]+) s', plant.output())
+    assert len(applied) == 1 and float(applied[0][0]) == TAP_NS, applied
+    log = read_csv(out / 'log.csv')
+    tip = log['tip_displacement']
+    return float(applied[0][1]), np.array(tip['t']), np.array(tip['value']), log['tip_impulse']
+
+
+@realtime_bar
+def test_a_tap_over_ros_is_suppressed_in_closed_loop_and_rings_on_in_open_loop(tmp_path):
+    """One tap by message during a real-time closed loop, against the same tap in open loop:
+    the time back under 0.2 mm, bounded by the offline simulation of the same tap."""
+    from smart_beam_core.disturbance import DisturbanceSchedule
+    beam = tmp_path / 'beam_at_rest.yaml'
+    data = yaml.safe_load((pathlib.Path(__file__).resolve().parent.parent / 'config' /
+                           'beam.yaml').read_text())
+    data['initial_tip_displacement'] = 0.0
+    beam.write_text(yaml.safe_dump(data))
+    closed_s, open_s = 3.0, 8.0
+    figures = {}
+    for closed, duration in ((True, closed_s), (False, open_s)):
+        t_tap, t, tip, logged = _tap_run(tmp_path, beam, closed, duration)
+        tap = DisturbanceSchedule.from_rows([(t_tap, 0.0, TAP_NS)])
+        ref = offline_simulation(duration, disturbance=tap, open_loop=not closed,
+                                 initial_tip_displacement=0.0)
+        assert t.shape == ref.t.shape
+        assert np.max(np.abs(tip[t < t_tap - 1e-9])) < 1e-9  # at rest until the tap
+        peak = np.max(np.abs(tip))
+        assert peak > 2e-3, peak
+        # The logger took the message at about the plant's sim time (its /clock).
+        assert logged['value'] == [TAP_NS] and abs(logged['t'][0] - t_tap) < 1.0, logged
+        figures[closed] = {'t_tap': t_tap, 'peak_mm': peak * 1e3,
+                           'ros': _time_back_under_0p2mm(t, tip, t_tap),
+                           'offline': _time_back_under_0p2mm(ref.t, ref.tip, t_tap)}
+        if closed:
+            # The bound: the offline loop's time back under 0.05 mm, i.e. the real-time loop
+            # may keep a residual vibration up to 4 times the offline one's. Near the band
+            # the SMC's boundary layer decays slowly (0.2 to 0.1 mm in 0.12 s offline) and
+            # one late command there moves the last crossing by a half period or more (seen:
+            # a real-time run equal to offline to 1e-9 until 0.78 s after the tap, back
+            # under 0.2 mm 0.16 s after it).
+            above = np.nonzero(np.abs(ref.tip) >= 0.5e-4)[0]
+            figures[closed]['bound'] = float(ref.t[above[-1]]) - t_tap
+        else:
+            # No controller: the real-time plant is the offline one, tap included, to
+            # rounding (1e-9 of the peak).
+            assert np.max(np.abs(tip - ref.tip)) <= 1e-9 * peak
+    closed_fig, open_fig = figures[True], figures[False]
+    print(f'\ntap {TAP_NS} N s, time back under 0.2 mm (s): closed loop {closed_fig}; '
+          f'open loop {open_fig}')
+    assert closed_fig['ros'] is not None and closed_fig['ros'] <= closed_fig['bound'], figures
+    # Open loop rings on the beam's own damping: equal to offline (above), and more than
+    # 4 times slower than the closed loop's bound (4.9 s against 1.0 s).
+    assert open_fig['ros'] == open_fig['offline'] > 4 * closed_fig['bound'], figures
+
+
 # ------------------------------------------------------- one closed loop, many observations
 
 #: What the suite's parameter file (config/smart_beam.yaml) gives and what the runs below

@@ -78,6 +78,7 @@ OVERRIDES = {
         'wait_for_controller': False, 'wait_for_logger': True,  # no logger: it waits
         'start_timeout': 600.0,
         'lockstep_timeout': 9.0,
+        'disturbance_schedule': str(REPO / 'config' / 'disturbance_taps.csv'),
     },
     'controller': {
         'beam_config': str(REPO / 'config' / 'beam.yaml'),
