@@ -23,6 +23,7 @@ PIP_OF_KEY = {
     'std_msgs': 'ros-jazzy-common-interfaces',
     'geometry_msgs': 'ros-jazzy-common-interfaces',
     'diagnostic_msgs': 'ros-jazzy-common-interfaces',
+    'std_srvs': 'ros-jazzy-common-interfaces',
     'python3-numpy': 'numpy',
     'python3-scipy': 'scipy',
     'python3-control': 'control',
@@ -38,6 +39,7 @@ KEY_OF_MODULE = {
     'psutil': 'python3-psutil', 'rclpy': 'rclpy', 'rcl_interfaces': 'rcl_interfaces',
     'rosgraph_msgs': 'rosgraph_msgs', 'std_msgs': 'std_msgs',
     'geometry_msgs': 'geometry_msgs', 'diagnostic_msgs': 'diagnostic_msgs',
+    'std_srvs': 'std_srvs',
     'smart_beam_core': 'smart_beam_core', 'smart_beam': 'smart_beam',
 }
 

@@ -21,7 +21,7 @@ LAUNCH = os.path.relpath(os.path.join(HERE, 'launch', 'smart_beam.launch.yaml'))
 INSTALL_REQUIRES = [
     'smart_beam_core',
     'ros-jazzy-rclpy[fastrtps]',    # rclpy, rcl_interfaces, rosgraph_msgs, the Fast DDS rmw
-    'ros-jazzy-common-interfaces',  # std_msgs, geometry_msgs, diagnostic_msgs
+    'ros-jazzy-common-interfaces',  # std_msgs, geometry_msgs, diagnostic_msgs, std_srvs
     'numpy',
     'PyYAML',
     'matplotlib',

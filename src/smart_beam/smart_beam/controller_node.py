@@ -8,7 +8,16 @@ Topics (relative to the namespace)
 ----------------------------------
 subscribes ``sensor_voltage`` (Float64, V; observer feedback) or ``state``
 (Float64MultiArray; state feedback); publishes ``actuator_voltage`` (Float64, V, already
-saturated to the voltage limit), ``sliding_variable`` (Float64, s) and ``/diagnostics``.
+saturated to the voltage limit), ``sliding_variable`` (Float64, s) and ``/diagnostics``;
+subscribes ``run_event`` (the plant's ``release`` and ``end``), which it logs.
+
+Run events
+----------
+A release again (``release``) changes nothing here: the plant is the same system, whose
+state jumped, and the observer follows it as it followed the release at t = 0 (offline,
+resetting the observer at a release changed that release's settling time by at most
+0.04 s, and not at all once the beam had settled). ``end``: the run is over; the node
+keeps serving, and the next run (sim time back to 0) resets the observer as a restart does.
 
 Modes
 -----
@@ -27,14 +36,16 @@ import sys
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import KeyValue
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
 
 from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, CONTROLLER_NODE, CONTROLLER_SAMPLE_DEPTH,
-                         NAMESPACE, SENSOR_VOLTAGE, SLIDING_VARIABLE, STATE, ControllerStatus,
-                         clock_qos, data_qos)
+                         NAMESPACE, RUN_EVENT, RUN_EVENT_END, RUN_EVENT_RELEASE, SENSOR_VOLTAGE,
+                         SLIDING_VARIABLE, STATE, ControllerStatus, clock_qos, data_qos,
+                         run_event_qos)
 from .meters import LatencyHistogram, RateMeter
 from .node_config import CONTROLLER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation
@@ -99,6 +110,9 @@ class ControllerNode(Node):
         # skipped control instants (3 % of them in a 5 s run), and each skip left the
         # observer a period behind. This queue is deep and reliable: no instant is lost.
         self.sub_clock = self.create_subscription(ClockMsg, CLOCK, self._on_clock, clock_qos())
+        self.run_ended_at = None  # sim time of the last run's end, s, until the next run
+        self.sub_event = self.create_subscription(KeyValue, RUN_EVENT, self._on_run_event,
+                                                  run_event_qos())
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.get_logger().info(
             f'{params["mode"]} controller ready: {self.feedback} feedback, '
@@ -144,6 +158,8 @@ class ControllerNode(Node):
         t_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         if self.last_clock_ns is not None and t_ns < self.last_clock_ns:
             self._on_restart()
+        if self.run_ended_at is not None and t_ns * 1e-9 < self.run_ended_at - 1e-6:
+            self.run_ended_at = None  # sim time before the end: the next run has begun
         self.last_clock_ns = t_ns
         self.sample_since_clock = False
         if self.lockstep:
@@ -175,6 +191,21 @@ class ControllerNode(Node):
         self.pub_u.publish(Float64(data=float(out.voltage)))
         self.pub_s.publish(Float64(data=float(out.sliding_variable)))
 
+    def _on_run_event(self, msg: KeyValue) -> None:
+        try:
+            t_s = float(msg.value)
+        except ValueError:
+            t_s = math.nan
+        log = self.get_logger()
+        if msg.key == RUN_EVENT_RELEASE:
+            log.info(f'release again at t = {t_s:.4f} s: the beam was put back to its initial '
+                     'deflection; the observer and the law go on (same plant)')
+        elif msg.key == RUN_EVENT_END:
+            self.run_ended_at = t_s
+            log.info(f'the run ended at t = {t_s:.4f} s; waiting for the next run')
+        else:
+            log.warn(f'unknown run event {msg.key!r} (value {msg.value!r}): ignored')
+
     def _on_restart(self) -> None:
         """Sim time went back: the plant restarted, so start the observer afresh."""
         self.restarts += 1
@@ -186,13 +217,17 @@ class ControllerNode(Node):
         if not self.sample_since_clock:
             self.latest = None
         self.last_k = None
+        self.run_ended_at = None
         self.get_logger().warn('sim time jumped back (plant restart): controller reset')
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
         silent = (self.last_sample_wall is not None
                   and time.monotonic() - self.last_sample_wall > 1.0)
-        if silent:
+        if self.run_ended_at is not None:
+            level, message = diag.OK, (f'the run ended at t = {self.run_ended_at:.4f} s; '
+                                       'waiting for the next run')
+        elif silent:
             level, message = diag.WARN, 'no samples for more than 1 s'
         elif self.latest is None:
             level, message = diag.OK, 'waiting for samples'

@@ -14,6 +14,16 @@ STATE = 'state'                        # std_msgs/Float64MultiArray, the model's
 SLIDING_VARIABLE = 'sliding_variable'  # std_msgs/Float64, s
 CLOCK = '/clock'                       # rosgraph_msgs/Clock
 DIAGNOSTICS = '/diagnostics'           # diagnostic_msgs/DiagnosticArray
+RUN_EVENT = 'run_event'                # diagnostic_msgs/KeyValue, see RUN_EVENTS
+RELEASE_SERVICE = 'release'            # std_srvs/Trigger, served by the plant
+
+#: What the plant says on ``run_event`` (the message's key); the value is the event's sim
+#: time in s as text (Python ``repr`` of the float: ``float(value)`` gives it back exactly).
+#: ``release``: the beam was put back to its initial deflection and let go (the ``release``
+#: service); ``end``: the run covered its ``duration`` and the plant exits.
+RUN_EVENT_RELEASE = 'release'
+RUN_EVENT_END = 'end'
+RUN_EVENTS = (RUN_EVENT_RELEASE, RUN_EVENT_END)
 
 PLANT_NODE = 'plant'
 CONTROLLER_NODE = 'controller'
@@ -38,6 +48,8 @@ CONTROLLER_SAMPLE_DEPTH = 10
 # The logger's readers: it may be descheduled for seconds (or lag behind a lock-step
 # run); the reader cache holds the backlog instead of dropping it.
 LOGGER_DEPTH = 200_000
+# Run events: a handful per run; a late joiner (transient local) gets the last ones.
+RUN_EVENT_DEPTH = 10
 
 
 def data_qos(depth: int = DATA_DEPTH):
@@ -64,6 +76,15 @@ def diagnostics_qos():
     return data_qos(depth=100)
 
 
+def run_event_qos():
+    """Return the QoS of ``run_event``: reliable, transient local (a reader that joins late
+    gets the last :data:`RUN_EVENT_DEPTH` events while the plant runs), keep last."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RUN_EVENT_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 def time_from_seconds(t_s: float):
     """Split a non-negative time in seconds into ``(sec, nanosec)`` integers.
 
@@ -85,6 +106,7 @@ class PlantStatus:
     MODE = 'mode'
     STARTED = 'started'
     FINISHED = 'finished'
+    RELEASES = 'releases'
     SIM_TIME_S = 'sim_time_s'
     WALL_ELAPSED_S = 'wall_elapsed_s'
     SIM_PER_WALL = 'sim_per_wall'

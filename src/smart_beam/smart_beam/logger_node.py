@@ -1,7 +1,7 @@
 """Logger node: records a run to CSV and to a rosbag2-style MCAP bag, then summarises it.
 
-Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage`` and
-``sliding_variable`` (relative to the namespace). Files, in ``output_dir``:
+Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage``,
+``sliding_variable`` and ``run_event`` (relative to the namespace). Files, in ``output_dir``:
 
 ``log.csv``
     every message, see :mod:`smart_beam.recorder`;
@@ -10,16 +10,24 @@ Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage`` and
 ``summary.json``
     written at the end: :func:`smart_beam_core.experiment.summarize` of the logged data
     (tip peak over 2.4-2.6 s, settling time to 0.2 mm, rms voltage over 4-5 s, saturation
-    fraction) plus the gap count and the message counts;
+    fraction), each release with its own settling time (``releases``), the sim time of the
+    plant's ``end`` (``run_end_s``), the gap count and the message counts; written last,
+    after the figures: once it is there, the run is closed;
 ``tip.png``, ``voltage.png``, ``sliding.png``
     figures of the logged series.
 
-Both files are flushed every ``flush_period`` wall seconds; on SIGINT or SIGTERM the node
-first takes every message still queued, then closes both files (the MCAP footer, the final
-``metadata.yaml``) and writes the summary. Sim time going back (a restarted plant) closes
-the current segment and starts ``segment_<n>/`` beside it, so that runs are never mixed
-(voltage messages of the new run taken before its first tip sample still go to the old
-segment: a few at most, at the end of it).
+Both files are flushed every ``flush_period`` wall seconds. The plant's ``end`` (on
+``run_event``, when it has covered its ``duration``) closes the run without stopping the
+node: once the tips reach the end's sim time and 0.3 s passed without a message, both files
+are closed (the MCAP footer, the final ``metadata.yaml``) and the figures and the summary
+written; the node goes on, and the next run goes to ``segment_<n>/`` beside it, from its
+first tip sample (messages taken between the two runs, before that tip, are held for it).
+On SIGINT or SIGTERM the node first takes every message still queued, then closes the run
+the same way. Sim time going back (a plant restarted without its ``end``) also closes the
+current segment and starts ``segment_<n>/``, so that runs are never mixed (voltage messages
+of the new run taken before its first tip sample then still go to the old segment: a few at
+most, at the end of it). A ``release`` on ``run_event`` is a CSV row and a bag message of
+the run it belongs to.
 
 A logger that was killed (SIGKILL, power loss) cannot close its files. The CSV then holds
 every row up to the last flush; the bag lacks its MCAP footer. The next logger started on
@@ -36,6 +44,7 @@ import pathlib
 import sys
 import time
 
+from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -43,8 +52,9 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, LOGGER_DEPTH, LOGGER_NODE, NAMESPACE, SENSOR_VOLTAGE,
-                         SLIDING_VARIABLE, TIP_DISPLACEMENT, LoggerStatus, data_qos,
+from .interfaces import (ACTUATOR_VOLTAGE, LOGGER_DEPTH, LOGGER_NODE, NAMESPACE, RUN_EVENT,
+                         RUN_EVENT_END, RUN_EVENTS, SENSOR_VOLTAGE, SLIDING_VARIABLE,
+                         TIP_DISPLACEMENT, LoggerStatus, data_qos, run_event_qos,
                          seconds_from_stamp)
 from .meters import RateMeter
 from .node_config import LOGGER_PARAMS as PARAMS, load_node_config
@@ -60,6 +70,8 @@ STAMP_TOLERANCE_NS = 1000
 # taken for the first of a restarted controller (which takes seconds to start), s; the
 # logger's lag between topics stays well below it in realtime.
 RESTART_LAG_S = 0.5
+# Wall time between the checks whether a run that ended can be closed, s.
+RUN_END_POLL_S = 0.05
 
 
 class LoggerNode(Node):
@@ -98,6 +110,13 @@ class LoggerNode(Node):
         self.topics = [(self.sub_tip.topic_name, 'geometry_msgs/msg/PointStamped')] + [
             (self.topic_of[k], 'std_msgs/msg/Float64')
             for k in (SENSOR_VOLTAGE, ACTUATOR_VOLTAGE, SLIDING_VARIABLE)]
+        self.sub_event = self.create_subscription(KeyValue, RUN_EVENT, self._on_run_event,
+                                                  run_event_qos())
+        self.rejected_events = 0
+        # Between two runs (the last one closed at its end): messages taken before the
+        # next run's first tip, kept as (callback, message) for its segment.
+        self.held = []
+        self.end_timer = None
         self.segment_index = 0
         self.seg = Segment(self.out, self.topics, p['plant_step'], p['bag_split_duration'])
         self.last_tip_ns = None  # stamp of the latest tip sample, sim ns
@@ -125,6 +144,9 @@ class LoggerNode(Node):
         self.last_msg_wall = time.monotonic()
 
     def _on_tip(self, msg: PointStamped) -> None:
+        next_run = self.seg.closed  # the first tip after a run that ended
+        if next_run:
+            self._open_segment('next run')
         t_s = seconds_from_stamp(msg.header.stamp)
         if self.seg.gaps.add(t_s):
             self._new_segment()
@@ -134,6 +156,12 @@ class LoggerNode(Node):
         if self.seg.first_tip_ns is None:
             self.seg.first_tip_ns = t_ns
         self._record(TIP_DISPLACEMENT, t_s, t_ns, msg.point.z, msg)
+        if next_run:
+            # Stamped as any message of this run after its first tip (from t = 0 when the
+            # logger saw it start, which the plant waits for).
+            held, self.held = self.held, []
+            for callback, held_msg in held:
+                callback(held_msg)
 
     def _on_float(self, key: str):
         # Float64 carries no stamp, and the messages of different topics are not taken in
@@ -152,6 +180,9 @@ class LoggerNode(Node):
         restart_lag_ns = int(RESTART_LAG_S * 1e9)
 
         def callback(msg: Float64) -> None:
+            if self.seg.closed:
+                self.held.append((callback, msg))
+                return
             seg = self.seg
             t_ns = seg.next_ns.get(key)
             paused = (control and not self.lockstep and t_ns is not None
@@ -168,17 +199,62 @@ class LoggerNode(Node):
             self._record(key, t_ns * 1e-9, t_ns, msg.data, msg)
         return callback
 
-    def _new_segment(self) -> None:
-        """Sim time went back: close this run's files and start the next segment."""
-        self._close_segment(self.seg)
+    def _on_run_event(self, msg: KeyValue) -> None:
+        try:
+            t_s = float(msg.value)
+        except ValueError:
+            t_s = math.nan
+        if msg.key not in RUN_EVENTS or not (math.isfinite(t_s) and t_s >= 0):
+            self.rejected_events += 1
+            self.get_logger().warn(f'run event {msg.key!r} = {msg.value!r}: not logged; '
+                                   f'allowed {", ".join(RUN_EVENTS)} with a sim time >= 0 s')
+            return
+        if self.seg.closed:
+            self.held.append((self._on_run_event, msg))
+            return
+        self.seg.record_event(self.sub_event.topic_name, msg.key, t_s, wall_time(),
+                              serialize_message(msg))
+        self.messages.tick()
+        self.last_msg_wall = time.monotonic()
+        self.get_logger().info(f'run event {msg.key} at t = {t_s:.4f} s')
+        if msg.key == RUN_EVENT_END and self.end_timer is None:
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.end_timer = self.create_timer(RUN_END_POLL_S, self._close_if_ended,
+                                               clock=steady)
+
+    def _close_if_ended(self) -> None:
+        """After the plant's ``end``: close the run once its messages are in (see Segment)."""
+        seg = self.seg
+        verdict = seg.end_reached(time.monotonic() - self.last_msg_wall)
+        if verdict is None and not seg.closed and seg.end_s is not None:
+            return
+        self.destroy_timer(self.end_timer)
+        self.end_timer = None
+        if verdict is None:
+            return  # closed meanwhile (a restart, a signal)
+        if verdict == 'incomplete':
+            self.get_logger().warn(
+                f'the run ended at t = {seg.end_s:.4f} s but its tips stop at '
+                f'{seg.gaps.last} s: closing it anyway')
+        self._close_segment(seg)
+        self.get_logger().info('waiting for the next run')
+
+    def _open_segment(self, why: str) -> None:
         self.segment_index += 1
         directory = self.out / f'segment_{self.segment_index}'
-        self.get_logger().warn(f'sim time went back (plant restart): new segment {directory}')
+        self.get_logger().info(f'{why}: new segment {directory}')
         self.seg = Segment(directory, self.topics, self.params['plant_step'],
                            self.params['bag_split_duration'])
 
+    def _new_segment(self) -> None:
+        """Sim time went back: close this run's files and start the next segment."""
+        self._close_segment(self.seg)
+        self.get_logger().warn('sim time went back (plant restart)')
+        self._open_segment('plant restart')
+
     def _flush(self) -> None:
-        self.seg.flush()
+        if not self.seg.closed:
+            self.seg.flush()
         self.flushes += 1
 
     # ------------------------------------------------------------------ shutdown
@@ -194,24 +270,38 @@ class LoggerNode(Node):
         if self.closed:
             return
         self.closed = True
-        self._close_segment(self.seg)
+        if self.held:
+            self.get_logger().warn(f'{len(self.held)} messages came after the end of the last '
+                                   'run and before any tip of a next one: not logged')
+        if not self.seg.closed:
+            self._close_segment(self.seg)
 
     def _close_segment(self, seg: Segment) -> None:
         extra = {'segment': self.segment_index}
         if self.previous_interrupted is not None:
             extra['previous_run_interrupted'] = self.previous_interrupted
-        seg.close_and_summarize(self.voltage_limit, extra)
+        seg.close()
         if self.params['write_figures']:
             try:
                 write_figures(seg.dir)
             except Exception as exc:  # figures are a convenience; the data is safe already
                 self.get_logger().error(f'figures not written: {exc}')
-        self.get_logger().info(f'closed {seg.dir}: {seg.csv.rows} rows, {seg.gaps.gaps} gaps')
+        summary = seg.close_and_summarize(self.voltage_limit, extra)  # last: the run is closed
+        ended = ('ended' if summary.get('run_end_s') is not None else 'stopped before its end')
+        self.get_logger().info(f'closed {seg.dir} (run {ended}): {seg.csv.rows} rows, '
+                               f'{seg.gaps.gaps} gaps, {len(summary["releases"]) - 1} releases '
+                               'again')
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
         seg, K = self.seg, LoggerStatus
         level = diag.WARN if seg.gaps.gaps else diag.OK
+        if seg.closed:
+            message = 'run closed at its end; waiting for the next run'
+        elif seg.end_s is not None:
+            message = f'run ended at t = {seg.end_s:.4f} s; taking the rest of its messages'
+        else:
+            message = 'gaps in the tip series' if seg.gaps.gaps else 'recording'
         values = {
             K.OUTPUT_DIR: str(seg.dir),
             K.SEGMENT: self.segment_index,
@@ -224,7 +314,7 @@ class LoggerNode(Node):
             K.FLUSHES: self.flushes,
             K.CSV_ROWS: seg.csv.rows,
         }
-        return level, ('gaps in the tip series' if seg.gaps.gaps else 'recording'), values
+        return level, message, values
 
 
 def main(argv=None) -> int:

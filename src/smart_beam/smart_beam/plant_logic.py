@@ -17,6 +17,10 @@ timers; it forwards their callbacks to a :class:`PlantLoop`, which steps
   trips the watchdog and the run goes on.
 * Commands go through a :class:`smart_beam.watchdog.CommandWatchdog`: checked, clamped,
   0 V when they stop.
+* Run events (``on_run_event``): :meth:`PlantLoop.release` puts the beam back to its
+  initial deflection at once, between two plant steps (just after the sample of the
+  current instant, which went out before), keeping sim time; the end of ``duration``
+  says ``end`` before ``on_finished``.
 """
 from __future__ import annotations
 
@@ -24,6 +28,7 @@ import math
 import time
 from typing import Callable, Dict, Iterable, Optional, Protocol
 
+from .interfaces import RUN_EVENT_END, RUN_EVENT_RELEASE
 from .meters import LatencyHistogram, RateMeter
 from .pacing import AnsweredCatchUp, RealtimePacer
 from .watchdog import CommandWatchdog
@@ -35,6 +40,10 @@ SETTLE_S = 0.3
 WAIT_REPORT_S = 10.0
 #: Lock-step open loop: periods advanced per timer callback (nothing else paces the run).
 OPEN_LOOP_BATCH = 4
+
+
+class ReleaseRefused(RuntimeError):
+    """A release that cannot be done now; ``str()`` is the reason."""
 
 
 class Log(Protocol):
@@ -191,6 +200,10 @@ class PlantLoop:
         Publish the model states beside the sensor voltage.
     on_finished : callable
         Called once when the run has covered ``duration``.
+    on_run_event : callable
+        Called as ``on_run_event(kind, t_s)`` for each run event (``release``, ``end``:
+        :data:`smart_beam.interfaces.RUN_EVENTS`) with its sim time, s; ``end`` comes just
+        before ``on_finished``.
     clock : callable
         Wall clock in s (``time.monotonic``); tests pass made-up times.
     """
@@ -201,7 +214,8 @@ class PlantLoop:
                  max_lag: float, catch_up: str, catch_up_wait: float,
                  wait_for_controller: bool, lockstep_timeout: float, publish_state: bool,
                  on_finished: Callable[[], None] = lambda: None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 on_run_event: Callable[[str, float], None] = lambda kind, t_s: None) -> None:
         self.plant = plant
         self.out = outputs
         self.log = log
@@ -215,7 +229,9 @@ class PlantLoop:
         self.lockstep_timeout_s = float(lockstep_timeout)
         self.publish_state = publish_state
         self.on_finished = on_finished
+        self.on_run_event = on_run_event
         self.clock = clock
+        self.releases = 0  # releases again (not the one at t = 0)
         self.n_periods = math.ceil(duration / self.period - 1e-9) if duration > 0 else 0
         self.commands = CommandWatchdog(voltage_limit, watchdog_periods * self.period,
                                         wall_rate=None if lockstep else self.rtf)
@@ -439,7 +455,36 @@ class PlantLoop:
         self.wall_end = self.clock()
         self.log.info(f'finished: t = {self.plant.t:.4f} s in '
                       f'{self.wall_end - self.wall_start:.3f} s wall')
+        self.on_run_event(RUN_EVENT_END, self.plant.t)
         self.on_finished()
+
+    # ------------------------------------------------------------------ release again
+    def release(self) -> float:
+        """Put the beam back to its initial state and let go now; return the sim time, s.
+
+        Sim time goes on (:meth:`smart_beam_core.plant.BeamPlant.release`). Between two
+        callbacks the plant stands at a control instant whose sample already went out, so
+        that sample and the command answering it still see the beam before the release:
+        the rule of ``simulate(..., releases=[t])`` in the core, which makes a lock-step run
+        with a release the offline one.
+
+        Raises
+        ------
+        ReleaseRefused
+            Before the run started (the beam is still at its initial deflection) or after
+            it ended; nothing changes.
+        """
+        if not self.started:
+            raise ReleaseRefused('the run has not started (the plant waits for its peers; '
+                                 'the beam is still at its initial deflection)')
+        if self.finished:
+            raise ReleaseRefused(f'the run is over (it ended at t = {self.plant.t:.4f} s)')
+        self.plant.release()
+        self.releases += 1
+        t_s = self.plant.t
+        self.log.info(f'released again at t = {t_s:.4f} s (release {self.releases})')
+        self.on_run_event(RUN_EVENT_RELEASE, t_s)
+        return t_s
 
     # ------------------------------------------------------------------ status
     def wall_elapsed_s(self) -> float:

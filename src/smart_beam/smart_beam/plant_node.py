@@ -9,8 +9,11 @@ Topics (relative to the node's namespace, ``/smart_beam`` by default)
 --------------------------------------------------------------------
 publishes ``sensor_voltage`` (Float64, V), ``tip_displacement`` (PointStamped, m, sim-time
 stamp; point.x = beam length, point.z = deflection), ``state`` (Float64MultiArray, only
-with ``publish_state``), ``/clock`` and ``/diagnostics``; subscribes ``actuator_voltage``
-(Float64, V).
+with ``publish_state``), ``run_event`` (diagnostic_msgs/KeyValue: ``release`` and ``end``
+with their sim time, see :data:`smart_beam.interfaces.RUN_EVENTS`), ``/clock`` and
+``/diagnostics``; subscribes ``actuator_voltage`` (Float64, V); serves ``release``
+(std_srvs/Trigger: the beam back to its initial deflection, let go, sim time going on; the
+response's message gives the sim time).
 
 Modes
 -----
@@ -33,21 +36,23 @@ import sys
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import Trigger
 
 from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, CONTROLLER_NODE, LOGGER_NODE,
                          NAMESPACE, PLANT_COMMAND_DEPTH, PLANT_NODE, PLANT_PUBLISH_DEPTH,
-                         SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT, PlantStatus, clock_qos,
-                         data_qos, time_from_seconds)
+                         RELEASE_SERVICE, RUN_EVENT, SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT,
+                         PlantStatus, clock_qos, data_qos, run_event_qos, time_from_seconds)
 from .node_config import PLANT_PARAMS as PARAMS, load_node_config
 from .params import ParameterError, install_runtime_validation
-from .plant_logic import PlantLoop, StartHandshake, missing_peer
+from .plant_logic import PlantLoop, ReleaseRefused, StartHandshake, missing_peer
 from .runner import run_node
 
 #: Wall time between the start handshake's checks of the graph, s.
@@ -89,7 +94,7 @@ class PlantNode(Node):
             catch_up_wait=params['catch_up_wait'],
             wait_for_controller=params['wait_for_controller'],
             lockstep_timeout=params['lockstep_timeout'], publish_state=params['publish_state'],
-            on_finished=self._on_finished)
+            on_finished=self._on_finished, on_run_event=self._on_run_event)
         install_runtime_validation(self, PARAMS, self._on_params)
 
         # A writer keeps each sample until every reader acknowledged it, within its depth:
@@ -102,6 +107,8 @@ class PlantNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, CLOCK, clock_qos())
         self.sub_cmd = self.create_subscription(Float64, ACTUATOR_VOLTAGE, self._on_command,
                                                 data_qos(PLANT_COMMAND_DEPTH))
+        self.pub_event = self.create_publisher(KeyValue, RUN_EVENT, run_event_qos())
+        self.srv_release = self.create_service(Trigger, RELEASE_SERVICE, self._on_release)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.wants_exit = False
         self.exit_code = 0
@@ -183,6 +190,19 @@ class PlantNode(Node):
     def _on_command(self, msg: Float64) -> None:
         self.loop.command(msg.data)
 
+    def _on_release(self, request, response):
+        try:
+            t_s = self.loop.release()
+        except ReleaseRefused as exc:
+            response.success, response.message = False, f'not released: {exc}'
+            return response
+        response.success = True
+        response.message = f'released at t = {t_s:.6f} s (sim time)'
+        return response
+
+    def _on_run_event(self, kind: str, t_s: float) -> None:
+        self.pub_event.publish(KeyValue(key=kind, value=repr(float(t_s))))
+
     def _on_finished(self) -> None:
         if self.tick_timer is not None:
             self.tick_timer.cancel()
@@ -191,7 +211,8 @@ class PlantNode(Node):
 
     def drain(self, executor) -> None:
         """Before exiting, let the subscribers acknowledge every sample (no lost tail)."""
-        for pub in (self.pub_tip, self.pub_sensor, self.pub_state, self.pub_clock):
+        for pub in (self.pub_tip, self.pub_sensor, self.pub_state, self.pub_clock,
+                    self.pub_event):
             if pub is not None:
                 pub.wait_for_all_acked(Duration(seconds=5.0))
 
@@ -212,6 +233,7 @@ class PlantNode(Node):
             K.MODE: self.params['mode'],
             K.STARTED: loop.started,
             K.FINISHED: loop.finished,
+            K.RELEASES: loop.releases,
             K.SIM_TIME_S: sim_t,
             K.WALL_ELAPSED_S: wall,
             K.SIM_PER_WALL: sim_t / wall if wall > 0 else 0.0,

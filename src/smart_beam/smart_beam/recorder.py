@@ -9,7 +9,9 @@ CSV layout
     ``stamp_s,wall_s,topic,value``, one row per message; ``stamp_s`` is sim time (s),
     ``wall_s`` the logger's wall receive time (s since the epoch), ``value`` the number in
     SI units (tip deflection in m, voltages in V, s dimensionless), written with
-    ``repr`` so that each float reads back bit for bit.
+    ``repr`` so that each float reads back bit for bit. A run event (topic ``run_event``)
+    is a row whose ``stamp_s`` is the event's sim time and ``value`` its name
+    (``release``, ``end``).
 Bag layout
     A directory with ``<name>_0.mcap``, ``<name>_1.mcap``, ... (split by message time;
     profile ``ros2``, ``ros2msg`` schemas, CDR payloads, log time = sim time in ns) and a
@@ -29,7 +31,8 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import yaml
 from mcap.writer import CompressionType, Writer as McapWriter
 
-from .interfaces import ACTUATOR_VOLTAGE, SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT
+from .interfaces import (ACTUATOR_VOLTAGE, RUN_EVENT, RUN_EVENT_END, RUN_EVENT_RELEASE,
+                         RUN_EVENTS, SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT)
 
 CSV_HEADER = ['stamp_s', 'wall_s', 'topic', 'value']
 
@@ -47,7 +50,16 @@ MSG_DEFINITIONS: Dict[str, str] = {
         + _SEP + 'MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n'),
     'rosgraph_msgs/msg/Clock': (
         'builtin_interfaces/Time clock\n' + _SEP + 'MSG: builtin_interfaces/Time\n' + _TIME),
+    'diagnostic_msgs/msg/KeyValue': 'string key\nstring value\n',
 }
+#: ROS type of the run events (``run_event``), registered in a bag at its first event.
+RUN_EVENT_TYPE = 'diagnostic_msgs/msg/KeyValue'
+
+#: After the plant said ``end``: the run is closed once its tips reach the end and no
+#: message came for this long (wall s; the last commands and voltages are in by then) ...
+RUN_END_IDLE_S = 0.3
+#: ... or, when its tips never reach the end (samples lost), after this long without one.
+RUN_END_GIVE_UP_S = 2.0
 
 
 class CsvLog:
@@ -71,6 +83,13 @@ class CsvLog:
         self._f.write(f'{stamp_s!r},{wall_s!r},{topic},{value!r}\n')
         self.rows += 1
 
+    def write_event(self, stamp_s: float, wall_s: float, topic: str, name: str) -> None:
+        """Append the row of the run event ``name`` (``RUN_EVENTS``) at sim time ``stamp_s``."""
+        if name not in RUN_EVENTS:
+            raise ValueError(f'run event {name!r}: allowed {", ".join(RUN_EVENTS)}')
+        self._f.write(f'{stamp_s!r},{wall_s!r},{topic},{name}\n')
+        self.rows += 1
+
     def flush(self) -> None:
         """Hand the buffered rows to the OS (they survive a killed process)."""
         self._f.flush()
@@ -86,6 +105,7 @@ class CsvLog:
 def read_csv(path) -> Dict[str, Dict[str, List[float]]]:
     """Read a logger CSV into ``{topic: {'t': [...], 'wall': [...], 'value': [...]}}``.
 
+    Values are floats; those of ``run_event`` are the events' names (``release``, ``end``).
     A last line cut short by a killed process is skipped.
     """
     out: Dict[str, Dict[str, List[float]]] = {}
@@ -98,7 +118,8 @@ def read_csv(path) -> Dict[str, Dict[str, List[float]]]:
             if len(row) != 4:
                 continue
             try:
-                t, w, v = float(row[0]), float(row[1]), float(row[3])
+                t, w = float(row[0]), float(row[1])
+                v = row[3] if row[2] == RUN_EVENT and row[3] in RUN_EVENTS else float(row[3])
             except ValueError:
                 continue
             d = out.setdefault(row[2], {'t': [], 'wall': [], 'value': []})
@@ -425,6 +446,44 @@ class Segment:
         self.first_tip_ns = None  # sim ns: 0 when the logger saw the run start
         self.next_ns = {}         # per Float64 topic: stamp of its next message, sim ns
         self.closed = False
+        self.end_s: Optional[float] = None  # sim time of the plant's ``end``, s
+        self.releases: List[float] = []     # sim times of the releases again, s
+
+    def record_event(self, topic: str, name: str, t_s: float, wall_s: float,
+                     cdr: bytes) -> None:
+        """Log the run event ``name`` (``release``, ``end``) of sim time ``t_s`` on ``topic``.
+
+        One CSV row (``value`` = the name) and one bag message (log time = ``t_s``); the
+        bag gets the topic at its first event, so a run without events has none.
+        """
+        self.csv.write_event(t_s, wall_s, RUN_EVENT, name)
+        if topic not in self.counts:
+            self.bag.add_topic(topic, RUN_EVENT_TYPE)
+            self.counts[topic] = 0
+        self.bag.write(topic, cdr, int(round(t_s * 1e9)))
+        self.counts[topic] += 1
+        if name == RUN_EVENT_END:
+            self.end_s = t_s
+        elif name == RUN_EVENT_RELEASE:
+            self.releases.append(t_s)
+
+    def end_reached(self, idle_s: float) -> Optional[str]:
+        """After the plant's ``end``: may the run close, ``idle_s`` wall s after the last message?
+
+        Returns ``'complete'`` once the tips reach the end's sim time and :data:`RUN_END_IDLE_S`
+        passed without a message, ``'incomplete'`` when they do not after
+        :data:`RUN_END_GIVE_UP_S`, else None (wait; also before any ``end``, or once closed).
+        """
+        if self.end_s is None or self.closed:
+            return None
+        # Tip stamps are whole ns and the end's time a float sum of steps: 1 us is far
+        # below a plant step and far above their difference.
+        complete = self.gaps.last is not None and self.gaps.last >= self.end_s - 1e-6
+        if complete and idle_s >= RUN_END_IDLE_S:
+            return 'complete'
+        if idle_s >= RUN_END_GIVE_UP_S:
+            return 'incomplete'
+        return None
 
     def flush(self) -> None:
         """Hand the buffered rows and messages to the OS."""
@@ -467,10 +526,15 @@ def summarize_log(directory, voltage_limit_V: float) -> dict:
     Returns
     -------
     dict
-        The core's summary keys plus per-topic sample counts (``samples``).
+        The core's summary keys plus per-topic sample counts (``samples``); ``releases``,
+        one entry per release of the run, the one at t = 0 first, with its sim time
+        ``t_s`` and ``settling_time_0p2mm_s`` counted from it (None: it did not settle
+        before the next release or the end, or the log does not show it from its start;
+        :func:`smart_beam_core.experiment.release_settling_times`); ``run_end_s``, the sim
+        time of the plant's ``end`` (None: the log ends without it).
     """
     import numpy as np
-    from smart_beam_core.experiment import summarize
+    from smart_beam_core.experiment import summarize, summarize_releases
 
     data = read_csv(pathlib.Path(directory) / 'log.csv')
     empty = {'t': [], 'value': []}
@@ -479,6 +543,12 @@ def summarize_log(directory, voltage_limit_V: float) -> dict:
     s = data.get(SLIDING_VARIABLE, empty)
     t_tip = np.asarray(tip['t'], dtype=float)
     out = {'samples': {k: len(v['t']) for k, v in data.items()}}
+    events = data.get(RUN_EVENT, {'t': [], 'value': []})
+    released = [t for t, name in zip(events['t'], events['value']) if name == RUN_EVENT_RELEASE]
+    ends = [t for t, name in zip(events['t'], events['value']) if name == RUN_EVENT_END]
+    out['run_end_s'] = ends[-1] if ends else None
+    out['releases'] = summarize_releases(t_tip, np.asarray(tip['value'], dtype=float),
+                                         [0.0] + sorted(released))
     if t_tip.size:
         t_u = np.asarray(u['t'], dtype=float)
         u_v = np.asarray(u['value'], dtype=float)
@@ -493,8 +563,10 @@ def summarize_log(directory, voltage_limit_V: float) -> dict:
 
 
 def write_summary(path: pathlib.Path, summary: dict) -> None:
-    """Write a summary as sorted, indented JSON."""
-    path.write_text(json.dumps(summary, indent=2, sort_keys=True) + '\n')
+    """Write a summary as sorted, indented JSON (atomically: a reader never sees half of it)."""
+    tmp = path.with_name(path.name + '.tmp')
+    tmp.write_text(json.dumps(summary, indent=2, sort_keys=True) + '\n')
+    os.replace(tmp, path)
 
 
 def _segment_dirs(directory: pathlib.Path):

@@ -7,7 +7,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -74,6 +74,7 @@ def simulate(
     plant: BeamPlant | None = None,
     progress: Callable[[float], None] | None = None,
     disturbance: DisturbanceSchedule | None = None,
+    releases: Sequence[float] = (),
 ) -> SimulationResult:
     """Run the release experiment.
 
@@ -99,6 +100,12 @@ def simulate(
     disturbance : DisturbanceSchedule, optional
         Tip force and impulses by time, applied before the plant step at or after each row's
         time (:class:`~.disturbance.DisturbancePlayer`); deterministic like the rest.
+    releases : sequence of float
+        Times (s) of releases again (:meth:`~.plant.BeamPlant.release`), increasing. Each
+        takes effect at the first plant step instant ``t_i >= t - 1 ns``, just after the
+        sample at ``t_i`` (that sample, and the control update made from it, still see the
+        state before), and before the disturbance rows due at ``t_i``: the rule of the ROS
+        plant's ``release`` service, whose response gives ``t_i``.
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration: {duration!r} s; allowed > 0")
@@ -117,6 +124,7 @@ def simulate(
     t_c, u_c, s_c = (np.empty(n_periods) for _ in range(3))
     sat = np.zeros(n_periods, dtype=bool)
     player = disturbance.player() if disturbance is not None else None
+    pending_releases = _release_times(releases)
     force = np.zeros(n) if player is not None else None
     t[0], tip[0], y[0] = plant.t, plant.tip_displacement, plant.sensor_voltage
     i = 0
@@ -131,6 +139,9 @@ def simulate(
         t_c[k], u_c[k], s_c[k], sat[k] = t[i], u, s, saturated
         for _ in range(n_sub):
             u_s[i], s_s[i] = u, s
+            while pending_releases and pending_releases[0] <= plant.t + RELEASE_TOLERANCE_S:
+                pending_releases.pop(0)
+                plant.release()
             if player is not None:
                 player.apply_due(plant)
                 force[i] = plant.tip_force
@@ -143,6 +154,24 @@ def simulate(
     if force is not None:
         force[-1] = force[-2] if n > 1 else plant.tip_force
     return SimulationResult(t, tip, y, u_s, s_s, t_c, u_c, s_c, sat, cfg.voltage_limit, force)
+
+
+#: A release is due at a plant step instant this close after its time, s (float times).
+RELEASE_TOLERANCE_S = 1e-9
+
+
+def _release_times(releases: Sequence[float]) -> list:
+    """Validated release times: finite, >= 0, increasing (one line naming the bad value)."""
+    times = []
+    for t in releases:
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.floating)) \
+                or not (math.isfinite(t) and t >= 0):
+            raise ValueError(f'releases: {t!r}; allowed finite times >= 0 s')
+        if times and not t > times[-1]:
+            raise ValueError(f'releases: {t!r} s is not after {times[-1]!r} s; allowed '
+                             'increasing times')
+        times.append(float(t))
+    return times
 
 
 def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -225,6 +254,75 @@ def summarize(
         "saturation_fraction": frac,
         "duration_s": float(t[-1]) if t.size else 0.0,
     }
+
+
+def release_settling_times(
+    t: np.ndarray,
+    tip: np.ndarray,
+    release_times: Sequence[float],
+    band_m: float = 2e-4,
+    hold_s: float = SETTLE_HOLD_S,
+) -> list:
+    """Settling time of each release, s after it: :func:`summarize`'s settling, per release.
+
+    A sample at a release's time shows the state just before it (the rule of
+    :func:`simulate` and of the plant node), so release ``r`` owns the samples after its
+    time up to and including the next release's time (the last: to the end of the series);
+    a release at the series' first sample (t = 0 of a run) owns that sample too. Its
+    settling time is the last of its samples with ``|tip| >= band_m``, minus its time (0 if
+    none); None when it never settled: that sample is less than ``hold_s`` before the next
+    release (or the end of the series), the release owns no sample, or it came before the
+    series started (what it did at first was not seen).
+
+    Parameters
+    ----------
+    t, tip : ndarray
+        Tip displacement samples (s, m), in time order.
+    release_times : sequence of float
+        Times of the releases, s, increasing (the first usually 0: the run's start).
+    band_m : float
+        Settling band, m (0.2 mm).
+    hold_s : float
+        How long ``|tip|`` must stay in the band before the window ends, s.
+
+    Returns
+    -------
+    list of float or None
+        One entry per release.
+    """
+    t, tip = np.asarray(t, float), np.asarray(tip, float)
+    times = [float(r) for r in release_times]
+    tol = RELEASE_TOLERANCE_S
+    out = []
+    for i, t_r in enumerate(times):
+        end = times[i + 1] if i + 1 < len(times) else None
+        if not t.size or t_r < t[0] - tol:
+            out.append(None)
+            continue
+        own = (t > t_r + tol) | ((t_r <= t[0] + tol) & (t >= t[0]))
+        if end is not None:
+            own &= t <= end + tol
+        if not own.any():
+            out.append(None)
+            continue
+        window_end = end if end is not None else float(t[own][-1])
+        above = np.nonzero(own & (np.abs(tip) >= band_m))[0]
+        if not above.size:
+            out.append(0.0)
+            continue
+        last = float(t[above[-1]])
+        out.append(last - t_r if window_end - last >= hold_s - 1e-12 else None)
+    return out
+
+
+def summarize_releases(t: np.ndarray, tip: np.ndarray, release_times: Sequence[float]) -> list:
+    """``[{'t_s': ..., 'settling_time_0p2mm_s': ...}, ...]``, one per release, for summaries.
+
+    See :func:`release_settling_times` (the settling time is counted from the release).
+    """
+    settling = release_settling_times(t, tip, release_times)
+    return [{'t_s': float(t_r), 'settling_time_0p2mm_s': s}
+            for t_r, s in zip(release_times, settling)]
 
 
 def write_csv(path: str | os.PathLike, result: SimulationResult) -> Path:

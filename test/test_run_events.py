@@ -1,0 +1,233 @@
+"""Release again and the end of a run, without DDS: core, plant logic, the logger's files."""
+import json
+import struct
+
+import numpy as np
+import pytest
+
+from smart_beam.plant_logic import PlantLoop, ReleaseRefused
+from smart_beam.recorder import (RUN_END_GIVE_UP_S, RUN_END_IDLE_S, Segment, read_csv,
+                                 summarize_log)
+from smart_beam_core.experiment import (SETTLE_HOLD_S, release_settling_times, simulate,
+                                        summarize)
+from smart_beam_core.plant import BeamPlant
+
+from test_plant_logic import STEP, Clock, FakePlant, Log, Outputs
+
+TIP = '/smart_beam/tip_displacement'
+EVENT = '/smart_beam/run_event'
+
+
+# ----------------------------------------------------------------------------- core
+
+def test_an_open_loop_release_again_repeats_the_first_release_from_its_time(model, ctrl_cfg):
+    """Time invariance: at 0 V a beam put back to its initial state at t_r moves from there
+    exactly as it did from t = 0 (an independent check of the release hook of simulate)."""
+    first = simulate(model, ctrl_cfg, 1.0, open_loop=True, plant_dt=STEP)
+    t_r = 0.4
+    again = simulate(model, ctrl_cfg, 1.4, open_loop=True, plant_dt=STEP, releases=[t_r])
+    k = int(round(t_r / STEP))
+    # The sample at t_r still shows the beam before the release (the rule of the plant).
+    assert again.tip[k] == first.tip[k]
+    scale = np.max(np.abs(first.tip))
+    # Same steps from the same state; only the float sum of the times differs: 1e-12.
+    np.testing.assert_allclose(again.tip[k + 1:], first.tip[1:], rtol=0, atol=1e-12 * scale)
+    with pytest.raises(ValueError, match='releases'):
+        simulate(model, ctrl_cfg, 1.0, releases=[0.5, 0.5])
+    with pytest.raises(ValueError, match='releases'):
+        simulate(model, ctrl_cfg, 1.0, releases=[float('nan')])
+
+
+def _steps(t, spans):
+    """A tip series of 1 mm over the ``(lo, hi]`` spans, 0 elsewhere."""
+    z = np.zeros_like(t)
+    for lo, hi in spans:
+        z[(t > lo + 1e-9) & (t <= hi + 1e-9)] = 1e-3
+    return z
+
+
+def test_each_release_gets_its_own_settling_time_or_none():
+    t = np.round(np.arange(0, 6.0 + 1e-9, 0.001), 9)
+    # Above the band until 1 s; released at 3 s, above until 3.5 s; released at 3.55 s and
+    # still above at the end.
+    z = _steps(t, [(-1, 1.0), (3.0, 3.5), (3.55, 6.0)])
+    got = release_settling_times(t, z, [0.0, 3.0, 3.55])
+    assert got[0] == pytest.approx(1.0, abs=1e-12)
+    assert got[1] is None  # 0.05 s in the band before the next release: < SETTLE_HOLD_S
+    assert got[2] is None  # above at the end
+    # One release: the settling of summarize.
+    single = summarize(t, z * (t < 2.0), t, 0 * t)['settling_time_0p2mm_s']
+    assert release_settling_times(t, z * (t < 2.0), [0.0]) == [pytest.approx(single)]
+    # The sample at a release's time shows the beam before it: it counts for the previous
+    # release (above there: the first did not settle before the second).
+    z2 = _steps(t, [(-1, 1.0), (2.999, 3.0), (3.0, 3.2)])
+    first, second = release_settling_times(t, z2, [0.0, 3.0])
+    assert first is None and second == pytest.approx(0.2, abs=1e-12)
+    # Settled just long enough before the next release.
+    z3 = _steps(t, [(-1, 1.0), (3.0, 3.5)])
+    hold = release_settling_times(t, z3, [0.0, 3.0, 3.5 + SETTLE_HOLD_S])
+    assert hold[1] == pytest.approx(0.5, abs=1e-12)
+    # Never above: 0; a release before the series starts: not seen, None; no sample: None.
+    assert release_settling_times(t, 0 * t, [0.0, 2.0]) == [0.0, 0.0]
+    assert release_settling_times(t[1000:], z[1000:], [0.0, 3.0])[0] is None
+    assert release_settling_times(t[:10], z[:10], [0.0, 3.0])[1] is None
+
+
+# ----------------------------------------------------------------------------- plant logic
+
+class ReleasablePlant(FakePlant):
+    """The fake plant, which counts its releases."""
+
+    def __init__(self):
+        super().__init__()
+        self.release_times = []
+
+    def release(self):
+        self.release_times.append(self.t)
+
+
+def _loop(**overrides):
+    plant, clock, log, events, finished = ReleasablePlant(), Clock(), Log(), [], []
+    kwargs = dict(period=0.0025, plant_step=STEP, voltage_limit=200.0, lockstep=True,
+                  duration=4 * 0.0025, watchdog_periods=8.0, real_time_factor=1.0,
+                  max_catch_up=0.1, max_lag=1.0, catch_up='answered', catch_up_wait=0.002,
+                  wait_for_controller=True, lockstep_timeout=5.0, publish_state=False)
+    kwargs.update(overrides)
+    loop = PlantLoop(plant, Outputs(plant), log, clock=clock,
+                     on_finished=lambda: finished.append(list(events)),
+                     on_run_event=lambda kind, t_s: events.append((kind, round(t_s / STEP))),
+                     **kwargs)
+    return loop, plant, events, finished, log
+
+
+def test_the_loop_releases_between_steps_and_says_release_then_end():
+    loop, plant, events, finished, log = _loop()
+    with pytest.raises(ReleaseRefused, match='not started'):
+        loop.release()
+    assert plant.release_times == [] and events == []
+    loop.start()
+    loop.command(1.0)
+    loop.command(2.0)  # two periods: the plant stands at t = 10 steps, its sample out
+    assert loop.release() == pytest.approx(10 * STEP)
+    assert plant.release_times == [pytest.approx(10 * STEP)] and loop.releases == 1
+    assert events == [('release', 10)]
+    assert ('info', 'released again at t = 0.0050 s (release 1)') in log.lines
+    loop.command(3.0)
+    loop.command(4.0)  # the last period: end, then on_finished
+    assert events == [('release', 10), ('end', 20)]
+    assert finished == [events]  # `end` was said before on_finished was called
+    with pytest.raises(ReleaseRefused, match='over'):
+        loop.release()
+    assert loop.releases == 1 and len(plant.release_times) == 1
+
+
+def test_a_lockstep_loop_released_mid_run_is_the_offline_run_with_that_release(model, ctrl_cfg):
+    """The plant's logic with a release between a sample and its answer, answered by the
+    core's controller, is simulate(..., releases=[t]) (the ROS test checks the messages)."""
+    from smart_beam_core.controller import build_controller
+
+    class Recorder(Outputs):
+        def __init__(self, plant):
+            super().__init__(plant)
+            self.tips, self.samples = [], []
+
+        def tip(self, t_s, z_m):
+            self.tips.append(z_m)
+
+        def sensor(self, voltage_V):
+            self.samples.append(voltage_V)
+
+        def clock(self, t_s):
+            pass
+
+    cfg = ctrl_cfg.replace(feedback='observer')
+    plant = BeamPlant(model)
+    out = Recorder(plant)
+    loop = PlantLoop(plant, out, Log(), period=cfg.period, plant_step=STEP,
+                     voltage_limit=cfg.voltage_limit, lockstep=True, duration=0.8,
+                     watchdog_periods=8.0, real_time_factor=1.0, max_catch_up=0.1,
+                     max_lag=1.0, catch_up='answered', catch_up_wait=0.002,
+                     wait_for_controller=True, lockstep_timeout=5.0, publish_state=False,
+                     clock=Clock())
+    controller = build_controller(model, cfg)
+    loop.start()
+    t_release = None
+    while not loop.finished:
+        if t_release is None and plant.t >= 0.3:
+            t_release = loop.release()  # the sample of this instant is out, unanswered
+        loop.command(controller.update(sensor_voltage=out.samples[-1]).voltage)
+    ref = simulate(model, cfg, duration=0.8, plant_dt=STEP, releases=[t_release])
+    assert plant.release_times == [t_release]
+    # Same arithmetic in the same order: equal to rounding (1e-12 of the 15 mm release).
+    np.testing.assert_allclose(out.tips, ref.tip, rtol=0, atol=1e-12 * np.max(np.abs(ref.tip)))
+    unreleased = simulate(model, cfg, duration=0.8, plant_dt=STEP)
+    assert np.max(np.abs(ref.tip - unreleased.tip)) > 1e-3  # the release did something
+
+
+# ----------------------------------------------------------------------------- logger files
+
+def _key_value_cdr(key: str, value: str) -> bytes:
+    """diagnostic_msgs/KeyValue in CDR: the encapsulation header, then two strings (length
+    with the NUL, the bytes, the NUL), the second aligned to 4 bytes."""
+    def string(text, offset):
+        data = text.encode() + b'\x00'
+        pad = (-offset) % 4
+        return b'\x00' * pad + struct.pack('<I', len(data)) + data
+    first = string(key, 0)
+    return b'\x00\x01\x00\x00' + first + string(value, len(first))
+
+
+def test_a_segment_logs_run_events_and_summarises_each_release(tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    seg = Segment(tmp_path / 'run', [(TIP, 'geometry_msgs/msg/PointStamped')], STEP)
+    t = np.round(np.arange(0, 5.0 + 1e-9, STEP), 9)
+    z = _steps(t, [(-1, 1.0), (2.0, 2.7)])
+    for ti, zi in zip(t.tolist(), z.tolist()):
+        seg.gaps.add(ti)
+        seg.csv.write(ti, 0.0, 'tip_displacement', zi)
+        if ti == 2.0:
+            seg.record_event(EVENT, 'release', 2.0, 0.0, _key_value_cdr('release', '2.0'))
+    assert seg.end_reached(idle_s=10.0) is None  # no end yet: nothing to close
+    seg.record_event(EVENT, 'end', 5.0, 0.0, _key_value_cdr('end', '5.0'))
+    assert seg.end_reached(idle_s=0.0) is None  # wait for the last messages
+    assert seg.end_reached(idle_s=RUN_END_IDLE_S) == 'complete'
+    with pytest.raises(ValueError, match='run event'):
+        seg.csv.write_event(1.0, 0.0, 'run_event', 'tap,1')
+    summary = seg.close_and_summarize(200.0, {'segment': 0})
+    assert summary['releases'] == [{'t_s': 0.0, 'settling_time_0p2mm_s': pytest.approx(1.0)},
+                                   {'t_s': 2.0, 'settling_time_0p2mm_s': pytest.approx(0.7)}]
+    assert summary['run_end_s'] == 5.0
+    assert summary['samples'] == {'tip_displacement': t.size, 'run_event': 2}
+    assert summary['csv_rows'] == summary['bag_messages'] + t.size  # tips only in the CSV here
+    assert json.loads((tmp_path / 'run' / 'summary.json').read_text()) == summary
+    log = read_csv(tmp_path / 'run' / 'log.csv')
+    assert log['run_event']['t'] == [2.0, 5.0]
+    assert log['run_event']['value'] == ['release', 'end']
+    with AnyReader([tmp_path / 'run' / 'bag']) as reader:
+        got = [(c.topic, raw_t, reader.deserialize(raw, c.msgtype))
+               for c, raw_t, raw in reader.messages()]
+    assert [(topic, t_ns, m.key, m.value) for topic, t_ns, m in got] == [
+        (EVENT, 2_000_000_000, 'release', '2.0'), (EVENT, 5_000_000_000, 'end', '5.0')]
+
+
+def test_a_run_whose_tips_stop_short_of_its_end_is_closed_after_a_while(tmp_path):
+    seg = Segment(tmp_path / 'run', [(TIP, 'geometry_msgs/msg/PointStamped')], STEP)
+    for i in range(10):
+        seg.gaps.add(i * STEP)
+    seg.record_event(EVENT, 'end', 1.0, 0.0, _key_value_cdr('end', '1.0'))
+    assert seg.end_reached(idle_s=1.0) is None  # tips only to 4.5 ms: more may come
+    assert seg.end_reached(idle_s=RUN_END_GIVE_UP_S) == 'incomplete'
+    seg.close()
+    assert seg.end_reached(idle_s=100.0) is None  # closed: nothing more to decide
+
+
+def test_a_log_without_events_lists_the_release_at_t0_and_no_end(tmp_path):
+    seg = Segment(tmp_path / 'run', [(TIP, 'geometry_msgs/msg/PointStamped')], STEP)
+    for i in range(3000):  # 1.5 s, above the band only at first
+        seg.csv.write(i * STEP, 0.0, 'tip_displacement', 1e-3 if i < 400 else 0.0)
+    seg.close()
+    summary = summarize_log(tmp_path / 'run', 200.0)
+    assert summary['releases'] == [{'t_s': 0.0,
+                                    'settling_time_0p2mm_s': pytest.approx(399 * STEP)}]
+    assert summary['run_end_s'] is None and 'run_event' not in summary['samples']
