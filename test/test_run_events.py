@@ -5,9 +5,10 @@ import struct
 import numpy as np
 import pytest
 
+from smart_beam.interfaces import parse_run_event, run_event_text
 from smart_beam.plant_logic import PlantLoop, ReleaseRefused
-from smart_beam.recorder import (RUN_END_GIVE_UP_S, RUN_END_IDLE_S, Segment, read_csv,
-                                 summarize_log)
+from smart_beam.recorder import (RUN_END_GIVE_UP_S, RUN_END_IDLE_S, Segment, expected_counts,
+                                 read_csv, summarize_log)
 from smart_beam_core.experiment import (SETTLE_HOLD_S, release_settling_times, simulate,
                                         summarize)
 from smart_beam_core.plant import BeamPlant
@@ -88,6 +89,7 @@ class ReleasablePlant(FakePlant):
 
 def _loop(**overrides):
     plant, clock, log, events, finished = ReleasablePlant(), Clock(), Log(), [], []
+    fields = []
     kwargs = dict(period=0.0025, plant_step=STEP, voltage_limit=200.0, lockstep=True,
                   duration=4 * 0.0025, watchdog_periods=8.0, real_time_factor=1.0,
                   max_catch_up=0.1, max_lag=1.0, catch_up='answered', catch_up_wait=0.002,
@@ -95,13 +97,14 @@ def _loop(**overrides):
     kwargs.update(overrides)
     loop = PlantLoop(plant, Outputs(plant), log, clock=clock,
                      on_finished=lambda: finished.append(list(events)),
-                     on_run_event=lambda kind, t_s: events.append((kind, round(t_s / STEP))),
+                     on_run_event=lambda kind, t_s, more: (
+                         events.append((kind, round(t_s / STEP))), fields.append(more)),
                      **kwargs)
-    return loop, plant, events, finished, log
+    return loop, plant, events, finished, log, fields, clock
 
 
 def test_the_loop_releases_between_steps_and_says_release_then_end():
-    loop, plant, events, finished, log = _loop()
+    loop, plant, events, finished, log, fields, _ = _loop()
     with pytest.raises(ReleaseRefused, match='not started'):
         loop.release()
     assert plant.release_times == [] and events == []
@@ -116,9 +119,56 @@ def test_the_loop_releases_between_steps_and_says_release_then_end():
     loop.command(4.0)  # the last period: end, then on_finished
     assert events == [('release', 10), ('end', 20)]
     assert finished == [events]  # `end` was said before on_finished was called
+    # 21 tips (t = 0 and 20 steps), a sample and its answer at each of the 4 instants
+    # before the end (lock-step publishes none at the end: nothing left to answer).
+    assert fields == [{'release': 1}, {'answer_pending': False, 'messages': {
+        'tip_displacement': 21, 'sensor_voltage': 4, 'actuator_voltage': 4}}]
     with pytest.raises(ReleaseRefused, match='over'):
         loop.release()
     assert loop.releases == 1 and len(plant.release_times) == 1
+
+
+def test_a_realtime_run_ends_with_the_answer_to_its_last_sample_pending():
+    loop, plant, events, finished, log, fields, clock = _loop(lockstep=False)
+    t0 = clock.now
+    loop.start()
+    for k in range(1, 5):  # the controller answers each period's sample
+        clock.now = t0 + (k + 0.5) * 0.0025
+        loop.tick()
+        if not loop.finished:
+            loop.command(1.0)
+    assert events[-1] == ('end', 20)
+    # Real time: a sensor voltage at every step; the sample at the end goes out too.
+    assert fields[-1] == {'answer_pending': True, 'messages': {
+        'tip_displacement': 21, 'sensor_voltage': 21, 'actuator_voltage': 3}}
+    open_loop, *_, open_fields, clock = _loop(lockstep=False, wait_for_controller=False)
+    open_loop.start()
+    clock.now += 1.0
+    open_loop.tick()
+    assert open_loop.finished and open_fields[-1]['answer_pending'] is False
+
+
+def test_run_events_are_one_json_object_each():
+    text = run_event_text('end', 6.99999999999884, messages={'tip_displacement': 3},
+                          answer_pending=False)
+    assert json.loads(text) == {'event': 'end', 't_s': 6.99999999999884,
+                                'messages': {'tip_displacement': 3}, 'answer_pending': False}
+    assert parse_run_event(text)['t_s'] == 6.99999999999884  # exactly
+    for bad, why in [('{"event": "tap", "t_s": 1}', 'event'), ('release', 'not JSON'),
+                     ('{"event": "end", "t_s": -1}', 't_s'), ('[1]', 'event'),
+                     ('{"event": "end", "t_s": true}', 't_s')]:
+        with pytest.raises(ValueError, match=why):
+            parse_run_event(bad)
+    with pytest.raises(ValueError, match='run event'):
+        run_event_text('tap', 1.0)
+    topic_of = {k: f'/smart_beam/{k}' for k in ('tip_displacement', 'sensor_voltage',
+                                                 'actuator_voltage', 'sliding_variable')}
+    end = parse_run_event(run_event_text('end', 1.0, answer_pending=True, messages={
+        'tip_displacement': 2001, 'sensor_voltage': 2001, 'actuator_voltage': 400,
+        'state': 401}))
+    assert expected_counts(end, topic_of) == {
+        '/smart_beam/tip_displacement': 2001, '/smart_beam/sensor_voltage': 2001,
+        '/smart_beam/actuator_voltage': 401, '/smart_beam/sliding_variable': 401}
 
 
 def test_a_lockstep_loop_released_mid_run_is_the_offline_run_with_that_release(model, ctrl_cfg):
@@ -166,15 +216,11 @@ def test_a_lockstep_loop_released_mid_run_is_the_offline_run_with_that_release(m
 
 # ----------------------------------------------------------------------------- logger files
 
-def _key_value_cdr(key: str, value: str) -> bytes:
-    """diagnostic_msgs/KeyValue in CDR: the encapsulation header, then two strings (length
-    with the NUL, the bytes, the NUL), the second aligned to 4 bytes."""
-    def string(text, offset):
-        data = text.encode() + b'\x00'
-        pad = (-offset) % 4
-        return b'\x00' * pad + struct.pack('<I', len(data)) + data
-    first = string(key, 0)
-    return b'\x00\x01\x00\x00' + first + string(value, len(first))
+def _string_cdr(text: str) -> bytes:
+    """std_msgs/String in CDR: the encapsulation header, the length with the NUL, the bytes,
+    the NUL."""
+    data = text.encode() + b'\x00'
+    return b'\x00\x01\x00\x00' + struct.pack('<I', len(data)) + data
 
 
 def test_a_segment_logs_run_events_and_summarises_each_release(tmp_path):
@@ -186,10 +232,13 @@ def test_a_segment_logs_run_events_and_summarises_each_release(tmp_path):
     for ti, zi in zip(t.tolist(), z.tolist()):
         seg.gaps.add(ti)
         seg.csv.write(ti, 0.0, 'tip_displacement', zi)
+        seg.counts[TIP] += 1  # as the logger counts what it logged
         if ti == 2.0:
-            seg.record_event(EVENT, 'release', 2.0, 0.0, _key_value_cdr('release', '2.0'))
+            seg.record_event(EVENT, 'release', 2.0, 0.0,
+                             _string_cdr(run_event_text('release', 2.0, release=1)))
     assert seg.end_reached(idle_s=10.0) is None  # no end yet: nothing to close
-    seg.record_event(EVENT, 'end', 5.0, 0.0, _key_value_cdr('end', '5.0'))
+    seg.record_event(EVENT, 'end', 5.0, 0.0, _string_cdr(run_event_text('end', 5.0)),
+                     expected={TIP: t.size})
     assert seg.end_reached(idle_s=0.0) is None  # wait for the last messages
     assert seg.end_reached(idle_s=RUN_END_IDLE_S) == 'complete'
     with pytest.raises(ValueError, match='run event'):
@@ -207,16 +256,26 @@ def test_a_segment_logs_run_events_and_summarises_each_release(tmp_path):
     with AnyReader([tmp_path / 'run' / 'bag']) as reader:
         got = [(c.topic, raw_t, reader.deserialize(raw, c.msgtype))
                for c, raw_t, raw in reader.messages()]
-    assert [(topic, t_ns, m.key, m.value) for topic, t_ns, m in got] == [
-        (EVENT, 2_000_000_000, 'release', '2.0'), (EVENT, 5_000_000_000, 'end', '5.0')]
+    assert [(topic, t_ns, parse_run_event(m.data)) for topic, t_ns, m in got] == [
+        (EVENT, 2_000_000_000, {'event': 'release', 't_s': 2.0, 'release': 1}),
+        (EVENT, 5_000_000_000, {'event': 'end', 't_s': 5.0})]
 
 
-def test_a_run_whose_tips_stop_short_of_its_end_is_closed_after_a_while(tmp_path):
-    seg = Segment(tmp_path / 'run', [(TIP, 'geometry_msgs/msg/PointStamped')], STEP)
+def test_a_run_is_closed_once_its_end_s_messages_are_in_or_after_a_while(tmp_path):
+    u_topic = '/smart_beam/actuator_voltage'
+    seg = Segment(tmp_path / 'run', [(TIP, 'geometry_msgs/msg/PointStamped'),
+                                      (u_topic, 'std_msgs/msg/Float64')], STEP)
     for i in range(10):
         seg.gaps.add(i * STEP)
-    seg.record_event(EVENT, 'end', 1.0, 0.0, _key_value_cdr('end', '1.0'))
-    assert seg.end_reached(idle_s=1.0) is None  # tips only to 4.5 ms: more may come
+        seg.counts[TIP] += 1
+    seg.record_event(EVENT, 'end', 9 * STEP, 0.0, _string_cdr(run_event_text('end', 9 * STEP)),
+                     expected={TIP: 10, u_topic: 2})
+    assert seg.end_reached(idle_s=1.0) is None  # the tips are in, no command yet
+    assert seg.missing() == {u_topic: 2}
+    seg.counts[u_topic] = 2
+    assert seg.end_reached(idle_s=RUN_END_IDLE_S) == 'complete'
+    seg.counts[u_topic] = 1
+    assert seg.end_reached(idle_s=RUN_END_GIVE_UP_S - 0.1) is None  # a resend may come
     assert seg.end_reached(idle_s=RUN_END_GIVE_UP_S) == 'incomplete'
     seg.close()
     assert seg.end_reached(idle_s=100.0) is None  # closed: nothing more to decide

@@ -3,9 +3,10 @@
 The three nodes run as separate processes on one ROS domain (``--domain-id``, else
 ``$ROS_DOMAIN_ID``, else a free one leased for the run). The plant waits until its peers
 are matched, releases the beam from the configured tip deflection, runs ``--duration``
-seconds of sim time and exits; then the controller and the logger are stopped with SIGINT
-(the logger drains its queues, closes the CSV and the bag and writes the summary and the
-figures). The summary printed (or ``--json``) is computed from the logged data.
+seconds of sim time, says ``end`` on ``run_event`` and exits; the logger then closes the run
+by itself once every message of it is in (the CSV, the bag, the figures, the summary), and
+the controller and the logger are stopped together with SIGINT. The summary printed (or
+``--json``) is computed from the logged data.
 
 The nodes' ROS parameters come from ``config/smart_beam.yaml``, then each
 ``--params-file``, then ``--plant-param NAME:=VALUE`` (and the controller's and logger's)
@@ -25,13 +26,16 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from .supervisor import NETWORKS, Supervisor, allocate_domain_id
+from .supervisor import NETWORKS, Supervisor, allocate_domain_id, wait_until
 
 SUMMARY_KEYS = ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V',
                 'saturation_fraction')
 
 
 PARAMS_FILE = 'smart_beam.yaml'
+#: After the plant's end, the longest wall time to wait for the logger to close the run by
+#: itself (it gives up on missing messages after 5 s without one), s.
+LOGGER_CLOSE_TIMEOUT_S = 60.0
 
 
 def default_params_file() -> pathlib.Path:
@@ -176,6 +180,26 @@ def selected_nodes(text: str, open_loop: bool) -> List[str]:
     return [n for n in order if n in names]
 
 
+def stop_together(sup: Supervisor, names: List[str], timeouts: Dict[str, float],
+                  default_timeout: float = 10.0) -> Dict[str, int]:
+    """Send SIGINT to every node of ``names`` at once, then wait for each; return the codes.
+
+    A node still running after its timeout (``timeouts``, else ``default_timeout``, counted
+    from the signal) is killed.
+    """
+    procs = {name: sup.procs[name] for name in names}
+    for proc in procs.values():
+        proc.send_signal(signal.SIGINT)
+    t_signal = time.monotonic()
+    codes = {}
+    for name, proc in procs.items():
+        left = timeouts.get(name, default_timeout) - (time.monotonic() - t_signal)
+        code = proc.wait(max(left, 0.0))
+        codes[name] = code if code is not None else proc.kill()
+        proc.close_log()
+    return codes
+
+
 def run(args: argparse.Namespace) -> int:
     """Run one experiment as parsed by :func:`build_parser`; return the exit status."""
     if not (args.duration > 0):
@@ -264,10 +288,14 @@ def run(args: argparse.Namespace) -> int:
             else:
                 say(f'smart-beam run: the plant did not finish within {budget:.0f} s')
             status = 1
-        codes = {}
-        for name in NODES:
-            if name in sup.procs:
-                codes[name] = sup.stop(name, timeout=90.0 if name == 'logger' else 10.0)
+        logger = sup.procs.get('logger')
+        if plant is not None and plant.returncode == 0 and logger is not None and status == 0:
+            # The plant said `end` before it exited: the logger closes the run by itself
+            # (summary.json is the last file it writes), with every message the end counted.
+            wait_until(lambda: (out / 'summary.json').exists() or not logger.running(),
+                       LOGGER_CLOSE_TIMEOUT_S)
+        codes = stop_together(sup, [n for n in NODES if n in sup.procs],
+                              {'logger': 90.0})
         for name, code in codes.items():
             if code != 0:
                 say(f'smart-beam run: {name} exited with status {code}; its log: '

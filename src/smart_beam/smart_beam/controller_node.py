@@ -36,16 +36,15 @@ import sys
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import KeyValue
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, String
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, CONTROLLER_NODE, CONTROLLER_SAMPLE_DEPTH,
-                         NAMESPACE, RUN_EVENT, RUN_EVENT_END, RUN_EVENT_RELEASE, SENSOR_VOLTAGE,
-                         SLIDING_VARIABLE, STATE, ControllerStatus, clock_qos, data_qos,
-                         run_event_qos)
+from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, CONTROLLER_NODE, CONTROLLER_PUBLISH_DEPTH,
+                         CONTROLLER_SAMPLE_DEPTH, NAMESPACE, RUN_EVENT, RUN_EVENT_END,
+                         RUN_EVENT_RELEASE, SENSOR_VOLTAGE, SLIDING_VARIABLE, STATE,
+                         ControllerStatus, clock_qos, data_qos, parse_run_event, run_event_qos)
 from .meters import LatencyHistogram, RateMeter
 from .node_config import CONTROLLER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation
@@ -76,7 +75,7 @@ class ControllerNode(Node):
         self.lockstep = params['mode'] == 'lockstep'
         install_runtime_validation(self, PARAMS, lambda changed: None)
 
-        out_qos = data_qos()
+        out_qos = data_qos(CONTROLLER_PUBLISH_DEPTH)
         self.pub_u = self.create_publisher(Float64, ACTUATOR_VOLTAGE, out_qos)
         self.pub_s = self.create_publisher(Float64, SLIDING_VARIABLE, out_qos)
         in_qos = data_qos(CONTROLLER_SAMPLE_DEPTH)
@@ -111,7 +110,7 @@ class ControllerNode(Node):
         # observer a period behind. This queue is deep and reliable: no instant is lost.
         self.sub_clock = self.create_subscription(ClockMsg, CLOCK, self._on_clock, clock_qos())
         self.run_ended_at = None  # sim time of the last run's end, s, until the next run
-        self.sub_event = self.create_subscription(KeyValue, RUN_EVENT, self._on_run_event,
+        self.sub_event = self.create_subscription(String, RUN_EVENT, self._on_run_event,
                                                   run_event_qos())
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.get_logger().info(
@@ -191,20 +190,20 @@ class ControllerNode(Node):
         self.pub_u.publish(Float64(data=float(out.voltage)))
         self.pub_s.publish(Float64(data=float(out.sliding_variable)))
 
-    def _on_run_event(self, msg: KeyValue) -> None:
-        try:
-            t_s = float(msg.value)
-        except ValueError:
-            t_s = math.nan
+    def _on_run_event(self, msg: String) -> None:
         log = self.get_logger()
-        if msg.key == RUN_EVENT_RELEASE:
+        try:
+            event = parse_run_event(msg.data)
+        except ValueError as exc:
+            log.warn(f'{exc}: ignored')
+            return
+        t_s = event['t_s']
+        if event['event'] == RUN_EVENT_RELEASE:
             log.info(f'release again at t = {t_s:.4f} s: the beam was put back to its initial '
                      'deflection; the observer and the law go on (same plant)')
-        elif msg.key == RUN_EVENT_END:
+        elif event['event'] == RUN_EVENT_END:
             self.run_ended_at = t_s
             log.info(f'the run ended at t = {t_s:.4f} s; waiting for the next run')
-        else:
-            log.warn(f'unknown run event {msg.key!r} (value {msg.value!r}): ignored')
 
     def _on_restart(self) -> None:
         """Sim time went back: the plant restarted, so start the observer afresh."""

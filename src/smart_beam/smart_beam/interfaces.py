@@ -14,13 +14,12 @@ STATE = 'state'                        # std_msgs/Float64MultiArray, the model's
 SLIDING_VARIABLE = 'sliding_variable'  # std_msgs/Float64, s
 CLOCK = '/clock'                       # rosgraph_msgs/Clock
 DIAGNOSTICS = '/diagnostics'           # diagnostic_msgs/DiagnosticArray
-RUN_EVENT = 'run_event'                # diagnostic_msgs/KeyValue, see RUN_EVENTS
+RUN_EVENT = 'run_event'                # std_msgs/String, JSON: see run_event_text
 RELEASE_SERVICE = 'release'            # std_srvs/Trigger, served by the plant
 
-#: What the plant says on ``run_event`` (the message's key); the value is the event's sim
-#: time in s as text (Python ``repr`` of the float: ``float(value)`` gives it back exactly).
-#: ``release``: the beam was put back to its initial deflection and let go (the ``release``
-#: service); ``end``: the run covered its ``duration`` and the plant exits.
+#: What the plant says on ``run_event``. ``release``: the beam was put back to its initial
+#: deflection and let go (the ``release`` service); ``end``: the run covered its
+#: ``duration`` and the plant exits.
 RUN_EVENT_RELEASE = 'release'
 RUN_EVENT_END = 'end'
 RUN_EVENTS = (RUN_EVENT_RELEASE, RUN_EVENT_END)
@@ -39,6 +38,9 @@ DATA_DEPTH = 1000
 # the lock-step rate (up to 10 k samples/s) a shallow history would overwrite samples not
 # yet acknowledged.
 PLANT_PUBLISH_DEPTH = 50_000
+# The controller's writers answer at the same rate in lock-step: with a depth of 1000 a
+# logger lagging behind a 7 s lock-step run lost 139 commands for good.
+CONTROLLER_PUBLISH_DEPTH = 50_000
 # The plant's command reader: commands queued while the plant is busy or descheduled
 # (10 kHz for a 100 ms stall = 1000); every command of a flood is taken and counted.
 PLANT_COMMAND_DEPTH = 20_000
@@ -83,6 +85,47 @@ def run_event_qos():
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RUN_EVENT_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def run_event_text(event: str, t_s: float, **fields) -> str:
+    """The ``data`` of a ``run_event`` message: one JSON object.
+
+    ``{"event": "release" | "end", "t_s": <sim time, s>, ...}``; a ``release`` adds
+    ``"release"`` (its number in the run, 1 for the first again), an ``end`` adds
+    ``"messages"`` (topic, relative: count of the run's messages as the plant saw them,
+    published or, for ``actuator_voltage``, taken) and ``"answer_pending"`` (true: the
+    controller had not yet answered the run's last sample, and may). JSON writes floats
+    with ``repr``: ``t_s`` reads back exactly.
+    """
+    import json
+    if event not in RUN_EVENTS:
+        raise ValueError(f'run event {event!r}: allowed {", ".join(RUN_EVENTS)}')
+    return json.dumps(dict({'event': event, 't_s': float(t_s)}, **fields), sort_keys=True)
+
+
+def parse_run_event(text: str) -> dict:
+    """Read the ``data`` of a ``run_event`` message (see :func:`run_event_text`).
+
+    Raises
+    ------
+    ValueError
+        One line saying what is wrong (not JSON, an unknown event, no sim time >= 0).
+    """
+    import json
+    import math
+    try:
+        event = json.loads(text)
+    except ValueError:
+        raise ValueError(f'run event {text[:80]!r}: not JSON') from None
+    if not isinstance(event, dict) or event.get('event') not in RUN_EVENTS:
+        raise ValueError(f'run event {text[:80]!r}: "event" must be one of '
+                         f'{", ".join(RUN_EVENTS)}')
+    t_s = event.get('t_s')
+    if isinstance(t_s, bool) or not isinstance(t_s, (int, float)) \
+            or not (math.isfinite(t_s) and t_s >= 0):
+        raise ValueError(f'run event {text[:80]!r}: "t_s" must be a sim time >= 0 s')
+    event['t_s'] = float(t_s)
+    return event
 
 
 def time_from_seconds(t_s: float):

@@ -18,16 +18,18 @@ Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage``,
 
 Both files are flushed every ``flush_period`` wall seconds. The plant's ``end`` (on
 ``run_event``, when it has covered its ``duration``) closes the run without stopping the
-node: once the tips reach the end's sim time and 0.3 s passed without a message, both files
-are closed (the MCAP footer, the final ``metadata.yaml``) and the figures and the summary
+node: once every message the end announced is in (tips to the end's sim time, the sensor
+voltages and commands it counted: :func:`smart_beam.recorder.expected_counts`) and 0.1 s
+passed without a message (or 5 s without one, when some never come), both files are
+closed (the MCAP footer, the final ``metadata.yaml``) and the figures and the summary
 written; the node goes on, and the next run goes to ``segment_<n>/`` beside it, from its
 first tip sample (messages taken between the two runs, before that tip, are held for it).
-On SIGINT or SIGTERM the node first takes every message still queued, then closes the run
-the same way. Sim time going back (a plant restarted without its ``end``) also closes the
-current segment and starts ``segment_<n>/``, so that runs are never mixed (voltage messages
-of the new run taken before its first tip sample then still go to the old segment: a few at
-most, at the end of it). A ``release`` on ``run_event`` is a CSV row and a bag message of
-the run it belongs to.
+On SIGINT or SIGTERM the node first takes every message still queued (unless the run was
+closed at its end), then closes the run the same way. Sim time going back (a plant
+restarted without its ``end``) also closes the current segment and starts
+``segment_<n>/``, so that runs are never mixed (voltage messages of the new run taken
+before its first tip sample then still go to the old segment: a few at most, at the end of
+it). A ``release`` on ``run_event`` is a CSV row and a bag message of the run it belongs to.
 
 A logger that was killed (SIGKILL, power loss) cannot close its files. The CSV then holds
 every row up to the last flush; the bag lacks its MCAP footer. The next logger started on
@@ -44,22 +46,22 @@ import pathlib
 import sys
 import time
 
-from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 
 from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, LOGGER_DEPTH, LOGGER_NODE, NAMESPACE, RUN_EVENT,
-                         RUN_EVENT_END, RUN_EVENTS, SENSOR_VOLTAGE, SLIDING_VARIABLE,
-                         TIP_DISPLACEMENT, LoggerStatus, data_qos, run_event_qos,
+                         RUN_EVENT_END, SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT,
+                         LoggerStatus, data_qos, parse_run_event, run_event_qos,
                          seconds_from_stamp)
 from .meters import RateMeter
 from .node_config import LOGGER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation
-from .recorder import Segment, preserve_interrupted_run, wall_time, write_figures
+from .recorder import (RUN_END_GIVE_UP_S, Segment, expected_counts, preserve_interrupted_run,
+                       wall_time, write_figures)
 from .runner import StartupError, run_node
 
 # Draining stops after this much wall time without a message.
@@ -110,7 +112,7 @@ class LoggerNode(Node):
         self.topics = [(self.sub_tip.topic_name, 'geometry_msgs/msg/PointStamped')] + [
             (self.topic_of[k], 'std_msgs/msg/Float64')
             for k in (SENSOR_VOLTAGE, ACTUATOR_VOLTAGE, SLIDING_VARIABLE)]
-        self.sub_event = self.create_subscription(KeyValue, RUN_EVENT, self._on_run_event,
+        self.sub_event = self.create_subscription(String, RUN_EVENT, self._on_run_event,
                                                   run_event_qos())
         self.rejected_events = 0
         # Between two runs (the last one closed at its end): messages taken before the
@@ -199,25 +201,24 @@ class LoggerNode(Node):
             self._record(key, t_ns * 1e-9, t_ns, msg.data, msg)
         return callback
 
-    def _on_run_event(self, msg: KeyValue) -> None:
+    def _on_run_event(self, msg: String) -> None:
         try:
-            t_s = float(msg.value)
-        except ValueError:
-            t_s = math.nan
-        if msg.key not in RUN_EVENTS or not (math.isfinite(t_s) and t_s >= 0):
+            event = parse_run_event(msg.data)
+        except ValueError as exc:
             self.rejected_events += 1
-            self.get_logger().warn(f'run event {msg.key!r} = {msg.value!r}: not logged; '
-                                   f'allowed {", ".join(RUN_EVENTS)} with a sim time >= 0 s')
+            self.get_logger().warn(f'{exc}: not logged')
             return
         if self.seg.closed:
             self.held.append((self._on_run_event, msg))
             return
-        self.seg.record_event(self.sub_event.topic_name, msg.key, t_s, wall_time(),
-                              serialize_message(msg))
+        name, t_s = event['event'], event['t_s']
+        expected = expected_counts(event, self.topic_of) if name == RUN_EVENT_END else None
+        self.seg.record_event(self.sub_event.topic_name, name, t_s, wall_time(),
+                              serialize_message(msg), expected)
         self.messages.tick()
         self.last_msg_wall = time.monotonic()
-        self.get_logger().info(f'run event {msg.key} at t = {t_s:.4f} s')
-        if msg.key == RUN_EVENT_END and self.end_timer is None:
+        self.get_logger().info(f'run event {name} at t = {t_s:.4f} s')
+        if name == RUN_EVENT_END and self.end_timer is None:
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.end_timer = self.create_timer(RUN_END_POLL_S, self._close_if_ended,
                                                clock=steady)
@@ -234,8 +235,9 @@ class LoggerNode(Node):
             return  # closed meanwhile (a restart, a signal)
         if verdict == 'incomplete':
             self.get_logger().warn(
-                f'the run ended at t = {seg.end_s:.4f} s but its tips stop at '
-                f'{seg.gaps.last} s: closing it anyway')
+                f'the run ended at t = {seg.end_s:.4f} s, but after '
+                f'{RUN_END_GIVE_UP_S:g} s without a message its tips stop at '
+                f'{seg.gaps.last} s and it lacks {seg.missing()}: closing it anyway')
         self._close_segment(seg)
         self.get_logger().info('waiting for the next run')
 
@@ -259,7 +261,12 @@ class LoggerNode(Node):
 
     # ------------------------------------------------------------------ shutdown
     def drain(self, executor) -> None:
-        """Take every message still queued (the tail of the run) before closing."""
+        """Take every message still queued (the tail of the run) before closing.
+
+        Not after a run closed at its end: it had every message it announced.
+        """
+        if self.seg.closed:
+            return
         t_end = time.monotonic() + self.params['drain_timeout']
         self.last_msg_wall = time.monotonic()
         while time.monotonic() < t_end and time.monotonic() - self.last_msg_wall < DRAIN_IDLE_S:

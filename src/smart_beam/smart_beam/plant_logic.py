@@ -28,7 +28,8 @@ import math
 import time
 from typing import Callable, Dict, Iterable, Optional, Protocol
 
-from .interfaces import RUN_EVENT_END, RUN_EVENT_RELEASE
+from .interfaces import (ACTUATOR_VOLTAGE, RUN_EVENT_END, RUN_EVENT_RELEASE, SENSOR_VOLTAGE,
+                         STATE, TIP_DISPLACEMENT)
 from .meters import LatencyHistogram, RateMeter
 from .pacing import AnsweredCatchUp, RealtimePacer
 from .watchdog import CommandWatchdog
@@ -201,9 +202,10 @@ class PlantLoop:
     on_finished : callable
         Called once when the run has covered ``duration``.
     on_run_event : callable
-        Called as ``on_run_event(kind, t_s)`` for each run event (``release``, ``end``:
-        :data:`smart_beam.interfaces.RUN_EVENTS`) with its sim time, s; ``end`` comes just
-        before ``on_finished``.
+        Called as ``on_run_event(kind, t_s, fields)`` for each run event (``release``,
+        ``end``: :data:`smart_beam.interfaces.RUN_EVENTS`) with its sim time, s, and the
+        fields of :func:`smart_beam.interfaces.run_event_text`; ``end`` comes just before
+        ``on_finished``.
     clock : callable
         Wall clock in s (``time.monotonic``); tests pass made-up times.
     """
@@ -215,7 +217,8 @@ class PlantLoop:
                  wait_for_controller: bool, lockstep_timeout: float, publish_state: bool,
                  on_finished: Callable[[], None] = lambda: None,
                  clock: Callable[[], float] = time.monotonic,
-                 on_run_event: Callable[[str, float], None] = lambda kind, t_s: None) -> None:
+                 on_run_event: Callable[[str, float, dict], None] = lambda *event: None,
+                 ) -> None:
         self.plant = plant
         self.out = outputs
         self.log = log
@@ -232,6 +235,10 @@ class PlantLoop:
         self.on_run_event = on_run_event
         self.clock = clock
         self.releases = 0  # releases again (not the one at t = 0)
+        # Messages of the run by topic: published, or taken (commands); said at its end.
+        self.messages = {TIP_DISPLACEMENT: 0, SENSOR_VOLTAGE: 0, ACTUATOR_VOLTAGE: 0}
+        if publish_state:
+            self.messages[STATE] = 0
         self.n_periods = math.ceil(duration / self.period - 1e-9) if duration > 0 else 0
         self.commands = CommandWatchdog(voltage_limit, watchdog_periods * self.period,
                                         wall_rate=None if lockstep else self.rtf)
@@ -292,13 +299,16 @@ class PlantLoop:
     # ------------------------------------------------------------------ publishing
     def _publish_tip(self) -> None:
         self.out.tip(self.plant.t, float(self.plant.tip_displacement))
+        self.messages[TIP_DISPLACEMENT] += 1
 
     def _publish_sensor(self) -> None:
         self.out.sensor(float(self.plant.sensor_voltage))
+        self.messages[SENSOR_VOLTAGE] += 1
 
     def _publish_state(self) -> None:
         if self.publish_state:
             self.out.state(self.plant.x)
+            self.messages[STATE] += 1
 
     def _publish_sample(self) -> None:
         """Publish the control-instant sample (state, sensor voltage) and ``/clock``.
@@ -329,6 +339,7 @@ class PlantLoop:
         at once; in lock-step any command (valid or not) answers the awaited sample.
         """
         now = self.clock()
+        self.messages[ACTUATOR_VOLTAGE] += 1
         was_tripped = self.commands.tripped
         if self.commands.take(value, self.plant.t, now):
             self.command_meter.tick()
@@ -455,7 +466,12 @@ class PlantLoop:
         self.wall_end = self.clock()
         self.log.info(f'finished: t = {self.plant.t:.4f} s in '
                       f'{self.wall_end - self.wall_start:.3f} s wall')
-        self.on_run_event(RUN_EVENT_END, self.plant.t)
+        # The controller answers the last sample of a real-time run after this (lock-step
+        # ends without one), unless the loop is open or its watchdog tripped.
+        pending = (self.wait_for_controller and not self.sample_answered
+                   and not self.commands.tripped)
+        self.on_run_event(RUN_EVENT_END, self.plant.t,
+                          {'messages': dict(self.messages), 'answer_pending': pending})
         self.on_finished()
 
     # ------------------------------------------------------------------ release again
@@ -483,7 +499,7 @@ class PlantLoop:
         self.releases += 1
         t_s = self.plant.t
         self.log.info(f'released again at t = {t_s:.4f} s (release {self.releases})')
-        self.on_run_event(RUN_EVENT_RELEASE, t_s)
+        self.on_run_event(RUN_EVENT_RELEASE, t_s, {'release': self.releases})
         return t_s
 
     # ------------------------------------------------------------------ status

@@ -9,8 +9,8 @@ Topics (relative to the node's namespace, ``/smart_beam`` by default)
 --------------------------------------------------------------------
 publishes ``sensor_voltage`` (Float64, V), ``tip_displacement`` (PointStamped, m, sim-time
 stamp; point.x = beam length, point.z = deflection), ``state`` (Float64MultiArray, only
-with ``publish_state``), ``run_event`` (diagnostic_msgs/KeyValue: ``release`` and ``end``
-with their sim time, see :data:`smart_beam.interfaces.RUN_EVENTS`), ``/clock`` and
+with ``publish_state``), ``run_event`` (std_msgs/String: ``release`` and ``end`` with their
+sim time, see :func:`smart_beam.interfaces.run_event_text`), ``/clock`` and
 ``/diagnostics``; subscribes ``actuator_voltage`` (Float64, V); serves ``release``
 (std_srvs/Trigger: the beam back to its initial deflection, let go, sim time going on; the
 response's message gives the sim time).
@@ -36,20 +36,20 @@ import sys
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, CONTROLLER_NODE, LOGGER_NODE,
                          NAMESPACE, PLANT_COMMAND_DEPTH, PLANT_NODE, PLANT_PUBLISH_DEPTH,
                          RELEASE_SERVICE, RUN_EVENT, SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT,
-                         PlantStatus, clock_qos, data_qos, run_event_qos, time_from_seconds)
+                         PlantStatus, clock_qos, data_qos, run_event_qos, run_event_text,
+                         time_from_seconds)
 from .node_config import PLANT_PARAMS as PARAMS, load_node_config
 from .params import ParameterError, install_runtime_validation
 from .plant_logic import PlantLoop, ReleaseRefused, StartHandshake, missing_peer
@@ -107,7 +107,7 @@ class PlantNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, CLOCK, clock_qos())
         self.sub_cmd = self.create_subscription(Float64, ACTUATOR_VOLTAGE, self._on_command,
                                                 data_qos(PLANT_COMMAND_DEPTH))
-        self.pub_event = self.create_publisher(KeyValue, RUN_EVENT, run_event_qos())
+        self.pub_event = self.create_publisher(String, RUN_EVENT, run_event_qos())
         self.srv_release = self.create_service(Trigger, RELEASE_SERVICE, self._on_release)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.wants_exit = False
@@ -200,8 +200,8 @@ class PlantNode(Node):
         response.message = f'released at t = {t_s:.6f} s (sim time)'
         return response
 
-    def _on_run_event(self, kind: str, t_s: float) -> None:
-        self.pub_event.publish(KeyValue(key=kind, value=repr(float(t_s))))
+    def _on_run_event(self, kind: str, t_s: float, fields: dict) -> None:
+        self.pub_event.publish(String(data=run_event_text(kind, t_s, **fields)))
 
     def _on_finished(self) -> None:
         if self.tick_timer is not None:

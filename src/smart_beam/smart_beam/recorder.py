@@ -50,16 +50,17 @@ MSG_DEFINITIONS: Dict[str, str] = {
         + _SEP + 'MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n'),
     'rosgraph_msgs/msg/Clock': (
         'builtin_interfaces/Time clock\n' + _SEP + 'MSG: builtin_interfaces/Time\n' + _TIME),
-    'diagnostic_msgs/msg/KeyValue': 'string key\nstring value\n',
+    'std_msgs/msg/String': 'string data\n',
 }
 #: ROS type of the run events (``run_event``), registered in a bag at its first event.
-RUN_EVENT_TYPE = 'diagnostic_msgs/msg/KeyValue'
+RUN_EVENT_TYPE = 'std_msgs/msg/String'
 
-#: After the plant said ``end``: the run is closed once its tips reach the end and no
-#: message came for this long (wall s; the last commands and voltages are in by then) ...
-RUN_END_IDLE_S = 0.3
-#: ... or, when its tips never reach the end (samples lost), after this long without one.
-RUN_END_GIVE_UP_S = 2.0
+#: After the plant said ``end``: the run is closed once every message it announced is in
+#: and none came for this long (wall s) ...
+RUN_END_IDLE_S = 0.1
+#: ... or, when some never come, after this long without a message: longer than the 3 s
+#: after which Fast DDS's reliable writers resend what a reader missed (heartbeat period).
+RUN_END_GIVE_UP_S = 5.0
 
 
 class CsvLog:
@@ -447,14 +448,21 @@ class Segment:
         self.next_ns = {}         # per Float64 topic: stamp of its next message, sim ns
         self.closed = False
         self.end_s: Optional[float] = None  # sim time of the plant's ``end``, s
+        self.expected: Dict[str, int] = {}  # what the end announced, by topic
         self.releases: List[float] = []     # sim times of the releases again, s
 
-    def record_event(self, topic: str, name: str, t_s: float, wall_s: float,
-                     cdr: bytes) -> None:
+    def missing(self) -> Dict[str, int]:
+        """Messages the ``end`` announced that are not in yet, by topic (empty: none)."""
+        return {t: n - self.counts.get(t, 0) for t, n in self.expected.items()
+                if self.counts.get(t, 0) < n}
+
+    def record_event(self, topic: str, name: str, t_s: float, wall_s: float, cdr: bytes,
+                     expected: Optional[Dict[str, int]] = None) -> None:
         """Log the run event ``name`` (``release``, ``end``) of sim time ``t_s`` on ``topic``.
 
         One CSV row (``value`` = the name) and one bag message (log time = ``t_s``); the
-        bag gets the topic at its first event, so a run without events has none.
+        bag gets the topic at its first event, so a run without events has none. For an
+        ``end``, ``expected`` is what the run must hold by topic (:func:`expected_counts`).
         """
         self.csv.write_event(t_s, wall_s, RUN_EVENT, name)
         if topic not in self.counts:
@@ -464,21 +472,24 @@ class Segment:
         self.counts[topic] += 1
         if name == RUN_EVENT_END:
             self.end_s = t_s
+            self.expected = dict(expected or {})
         elif name == RUN_EVENT_RELEASE:
             self.releases.append(t_s)
 
     def end_reached(self, idle_s: float) -> Optional[str]:
         """After the plant's ``end``: may the run close, ``idle_s`` wall s after the last message?
 
-        Returns ``'complete'`` once the tips reach the end's sim time and :data:`RUN_END_IDLE_S`
-        passed without a message, ``'incomplete'`` when they do not after
-        :data:`RUN_END_GIVE_UP_S`, else None (wait; also before any ``end``, or once closed).
+        Returns ``'complete'`` once the tips reach the end's sim time, every topic holds
+        what the end announced (:attr:`expected`) and :data:`RUN_END_IDLE_S` passed
+        without a message; ``'incomplete'`` when not after :data:`RUN_END_GIVE_UP_S`; else
+        None (wait; also before any ``end``, or once closed).
         """
         if self.end_s is None or self.closed:
             return None
         # Tip stamps are whole ns and the end's time a float sum of steps: 1 us is far
         # below a plant step and far above their difference.
-        complete = self.gaps.last is not None and self.gaps.last >= self.end_s - 1e-6
+        complete = (self.gaps.last is not None and self.gaps.last >= self.end_s - 1e-6
+                    and not self.missing())
         if complete and idle_s >= RUN_END_IDLE_S:
             return 'complete'
         if idle_s >= RUN_END_GIVE_UP_S:
@@ -511,6 +522,34 @@ class Segment:
         summary.update(extra)
         write_summary(self.dir / 'summary.json', summary)
         return summary
+
+
+def expected_counts(event: dict, topic_of: Dict[str, str]) -> Dict[str, int]:
+    """What the log of a run must hold once the plant said ``end``, by (full) topic name.
+
+    Parameters
+    ----------
+    event : dict
+        The ``end`` (:func:`smart_beam.interfaces.parse_run_event`): its ``messages`` are
+        the tips and sensor voltages the plant published and the commands it took.
+    topic_of : dict
+        Full topic name of each relative one the logger records.
+
+    Returns
+    -------
+    dict
+        Those counts; the commands, and as many sliding variables (the controller sends one
+        with each), plus one when ``answer_pending`` (its answer to the last sample).
+    """
+    messages = event.get('messages') or {}
+    out = {topic_of[k]: int(messages[k]) for k in (TIP_DISPLACEMENT, SENSOR_VOLTAGE)
+           if k in messages and k in topic_of}
+    if ACTUATOR_VOLTAGE in messages:
+        answers = int(messages[ACTUATOR_VOLTAGE]) + (1 if event.get('answer_pending') else 0)
+        for k in (ACTUATOR_VOLTAGE, SLIDING_VARIABLE):
+            if k in topic_of:
+                out[topic_of[k]] = answers
+    return out
 
 
 def summarize_log(directory, voltage_limit_V: float) -> dict:
@@ -677,5 +716,5 @@ def wall_time() -> float:
 
 
 __all__ = ['BagWriter', 'CsvLog', 'GapCounter', 'MSG_DEFINITIONS', 'Segment', 'bag_is_closed',
-           'preserve_interrupted_run', 'read_csv', 'recover_bag', 'sim_wall_drift',
-           'summarize_log', 'write_figures', 'write_summary']
+           'expected_counts', 'preserve_interrupted_run', 'read_csv', 'recover_bag',
+           'sim_wall_drift', 'summarize_log', 'write_figures', 'write_summary']
