@@ -16,6 +16,15 @@ TIP_FORCE = 'tip_force'                # std_msgs/Float64, N at the tip, held un
 TIP_IMPULSE = 'tip_impulse'            # std_msgs/Float64, N s at the tip, applied at once
 CLOCK = '/clock'                       # rosgraph_msgs/Clock
 DIAGNOSTICS = '/diagnostics'           # diagnostic_msgs/DiagnosticArray
+RUN_EVENT = 'run_event'                # std_msgs/String, JSON: see run_event_text
+RELEASE_SERVICE = 'release'            # std_srvs/Trigger, served by the plant
+
+#: What the plant says on ``run_event``. ``release``: the beam was put back to its initial
+#: deflection and let go (the ``release`` service); ``end``: the run covered its
+#: ``duration`` and the plant exits.
+RUN_EVENT_RELEASE = 'release'
+RUN_EVENT_END = 'end'
+RUN_EVENTS = (RUN_EVENT_RELEASE, RUN_EVENT_END)
 
 PLANT_NODE = 'plant'
 CONTROLLER_NODE = 'controller'
@@ -31,6 +40,9 @@ DATA_DEPTH = 1000
 # the lock-step rate (up to 10 k samples/s) a shallow history would overwrite samples not
 # yet acknowledged.
 PLANT_PUBLISH_DEPTH = 50_000
+# The controller's writers answer at the same rate in lock-step: with a depth of 1000 a
+# logger lagging behind a 7 s lock-step run lost 139 commands for good.
+CONTROLLER_PUBLISH_DEPTH = 50_000
 # The plant's command reader: commands queued while the plant is busy or descheduled
 # (10 kHz for a 100 ms stall = 1000); every command of a flood is taken and counted.
 PLANT_COMMAND_DEPTH = 20_000
@@ -43,6 +55,8 @@ LOGGER_DEPTH = 200_000
 # The plant's and the logger's disturbance readers: taps come by hand or from a script;
 # a burst of this many queued while the plant is busy is still taken and counted.
 DISTURBANCE_DEPTH = 1000
+# Run events: a handful per run; a late joiner (transient local) gets the last ones.
+RUN_EVENT_DEPTH = 10
 
 
 def data_qos(depth: int = DATA_DEPTH):
@@ -69,6 +83,56 @@ def diagnostics_qos():
     return data_qos(depth=100)
 
 
+def run_event_qos():
+    """Return the QoS of ``run_event``: reliable, transient local (a reader that joins late
+    gets the last :data:`RUN_EVENT_DEPTH` events while the plant runs), keep last."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RUN_EVENT_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def run_event_text(event: str, t_s: float, **fields) -> str:
+    """The ``data`` of a ``run_event`` message: one JSON object.
+
+    ``{"event": "release" | "end", "t_s": <sim time, s>, ...}``; a ``release`` adds
+    ``"release"`` (its number in the run, 1 for the first again), an ``end`` adds
+    ``"messages"`` (topic, relative: count of the run's messages as the plant saw them,
+    published or, for ``actuator_voltage``, taken) and ``"answer_pending"`` (true: the
+    controller had not yet answered the run's last sample, and may). JSON writes floats
+    with ``repr``: ``t_s`` reads back exactly.
+    """
+    import json
+    if event not in RUN_EVENTS:
+        raise ValueError(f'run event {event!r}: allowed {", ".join(RUN_EVENTS)}')
+    return json.dumps(dict({'event': event, 't_s': float(t_s)}, **fields), sort_keys=True)
+
+
+def parse_run_event(text: str) -> dict:
+    """Read the ``data`` of a ``run_event`` message (see :func:`run_event_text`).
+
+    Raises
+    ------
+    ValueError
+        One line saying what is wrong (not JSON, an unknown event, no sim time >= 0).
+    """
+    import json
+    import math
+    try:
+        event = json.loads(text)
+    except ValueError:
+        raise ValueError(f'run event {text[:80]!r}: not JSON') from None
+    if not isinstance(event, dict) or event.get('event') not in RUN_EVENTS:
+        raise ValueError(f'run event {text[:80]!r}: "event" must be one of '
+                         f'{", ".join(RUN_EVENTS)}')
+    t_s = event.get('t_s')
+    if isinstance(t_s, bool) or not isinstance(t_s, (int, float)) \
+            or not (math.isfinite(t_s) and t_s >= 0):
+        raise ValueError(f'run event {text[:80]!r}: "t_s" must be a sim time >= 0 s')
+    event['t_s'] = float(t_s)
+    return event
+
+
 def time_from_seconds(t_s: float):
     """Split a non-negative time in seconds into ``(sec, nanosec)`` integers.
 
@@ -90,6 +154,7 @@ class PlantStatus:
     MODE = 'mode'
     STARTED = 'started'
     FINISHED = 'finished'
+    RELEASES = 'releases'
     SIM_TIME_S = 'sim_time_s'
     WALL_ELAPSED_S = 'wall_elapsed_s'
     SIM_PER_WALL = 'sim_per_wall'

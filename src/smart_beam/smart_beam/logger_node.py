@@ -1,8 +1,8 @@
 """Logger node: records a run to CSV and to a rosbag2-style MCAP bag, then summarises it.
 
-Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage`` and
-``sliding_variable``, and the disturbances ``tip_force`` and ``tip_impulse`` (relative to the
-namespace). Files, in ``output_dir``:
+Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage``,
+``sliding_variable``, the disturbances ``tip_force`` and ``tip_impulse``, and ``run_event``
+(relative to the namespace). Files, in ``output_dir``:
 
 ``log.csv``
     every message, see :mod:`smart_beam.recorder`;
@@ -11,16 +11,26 @@ namespace). Files, in ``output_dir``:
 ``summary.json``
     written at the end: :func:`smart_beam_core.experiment.summarize` of the logged data
     (tip peak over 2.4-2.6 s, settling time to 0.2 mm, rms voltage over 4-5 s, saturation
-    fraction) plus the gap count and the message counts;
+    fraction), each release with its own settling time (``releases``), the sim time of the
+    plant's ``end`` (``run_end_s``), the gap count and the message counts; written last,
+    after the figures: once it is there, the run is closed;
 ``tip.png``, ``voltage.png``, ``sliding.png``
     figures of the logged series.
 
-Both files are flushed every ``flush_period`` wall seconds; on SIGINT or SIGTERM the node
-first takes every message still queued, then closes both files (the MCAP footer, the final
-``metadata.yaml``) and writes the summary. Sim time going back (a restarted plant) closes
-the current segment and starts ``segment_<n>/`` beside it, so that runs are never mixed
-(voltage messages of the new run taken before its first tip sample still go to the old
-segment: a few at most, at the end of it).
+Both files are flushed every ``flush_period`` wall seconds. The plant's ``end`` (on
+``run_event``, when it has covered its ``duration``) closes the run without stopping the
+node: once every message the end announced is in (tips to the end's sim time, the sensor
+voltages and commands it counted: :func:`smart_beam.recorder.expected_counts`) and 0.1 s
+passed without a message (or 5 s without one, when some never come), both files are
+closed (the MCAP footer, the final ``metadata.yaml``) and the figures and the summary
+written; the node goes on, and the next run goes to ``segment_<n>/`` beside it, from its
+first tip sample (messages taken between the two runs, before that tip, are held for it).
+On SIGINT or SIGTERM the node first takes every message still queued (unless the run was
+closed at its end), then closes the run the same way. Sim time going back (a plant
+restarted without its ``end``) also closes the current segment and starts
+``segment_<n>/``, so that runs are never mixed (voltage messages of the new run taken
+before its first tip sample then still go to the old segment: a few at most, at the end of
+it). A ``release`` on ``run_event`` is a CSV row and a bag message of the run it belongs to.
 
 A logger that was killed (SIGKILL, power loss) cannot close its files. The CSV then holds
 every row up to the last flush; the bag lacks its MCAP footer. The next logger started on
@@ -41,16 +51,19 @@ from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 
 from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, DISTURBANCE_DEPTH, LOGGER_DEPTH, LOGGER_NODE,
-                         NAMESPACE, SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT,
-                         TIP_FORCE, TIP_IMPULSE, LoggerStatus, data_qos, seconds_from_stamp)
+                         NAMESPACE, RUN_EVENT, RUN_EVENT_END, SENSOR_VOLTAGE,
+                         SLIDING_VARIABLE, TIP_DISPLACEMENT, TIP_FORCE, TIP_IMPULSE,
+                         LoggerStatus, data_qos, parse_run_event, run_event_qos,
+                         seconds_from_stamp)
 from .meters import RateMeter
 from .node_config import LOGGER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation
-from .recorder import Segment, preserve_interrupted_run, wall_time, write_figures
+from .recorder import (RUN_END_GIVE_UP_S, Segment, expected_counts, preserve_interrupted_run,
+                       wall_time, write_figures)
 from .runner import StartupError, run_node
 
 # Draining stops after this much wall time without a message.
@@ -61,6 +74,8 @@ STAMP_TOLERANCE_NS = 1000
 # taken for the first of a restarted controller (which takes seconds to start), s; the
 # logger's lag between topics stays well below it in realtime.
 RESTART_LAG_S = 0.5
+# Wall time between the checks whether a run that ended can be closed, s.
+RUN_END_POLL_S = 0.05
 
 
 class LoggerNode(Node):
@@ -104,6 +119,13 @@ class LoggerNode(Node):
             sub = self.create_subscription(Float64, key, self._on_disturbance(key),
                                            data_qos(DISTURBANCE_DEPTH))
             self.topic_of[key] = sub.topic_name
+        self.sub_event = self.create_subscription(String, RUN_EVENT, self._on_run_event,
+                                                  run_event_qos())
+        self.rejected_events = 0
+        # Between two runs (the last one closed at its end): messages taken before the
+        # next run's first tip, kept as (callback, message) for its segment.
+        self.held = []
+        self.end_timer = None
         self.segment_index = 0
         self.seg = Segment(self.out, self.topics, params['plant_step'],
                            params['bag_split_duration'])
@@ -132,6 +154,9 @@ class LoggerNode(Node):
         self.last_msg_wall = time.monotonic()
 
     def _on_tip(self, msg: PointStamped) -> None:
+        next_run = self.seg.closed  # the first tip after a run that ended
+        if next_run:
+            self._open_segment('next run')
         t_s = seconds_from_stamp(msg.header.stamp)
         if self.seg.gaps.add(t_s):
             self._new_segment()
@@ -141,6 +166,12 @@ class LoggerNode(Node):
         if self.seg.first_tip_ns is None:
             self.seg.first_tip_ns = t_ns
         self._record(TIP_DISPLACEMENT, t_s, t_ns, msg.point.z, msg)
+        if next_run:
+            # Stamped as any message of this run after its first tip (from t = 0 when the
+            # logger saw it start, which the plant waits for).
+            held, self.held = self.held, []
+            for callback, held_msg in held:
+                callback(held_msg)
 
     def _on_float(self, key: str):
         # Float64 carries no stamp, and the messages of different topics are not taken in
@@ -159,6 +190,9 @@ class LoggerNode(Node):
         restart_lag_ns = int(RESTART_LAG_S * 1e9)
 
         def callback(msg: Float64) -> None:
+            if self.seg.closed:
+                self.held.append((callback, msg))
+                return
             seg = self.seg
             t_ns = seg.next_ns.get(key)
             paused = (control and not self.lockstep and t_ns is not None
@@ -180,6 +214,9 @@ class LoggerNode(Node):
         # takes the message (the newest /clock; the latest tip without one), which trails
         # the plant's by the logger's lag. The plant logs the exact instant it applied it.
         def callback(msg: Float64) -> None:
+            if self.seg.closed:  # between runs: for the next run's segment, like the others
+                self.held.append((callback, msg))
+                return
             clock = self.get_clock()
             t_ns = clock.now().nanoseconds if clock.ros_time_is_active else 0
             if t_ns <= 0:
@@ -188,22 +225,72 @@ class LoggerNode(Node):
             self._record(key, t_ns * 1e-9, t_ns, msg.data, msg)
         return callback
 
-    def _new_segment(self) -> None:
-        """Sim time went back: close this run's files and start the next segment."""
-        self._close_segment(self.seg)
+    def _on_run_event(self, msg: String) -> None:
+        try:
+            event = parse_run_event(msg.data)
+        except ValueError as exc:
+            self.rejected_events += 1
+            self.get_logger().warn(f'{exc}: not logged')
+            return
+        if self.seg.closed:
+            self.held.append((self._on_run_event, msg))
+            return
+        name, t_s = event['event'], event['t_s']
+        expected = expected_counts(event, self.topic_of) if name == RUN_EVENT_END else None
+        self.seg.record_event(self.sub_event.topic_name, name, t_s, wall_time(),
+                              serialize_message(msg), expected)
+        self.messages.tick()
+        self.last_msg_wall = time.monotonic()
+        self.get_logger().info(f'run event {name} at t = {t_s:.4f} s')
+        if name == RUN_EVENT_END and self.end_timer is None:
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.end_timer = self.create_timer(RUN_END_POLL_S, self._close_if_ended,
+                                               clock=steady)
+
+    def _close_if_ended(self) -> None:
+        """After the plant's ``end``: close the run once its messages are in (see Segment)."""
+        seg = self.seg
+        verdict = seg.end_reached(time.monotonic() - self.last_msg_wall)
+        if verdict is None and not seg.closed and seg.end_s is not None:
+            return
+        self.destroy_timer(self.end_timer)
+        self.end_timer = None
+        if verdict is None:
+            return  # closed meanwhile (a restart, a signal)
+        if verdict == 'incomplete':
+            self.get_logger().warn(
+                f'the run ended at t = {seg.end_s:.4f} s, but after '
+                f'{RUN_END_GIVE_UP_S:g} s without a message its tips stop at '
+                f'{seg.gaps.last} s and it lacks {seg.missing()}: closing it anyway')
+        self._close_segment(seg)
+        self.get_logger().info('waiting for the next run')
+
+    def _open_segment(self, why: str) -> None:
         self.segment_index += 1
         directory = self.out / f'segment_{self.segment_index}'
-        self.get_logger().warn(f'sim time went back (plant restart): new segment {directory}')
+        self.get_logger().info(f'{why}: new segment {directory}')
         self.seg = Segment(directory, self.topics, self.params['plant_step'],
                            self.params['bag_split_duration'])
 
+    def _new_segment(self) -> None:
+        """Sim time went back: close this run's files and start the next segment."""
+        self._close_segment(self.seg)
+        self.get_logger().warn('sim time went back (plant restart)')
+        self._open_segment('plant restart')
+
     def _flush(self) -> None:
-        self.seg.flush()
+        if not self.seg.closed:
+            self.seg.flush()
         self.flushes += 1
 
     # ------------------------------------------------------------------ shutdown
     def drain(self, executor) -> None:
-        """Take every message still queued (the tail of the run) before closing."""
+        """Take every message still queued (the tail of the run) before closing.
+
+        Not after a run closed at its end: it had every message it announced.
+        """
+        if self.seg.closed:
+            return
         t_end = time.monotonic() + self.params['drain_timeout']
         self.last_msg_wall = time.monotonic()
         while time.monotonic() < t_end and time.monotonic() - self.last_msg_wall < DRAIN_IDLE_S:
@@ -214,24 +301,38 @@ class LoggerNode(Node):
         if self.closed:
             return
         self.closed = True
-        self._close_segment(self.seg)
+        if self.held:
+            self.get_logger().warn(f'{len(self.held)} messages came after the end of the last '
+                                   'run and before any tip of a next one: not logged')
+        if not self.seg.closed:
+            self._close_segment(self.seg)
 
     def _close_segment(self, seg: Segment) -> None:
         extra = {'segment': self.segment_index}
         if self.previous_interrupted is not None:
             extra['previous_run_interrupted'] = self.previous_interrupted
-        seg.close_and_summarize(self.voltage_limit, extra)
+        seg.close()
         if self.params['write_figures']:
             try:
                 write_figures(seg.dir)
             except Exception as exc:  # figures are a convenience; the data is safe already
                 self.get_logger().error(f'figures not written: {exc}')
-        self.get_logger().info(f'closed {seg.dir}: {seg.csv.rows} rows, {seg.gaps.gaps} gaps')
+        summary = seg.close_and_summarize(self.voltage_limit, extra)  # last: the run is closed
+        ended = ('ended' if summary.get('run_end_s') is not None else 'stopped before its end')
+        self.get_logger().info(f'closed {seg.dir} (run {ended}): {seg.csv.rows} rows, '
+                               f'{seg.gaps.gaps} gaps, {len(summary["releases"]) - 1} releases '
+                               'again')
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
         seg, key = self.seg, LoggerStatus
         level = diag.WARN if seg.gaps.gaps else diag.OK
+        if seg.closed:
+            message = 'run closed at its end; waiting for the next run'
+        elif seg.end_s is not None:
+            message = f'run ended at t = {seg.end_s:.4f} s; taking the rest of its messages'
+        else:
+            message = 'gaps in the tip series' if seg.gaps.gaps else 'recording'
         values = {
             key.OUTPUT_DIR: str(seg.dir),
             key.SEGMENT: self.segment_index,
@@ -244,7 +345,7 @@ class LoggerNode(Node):
             key.FLUSHES: self.flushes,
             key.CSV_ROWS: seg.csv.rows,
         }
-        return level, ('gaps in the tip series' if seg.gaps.gaps else 'recording'), values
+        return level, message, values
 
 
 def main(argv=None) -> int:

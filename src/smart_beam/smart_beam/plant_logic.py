@@ -20,6 +20,10 @@ timers; it forwards their callbacks to a :class:`PlantLoop`, which steps
 * Disturbances (tip force and impulse messages, a schedule on sim time) go through a
   :class:`smart_beam.disturbance_input.DisturbanceInput`; its schedule is applied before
   every plant step, as in the core's offline simulation.
+* Run events (``on_run_event``): :meth:`PlantLoop.release` puts the beam back to its
+  initial deflection at once, between two plant steps (just after the sample of the
+  current instant, which went out before), keeping sim time; the end of ``duration``
+  says ``end`` before ``on_finished``.
 """
 from __future__ import annotations
 
@@ -28,6 +32,8 @@ import time
 from typing import Callable, Dict, Iterable, Optional, Protocol
 
 from .disturbance_input import DisturbanceInput
+from .interfaces import (ACTUATOR_VOLTAGE, RUN_EVENT_END, RUN_EVENT_RELEASE, SENSOR_VOLTAGE,
+                         STATE, TIP_DISPLACEMENT)
 from .meters import LatencyHistogram, RateMeter
 from .pacing import AnsweredCatchUp, RealtimePacer
 from .watchdog import CommandWatchdog
@@ -39,6 +45,10 @@ SETTLE_S = 0.3
 WAIT_REPORT_S = 10.0
 #: Lock-step open loop: periods advanced per timer callback (nothing else paces the run).
 OPEN_LOOP_BATCH = 4
+
+
+class ReleaseRefused(RuntimeError):
+    """A release that cannot be done now; ``str()`` is the reason."""
 
 
 class Log(Protocol):
@@ -194,6 +204,11 @@ class PlantLoop:
         Publish the model states beside the sensor voltage.
     on_finished : callable
         Called once when the run has covered ``duration``.
+    on_run_event : callable
+        Called as ``on_run_event(kind, t_s, fields)`` for each run event (``release``,
+        ``end``: :data:`smart_beam.interfaces.RUN_EVENTS`) with its sim time, s, and the
+        fields of :func:`smart_beam.interfaces.run_event_text`; ``end`` comes just before
+        ``on_finished``.
     clock : callable
         Wall clock in s (``time.monotonic``); tests pass made-up times.
     disturbance_schedule : smart_beam_core.disturbance.DisturbanceSchedule, optional
@@ -207,7 +222,9 @@ class PlantLoop:
                  wait_for_controller: bool, lockstep_timeout: float, publish_state: bool,
                  on_finished: Callable[[], None] = lambda: None,
                  clock: Callable[[], float] = time.monotonic,
-                 disturbance_schedule=None) -> None:
+                 disturbance_schedule=None,
+                 on_run_event: Callable[[str, float, dict], None] = lambda *event: None,
+                 ) -> None:
         self.plant = plant
         self.outputs = outputs
         self.log = log
@@ -221,7 +238,13 @@ class PlantLoop:
         self.lockstep_timeout_s = float(lockstep_timeout)
         self.publish_state = publish_state
         self.on_finished = on_finished
+        self.on_run_event = on_run_event
         self.clock = clock
+        self.releases = 0  # releases again (not the one at t = 0)
+        # Messages of the run by topic: published, or taken (commands); said at its end.
+        self.messages = {TIP_DISPLACEMENT: 0, SENSOR_VOLTAGE: 0, ACTUATOR_VOLTAGE: 0}
+        if publish_state:
+            self.messages[STATE] = 0
         self.n_periods = math.ceil(duration / self.period - 1e-9) if duration > 0 else 0
         self.commands = CommandWatchdog(voltage_limit, watchdog_periods * self.period,
                                         wall_rate=None if lockstep else self.real_time_factor)
@@ -285,13 +308,16 @@ class PlantLoop:
     # ------------------------------------------------------------------ publishing
     def _publish_tip(self) -> None:
         self.outputs.tip(self.plant.t, float(self.plant.tip_displacement))
+        self.messages[TIP_DISPLACEMENT] += 1
 
     def _publish_sensor(self) -> None:
         self.outputs.sensor(float(self.plant.sensor_voltage))
+        self.messages[SENSOR_VOLTAGE] += 1
 
     def _publish_state(self) -> None:
         if self.publish_state:
             self.outputs.state(self.plant.x)
+            self.messages[STATE] += 1
 
     def _publish_sample(self) -> None:
         """Publish the control-instant sample (state, sensor voltage) and ``/clock``.
@@ -322,6 +348,7 @@ class PlantLoop:
         at once; in lock-step any command (valid or not) answers the awaited sample.
         """
         now = self.clock()
+        self.messages[ACTUATOR_VOLTAGE] += 1
         was_tripped = self.commands.tripped
         if self.commands.take(value, self.plant.t, now):
             self.command_meter.tick()
@@ -449,7 +476,41 @@ class PlantLoop:
         self.wall_end = self.clock()
         self.log.info(f'finished: t = {self.plant.t:.4f} s in '
                       f'{self.wall_end - self.wall_start:.3f} s wall')
+        # The controller answers the last sample of a real-time run after this (lock-step
+        # ends without one), unless the loop is open or its watchdog tripped.
+        pending = (self.wait_for_controller and not self.sample_answered
+                   and not self.commands.tripped)
+        self.on_run_event(RUN_EVENT_END, self.plant.t,
+                          {'messages': dict(self.messages), 'answer_pending': pending})
         self.on_finished()
+
+    # ------------------------------------------------------------------ release again
+    def release(self) -> float:
+        """Put the beam back to its initial state and let go now; return the sim time, s.
+
+        Sim time goes on (:meth:`smart_beam_core.plant.BeamPlant.release`). Between two
+        callbacks the plant stands at a control instant whose sample already went out, so
+        that sample and the command answering it still see the beam before the release:
+        the rule of ``simulate(..., releases=[t])`` in the core, which makes a lock-step run
+        with a release the offline one.
+
+        Raises
+        ------
+        ReleaseRefused
+            Before the run started (the beam is still at its initial deflection) or after
+            it ended; nothing changes.
+        """
+        if not self.started:
+            raise ReleaseRefused('the run has not started (the plant waits for its peers; '
+                                 'the beam is still at its initial deflection)')
+        if self.finished:
+            raise ReleaseRefused(f'the run is over (it ended at t = {self.plant.t:.4f} s)')
+        self.plant.release()
+        self.releases += 1
+        t_s = self.plant.t
+        self.log.info(f'released again at t = {t_s:.4f} s (release {self.releases})')
+        self.on_run_event(RUN_EVENT_RELEASE, t_s, {'release': self.releases})
+        return t_s
 
     # ------------------------------------------------------------------ status
     def wall_elapsed_s(self) -> float:
