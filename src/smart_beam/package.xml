@@ -26,6 +26,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- MCAP writer for the bag: on PyPI only (pip install mcap), no Debian package -->
   <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- Foxglove WebSocket server of the live view: on PyPI only (pip install foxglove-sdk) -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -26,6 +26,7 @@ INSTALL_REQUIRES = [
     'PyYAML',
     'matplotlib',
     'mcap',
+    'foxglove-sdk',  # the live view (smart_beam.live)
 ]
 
 # `ros2 run smart_beam <name>` runs <prefix>/lib/smart_beam/<name>. These are not console

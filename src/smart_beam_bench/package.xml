@@ -12,6 +12,7 @@
   <license>MIT</license>
 
   <!-- setup.py's install_requires names the same dependencies (test/test_packaging.py) -->
+  <exec_depend>smart_beam_core</exec_depend>
   <exec_depend>smart_beam</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>

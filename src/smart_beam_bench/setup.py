@@ -10,6 +10,7 @@ PACKAGE = 'smart_beam_bench'
 # What the benchmarks import, one entry per exec_depend of package.xml
 # (test/test_packaging.py checks both lists).
 INSTALL_REQUIRES = [
+    'smart_beam_core',
     'smart_beam',
     'ros-jazzy-rclpy[fastrtps]',    # rclpy
     'ros-jazzy-common-interfaces',  # std_msgs, diagnostic_msgs
