@@ -9,30 +9,31 @@ from smart_beam_core.model import build_beam_model
 
 from ros_harness import ros_required  # noqa: F401  (the gate of every ROS test)
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+CONFIG_DIR = Path(__file__).resolve().parent.parent / 'config'
 
 
 def pytest_configure(config):
     config.addinivalue_line('markers', 'slow: takes a minute or more (deselect with -m "not slow")')
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope='session')
 def model_cfg():
-    return load_model_config(CONFIG_DIR / "beam.yaml")
+    return load_model_config(CONFIG_DIR / 'beam.yaml')
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope='session')
 def ctrl_cfg():
-    return load_controller_config(CONFIG_DIR / "controller.yaml")
+    return load_controller_config(CONFIG_DIR / 'controller.yaml')
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope='session')
 def model(model_cfg):
     return build_beam_model(model_cfg)
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
-    """With ``$SMART_BEAM_TEST_COUNTS`` set (.ci/run), write the run's counts there as JSON.
+    """
+    With ``$SMART_BEAM_TEST_COUNTS`` set (.ci/run), write the run's counts there as JSON.
 
     A rerun (``realtime_bar``) passes a test that failed once: right for a VM stall, and it
     would hide a test that fails half the time. So every rerun and every skip is counted and

@@ -1,4 +1,5 @@
-"""Helpers of the ROS integration tests (test_ros_*.py): domains, nodes, a probe node.
+"""
+Helpers of the ROS integration tests (test_ros_*.py): domains, nodes, a probe node.
 
 No launch_testing: nodes are subprocesses started by :class:`smart_beam.supervisor.Supervisor`
 on a ROS domain leased for the test; the test observes and injects through a
@@ -69,7 +70,8 @@ realtime_bar = pytest.mark.flaky(reruns=1, reruns_delay=2, rerun_except=ROS_MISS
 
 
 class Probe:
-    """A test-side rclpy node on ``domain_id``, in its own context.
+    """
+    A test-side rclpy node on ``domain_id``, in its own context.
 
     Parameters
     ----------
@@ -77,6 +79,7 @@ class Probe:
         ROS domain of the nodes under test.
     name : str
         Node name (not one of plant, controller, logger: the plant waits for those).
+
     """
 
     def __init__(self, domain_id: int, name: str = 'probe') -> None:
@@ -151,8 +154,10 @@ def parameter_value(value):
 
 
 def node_parameters(probe: Probe, node: str, names: Optional[List[str]] = None) -> Dict:
-    """Parameters in force in the running node ``node`` (its parameter services): a dict of
-    name to value, of ``names`` or of every parameter it lists."""
+    """
+    Parameters in force in the running node ``node`` (its parameter services): a dict of
+    name to value, of ``names`` or of every parameter it lists.
+    """
     from rcl_interfaces.srv import GetParameters, ListParameters
     base = f'{NS}/{node}'
     if names is None:
@@ -168,7 +173,8 @@ UNIT_FIELD = re.compile(r', (s|m|V|V\^2|Hz|1/s|dimensionless|integer|bool)(?=$|[
 
 
 def states_its_unit(kind: str, description: str, accepts=None) -> bool:
-    """Whether a parameter's description says what its value is.
+    """
+    Whether a parameter's description says what its value is.
 
     Numbers and booleans carry their unit (or ``integer``, ``bool``) as a comma-separated
     field: ``'plant integration step, s; ...'``; a ``V`` elsewhere in the text (``'applies
@@ -211,8 +217,10 @@ def values(status) -> Dict[str, str]:
 
 def status_where(probe: Probe, store: List, node: str, predicate: Callable[[Dict[str, str]], bool],
                  timeout: float, after: float = 0.0):
-    """Spin until a status of ``node`` received after ``after`` (monotonic s) satisfies
-    ``predicate(values)``; return it, or None after ``timeout`` wall seconds."""
+    """
+    Spin until a status of ``node`` received after ``after`` (monotonic s) satisfies
+    ``predicate(values)``; return it, or None after ``timeout`` wall seconds.
+    """
     found = []
 
     def check():
@@ -262,8 +270,10 @@ def offline_simulation(duration: float, feedback: str = 'observer'):
 
 
 def node_logs(sup, diag: Optional[List] = None) -> str:
-    """All node logs of a supervisor, for assertion messages; with ``diag`` (a store of
-    :meth:`Probe.diagnostics`) also the newest diagnostic values of each node."""
+    """
+    All node logs of a supervisor, for assertion messages; with ``diag`` (a store of
+    :meth:`Probe.diagnostics`) also the newest diagnostic values of each node.
+    """
     text = '\n'.join(f'--- {n} (status {p.returncode})\n{p.output()[-3000:]}'
                       for n, p in sup.procs.items())
     if diag:
@@ -312,8 +322,10 @@ def describe_parameters(probe: Probe, node: str, names: List[str], namespace: st
 
 def offline_simulation_of_plant(duration: float, feedback: str = 'observer',
                                 stiffness_scale: float = 1.0, damping_scale: float = 1.0):
-    """:func:`offline_simulation` with a mismatched plant (the controller keeps the nominal
-    design), as the plant node builds it from ``stiffness_scale`` and ``damping_scale``."""
+    """
+    :func:`offline_simulation` with a mismatched plant (the controller keeps the nominal
+    design), as the plant node builds it from ``stiffness_scale`` and ``damping_scale``.
+    """
     from smart_beam_core.config import (default_config_path, load_controller_config,
                                         load_model_config)
     from smart_beam_core.experiment import simulate

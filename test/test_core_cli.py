@@ -14,20 +14,20 @@ from smart_beam_core import paper
 
 
 def run_cli(*args, timeout=300):
-    proc = subprocess.run([sys.executable, "-m", "smart_beam_core", *args], capture_output=True,
+    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', *args], capture_output=True,
                           text=True, timeout=timeout)
     assert proc.returncode == 0, proc.stderr
     return proc.stdout
 
 
 def test_design_json_has_the_tables():
-    d = json.loads(run_cli("design", "--json"))
-    f = d["natural_frequencies_hz"]
+    d = json.loads(run_cli('design', '--json'))
+    f = d['natural_frequencies_hz']
     assert len(f) == 12 and f == sorted(f) and f[0] == pytest.approx(11.878, rel=1e-4)
-    assert len(d["open_loop_eigenvalues"]) == 24 and len(d["closed_loop_eigenvalues"]) == 24
-    hsv = d["hankel_singular_values"]
+    assert len(d['open_loop_eigenvalues']) == 24 and len(d['closed_loop_eigenvalues']) == 24
+    hsv = d['hankel_singular_values']
     assert len(hsv) == 24 and hsv == sorted(hsv, reverse=True)
-    assert d["G"] == [4.5552, -2.5701]
+    assert d['G'] == [4.5552, -2.5701]
     # R^C and R^O as condition (72) defines them on the eigenvalues printed beside them
     # (smallest |real part|, the structural zero of A + BH left out), and the paper's values
     # (tolerances as in test_core_paper_tables.py).
@@ -75,39 +75,39 @@ def test_design_text_shows_paper_values_beside_the_model():
 
 
 def test_simulate_json_and_files(tmp_path):
-    out = json.loads(run_cli("simulate", "--json", "--feedback", "state", "--switching", "atan",
-                             "--out", str(tmp_path)))
-    for key in ("tip_peak_2p4_2p6_mm", "settling_time_0p2mm_s", "u_rms_4_5_V", "saturation_fraction"):
+    out = json.loads(run_cli('simulate', '--json', '--feedback', 'state', '--switching', 'atan',
+                             '--out', str(tmp_path)))
+    for key in ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V', 'saturation_fraction'):
         assert key in out
-    assert out["tip_peak_2p4_2p6_mm"] <= 0.25
+    assert out['tip_peak_2p4_2p6_mm'] <= 0.25
     names = {p.name for p in tmp_path.iterdir()}
-    assert {"closed_loop.csv", "open_loop.csv", "tip.png", "voltage.png", "sliding_variable.png", "bode.png"} <= names
-    with open(tmp_path / "closed_loop.csv") as f:
+    assert {'closed_loop.csv', 'open_loop.csv', 'tip.png', 'voltage.png', 'sliding_variable.png', 'bode.png'} <= names
+    with open(tmp_path / 'closed_loop.csv') as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 10001 and float(rows[0]["tip_displacement_m"]) == pytest.approx(0.015)
+    assert len(rows) == 10001 and float(rows[0]['tip_displacement_m']) == pytest.approx(0.015)
 
 
 def test_simulate_open_loop(tmp_path):
-    out = json.loads(run_cli("simulate", "--json", "--open-loop", "--no-figures", "--out", str(tmp_path)))
-    assert 3.3 <= out["tip_peak_2p4_2p6_mm"] <= 3.7 and out["saturation_fraction"] == 0.0
+    out = json.loads(run_cli('simulate', '--json', '--open-loop', '--no-figures', '--out', str(tmp_path)))
+    assert 3.3 <= out['tip_peak_2p4_2p6_mm'] <= 3.7 and out['saturation_fraction'] == 0.0
 
 
 def test_bad_option_is_a_usage_error():
-    proc = subprocess.run([sys.executable, "-m", "smart_beam_core", "simulate", "--period", "-1"],
+    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', 'simulate', '--period', '-1'],
                           capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2 and "allowed > 0" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.returncode == 2 and 'allowed > 0' in proc.stderr and 'Traceback' not in proc.stderr
 
 
 def test_robustness_takes_a_controller_file_and_names_a_bad_one(tmp_path):
-    bad = tmp_path / "controller_bad.yaml"
-    text = (CONFIG_DIR / "controller.yaml").read_text().replace("mode_process_noise: [", "mode_process_noise: [-1.0, ")
+    bad = tmp_path / 'controller_bad.yaml'
+    text = (CONFIG_DIR / 'controller.yaml').read_text().replace('mode_process_noise: [', 'mode_process_noise: [-1.0, ')
     bad.write_text(text)
-    proc = subprocess.run([sys.executable, "-m", "smart_beam_core", "robustness", "--controller", str(bad)],
+    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', 'robustness', '--controller', str(bad)],
                           capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "controller_bad.yaml: observer.mode_process_noise:" in lines[0]
-    assert "negative entry -1.0" in lines[0]
+    assert len(lines) == 1 and 'controller_bad.yaml: observer.mode_process_noise:' in lines[0]
+    assert 'negative entry -1.0' in lines[0]
 
 
 def test_simulate_with_a_disturbance_schedule(tmp_path):

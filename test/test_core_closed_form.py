@@ -147,7 +147,7 @@ def test_free_and_forced_response_match_a_stiff_reference_integrator(model):
     ref = []
     for k in range(n):
         u = float(u_of(k * dt))
-        sol = solve_ivp(lambda t, x: model.A @ x + b * u, (k * dt, (k + 1) * dt), x, method="Radau",
+        sol = solve_ivp(lambda t, x: model.A @ x + b * u, (k * dt, (k + 1) * dt), x, method='Radau',
                         jac=model.A, rtol=1e-10, atol=1e-14)
         x = sol.y[:, -1]
         ref.append(model.tip_row @ x)
@@ -157,7 +157,7 @@ def test_free_and_forced_response_match_a_stiff_reference_integrator(model):
 def test_plant_rejects_non_finite_voltage_and_keeps_its_state(model):
     plant = BeamPlant(model)
     x = plant.x
-    for bad in (float("nan"), float("inf"), -float("inf")):
-        with pytest.raises(ValueError, match="not finite"):
+    for bad in (float('nan'), float('inf'), -float('inf')):
+        with pytest.raises(ValueError, match='not finite'):
             plant.step(bad, 5e-4)
     assert np.array_equal(plant.x, x) and plant.t == 0.0

@@ -7,13 +7,13 @@ from smart_beam_core.experiment import simulate, summarize
 from smart_beam_core.plant import BeamPlant
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def runs(model, ctrl_cfg):
     cases = {
-        "open": (ctrl_cfg, True),
-        "state_sign": (ctrl_cfg.replace(feedback="state", switching="sign"), False),
-        "state_atan": (ctrl_cfg.replace(feedback="state", switching="atan"), False),
-        "observer_atan": (ctrl_cfg.replace(feedback="observer", switching="atan"), False),
+        'open': (ctrl_cfg, True),
+        'state_sign': (ctrl_cfg.replace(feedback='state', switching='sign'), False),
+        'state_atan': (ctrl_cfg.replace(feedback='state', switching='atan'), False),
+        'observer_atan': (ctrl_cfg.replace(feedback='observer', switching='atan'), False),
     }
     return {k: simulate(model, cfg, 5.0, open_loop=ol, plant_dt=5e-4) for k, (cfg, ol) in cases.items()}
 
@@ -49,42 +49,42 @@ def test_the_experiment_is_the_papers(ctrl_cfg, model):
 
 
 def test_open_loop_tip_is_about_3p5_mm_at_2p5_s(runs):
-    assert 3.3 <= runs["open"].summary()["tip_peak_2p4_2p6_mm"] <= 3.7
+    assert 3.3 <= runs['open'].summary()['tip_peak_2p4_2p6_mm'] <= 3.7
 
 
-@pytest.mark.parametrize("case", ["state_sign", "state_atan"])
+@pytest.mark.parametrize('case', ['state_sign', 'state_atan'])
 def test_state_feedback_smc_suppresses_to_0p25_mm(runs, case):
-    assert runs[case].summary()["tip_peak_2p4_2p6_mm"] <= 0.25
+    assert runs[case].summary()['tip_peak_2p4_2p6_mm'] <= 0.25
 
 
 def test_atan_smoothing_removes_chattering_while_sign_keeps_switching(runs):
-    t_u = runs["state_atan"].t_control
+    t_u = runs['state_atan'].t_control
     late = (t_u >= 4.0) & (t_u < 5.0)
-    assert np.max(np.abs(runs["state_atan"].u_control[late])) < 1.0
-    u_sign = runs["state_sign"].u_control[late]
+    assert np.max(np.abs(runs['state_atan'].u_control[late])) < 1.0
+    u_sign = runs['state_sign'].u_control[late]
     # sign: full-amplitude commands of both signs, switching many times a second.
     assert np.max(u_sign) > 100 and np.min(u_sign) < -100
     assert np.count_nonzero(np.diff(np.sign(u_sign))) > 50
 
 
 def test_observer_smc_from_the_sensor_voltage_alone_suppresses_to_0p25_mm(runs):
-    assert runs["observer_atan"].summary()["tip_peak_2p4_2p6_mm"] <= 0.25
+    assert runs['observer_atan'].summary()['tip_peak_2p4_2p6_mm'] <= 0.25
 
 
 def test_three_state_observer_is_not_enough(model, ctrl_cfg):
     # PAPER_NOTES: the 3-state cut keeps half of the mode-4 pair; a filter on it fails.
     # (Its model has 2 modes, so the per-mode process noise of the 12-state filter does not apply.)
     r = simulate(model, ctrl_cfg.replace(observer_order=3, observer_mode_process_noise=[]), 5.0)
-    assert r.summary()["tip_peak_2p4_2p6_mm"] > 1.0
+    assert r.summary()['tip_peak_2p4_2p6_mm'] > 1.0
 
 
 def test_voltage_never_exceeds_the_actuator_limit(runs):
-    for k in ("state_sign", "state_atan", "observer_atan"):
+    for k in ('state_sign', 'state_atan', 'observer_atan'):
         assert np.max(np.abs(runs[k].u_control)) <= 200.0
 
 
 def test_series_are_sampled_at_every_plant_step_from_t0(runs):
-    r = runs["state_atan"]
+    r = runs['state_atan']
     assert r.t[0] == 0 and r.tip[0] == pytest.approx(0.015)
     np.testing.assert_allclose(np.diff(r.t), 5e-4, rtol=1e-9)
     assert r.t.size == 10001 and r.t_control.size == 2000
@@ -96,20 +96,20 @@ def test_summary_definitions():
     t_u = np.arange(0, 5, 0.0025)
     u = np.where(t_u >= 4, 3.0, 200.0)
     s = summarize(t, tip, t_u, u, voltage_limit=200.0)
-    assert s["tip_peak_2p4_2p6_mm"] == pytest.approx(np.exp(-2.4))
-    assert s["settling_time_0p2mm_s"] == pytest.approx(np.log(5), abs=1e-3)
-    assert s["u_rms_4_5_V"] == pytest.approx(3.0)
-    assert s["saturation_fraction"] == pytest.approx(0.8)
+    assert s['tip_peak_2p4_2p6_mm'] == pytest.approx(np.exp(-2.4))
+    assert s['settling_time_0p2mm_s'] == pytest.approx(np.log(5), abs=1e-3)
+    assert s['u_rms_4_5_V'] == pytest.approx(3.0)
+    assert s['saturation_fraction'] == pytest.approx(0.8)
 
 
 def test_summary_of_a_short_run_says_what_it_cannot_know():
     t = np.linspace(0, 1, 101)
     s = summarize(t, np.zeros_like(t), t, np.zeros_like(t))
-    assert s["tip_peak_2p4_2p6_mm"] is None and s["u_rms_4_5_V"] is None
+    assert s['tip_peak_2p4_2p6_mm'] is None and s['u_rms_4_5_V'] is None
     late = np.linspace(4.5, 6.0, 151)  # a logger that joined at 4.5 s
     s = summarize(late, np.zeros_like(late), late, np.zeros_like(late))
-    assert s["tip_peak_2p4_2p6_mm"] is None and s["u_rms_4_5_V"] is None
-    assert s["settling_time_0p2mm_s"] == 0.0
+    assert s['tip_peak_2p4_2p6_mm'] is None and s['u_rms_4_5_V'] is None
+    assert s['settling_time_0p2mm_s'] == 0.0
 
 
 def test_model_mismatch_and_noise_keep_the_loop_bounded(model, ctrl_cfg):
@@ -140,21 +140,25 @@ def build_beam_model_scaled(model, stiffness_scale, damping_scale=1.0):
 
 
 def test_the_papers_first_set_at_a_1e_5_s_hold_settles_nearly_as_at_2p5_ms(model, ctrl_cfg, runs):
-    """The paper's first set (a 1e-5 s hold) "required about 2.5 second" and the 2.5 ms set
+    """
+    The paper's first set (a 1e-5 s hold) "required about 2.5 second" and the 2.5 ms set
     is "nearly the same". So it is here in settling time (to 0.2 mm: 2.57 s against 2.43 s),
     not in the peak over 2.4-2.6 s (0.77 against 0.23 mm): that window lies at the very end
-    of the saturated reaching phase, where 0.1 s of settling is a factor of three in |tip|."""
-    fast = simulate(model, ctrl_cfg.replace(feedback="state", switching="atan", period=1e-5), 3.0)
-    t_fast = fast.summary()["settling_time_0p2mm_s"]
-    t_slow = runs["state_atan"].summary()["settling_time_0p2mm_s"]
+    of the saturated reaching phase, where 0.1 s of settling is a factor of three in |tip|.
+    """
+    fast = simulate(model, ctrl_cfg.replace(feedback='state', switching='atan', period=1e-5), 3.0)
+    t_fast = fast.summary()['settling_time_0p2mm_s']
+    t_slow = runs['state_atan'].summary()['settling_time_0p2mm_s']
     assert t_fast <= 2.7
     assert abs(t_fast - t_slow) < 0.2
 
 
 def test_a_run_that_never_settles_says_so():
-    """Still above 0.2 mm at the end (the open loop): not settled (None), not the run's
+    """
+    Still above 0.2 mm at the end (the open loop): not settled (None), not the run's
     length; and a run whose last samples are a zero crossing of a vibrating tip is not
-    settled either (|tip| < 0.2 mm for fewer than SETTLE_HOLD_S before the end)."""
+    settled either (|tip| < 0.2 mm for fewer than SETTLE_HOLD_S before the end).
+    """
     from smart_beam_core.experiment import SETTLE_HOLD_S, format_settling
     t = np.linspace(0, 2, 2001)
     vibrating = 3e-3 * np.cos(2 * np.pi * 11.9 * t)

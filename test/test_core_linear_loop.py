@@ -18,7 +18,7 @@ def _compare(model, plant_model, cfg, steps=400):
     plant = BeamPlant(plant_model, x0=x0)
     lin, sim = [], []
     for _ in range(steps):
-        out = (ctl.update(state=plant.x) if cfg.feedback == "state"
+        out = (ctl.update(state=plant.x) if cfg.feedback == 'state'
                else ctl.update(sensor_voltage=plant.sensor_voltage))
         plant.step(out.voltage, cfg.period)
         z = M @ z
@@ -28,7 +28,7 @@ def _compare(model, plant_model, cfg, steps=400):
 
 
 def test_linearised_loop_is_the_loop_near_rest(model, ctrl_cfg):
-    for feedback in ("observer", "state"):
+    for feedback in ('observer', 'state'):
         lin, sim, _ = _compare(model, model, ctrl_cfg.replace(feedback=feedback))
         assert np.abs(lin - sim).max() <= 1e-9 * np.abs(sim).max()
 
@@ -40,7 +40,7 @@ def test_linearised_loop_with_a_mismatched_plant(model, ctrl_cfg):
 
 
 def test_nominal_loops_are_asymptotically_stable(model, ctrl_cfg):
-    for feedback in ("observer", "state"):
+    for feedback in ('observer', 'state'):
         assert spectral_radius(model, build_controller(model, ctrl_cfg.replace(feedback=feedback))) < 0.99
 
 
@@ -56,7 +56,7 @@ def test_a_softer_plant_destabilises_the_input_only_observer_loop(model, ctrl_cf
     assert spectral_radius(build_beam_model(model.config, stiffness_scale=1.05), ctl) > 1.0
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def issue_grid(model):
     """The robustness table's plants: stiffness x0.9 ... x1.1, damping x0.5, x1, x2."""
     from smart_beam_core.robustness import DAMPING, STIFFNESS

@@ -9,7 +9,7 @@ from smart_beam_core.observer import KalmanObserver, mode_count, mode_projectors
 from smart_beam_core.reduction import reduce_model
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def filter_model(model):
     return reduce_model(model, 12)
 
@@ -69,9 +69,9 @@ def test_mode_noise_is_the_documented_covariance(filter_model):
     assert np.max(np.abs(np.linalg.eigvals(err))) < 1
 
 
-@pytest.mark.parametrize("bad,message", [
-    ([1.0, -1.0], r"mode_process_noise: .*allowed finite values >= 0"),
-    ([float("nan")], r"mode_process_noise: .*allowed finite values >= 0"),
+@pytest.mark.parametrize('bad,message', [
+    ([1.0, -1.0], r'mode_process_noise: .*allowed finite values >= 0'),
+    ([float('nan')], r'mode_process_noise: .*allowed finite values >= 0'),
     ([1.0] * 7, r"mode_process_noise: 7 entries; the filter's model has 6 modes"),
 ])
 def test_bad_mode_noise_is_refused(filter_model, bad, message):

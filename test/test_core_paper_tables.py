@@ -9,9 +9,9 @@ from smart_beam_core.reduction import reduce_model
 from smart_beam_core.smc import design_smc
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def design(model, ctrl_cfg):
-    return design_controller(model, ctrl_cfg.replace(feedback="state", G=list(paper.PAPER_G)))
+    return design_controller(model, ctrl_cfg.replace(feedback='state', G=list(paper.PAPER_G)))
 
 
 def test_table2_first_three_frequencies_to_0p01_percent(model):

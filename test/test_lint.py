@@ -1,4 +1,5 @@
-"""The whole repository passes the ROS 2 linters, ament_flake8 and ament_pep257.
+"""
+The whole repository passes the ROS 2 linters, ament_flake8 and ament_pep257.
 
 One configuration for every package: ``test/flake8.ini`` (ament's defaults, line length 100,
 single quotes) and ament's own pep257 convention.

@@ -141,8 +141,10 @@ def test_the_launch_file_starts_the_three_nodes_with_their_parameters_only():
 
 @pytest.mark.slow
 def test_plain_pip_install_into_a_fresh_venv_runs_design_and_a_ros_run(tmp_path):
-    """``pip install src/smart_beam_core src/smart_beam`` (pinned by requirements.txt), then
-    the CLI from the venv, outside the repository, with no ROS or smart_beam environment."""
+    """
+    ``pip install src/smart_beam_core src/smart_beam`` (pinned by requirements.txt), then
+    the CLI from the venv, outside the repository, with no ROS or smart_beam environment.
+    """
     # pip builds in the source tree (build/, *.egg-info): build from a clean copy, so that
     # nothing left by an earlier build gets into the wheels and the checkout stays clean.
     source = tmp_path / 'source'

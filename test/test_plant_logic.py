@@ -225,9 +225,11 @@ def test_lockstep_open_loop_runs_without_commands_to_its_duration():
 
 
 def test_lockstep_loop_with_the_core_controller_is_the_offline_simulation(model, ctrl_cfg):
-    """The plant's logic, answered by the core's controller sample by sample, makes the same
+    """
+    The plant's logic, answered by the core's controller sample by sample, makes the same
     run as :func:`smart_beam_core.experiment.simulate` (the ROS lock-step test checks the
-    messages on top of this)."""
+    messages on top of this).
+    """
     from smart_beam_core.controller import build_controller
     from smart_beam_core.experiment import simulate
     from smart_beam_core.plant import BeamPlant

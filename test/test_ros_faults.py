@@ -1,4 +1,5 @@
-"""Fault injection on the ROS 2 node suite: what a lab rig meets, and what the suite does.
+"""
+Fault injection on the ROS 2 node suite: what a lab rig meets, and what the suite does.
 
 Controller killed and restarted, plant restarted, garbage and wrong types on the topics,
 bad parameters and config files, a logger killed with SIGKILL. Real processes over real
@@ -43,11 +44,13 @@ def _latest_stamp(tips) -> float:
 @realtime_bar
 def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervisor, probe,
                                                                        tmp_path):
-    """SIGKILL: the plant holds 0 V with WARN and keeps publishing; a new controller
+    """
+    SIGKILL: the plant holds 0 V with WARN and keeps publishing; a new controller
     (fresh observer) closes the loop and brings the tip below 0.3 mm within 3 s.
 
     The tip series is read from the logger's CSV afterwards, not from a probe subscription:
-    a Python probe taking 2 kHz of tips falls behind when the CI machine is loaded."""
+    a Python probe taking 2 kHz of tips falls behind when the CI machine is loaded.
+    """
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     logger = supervisor.start('logger', {'output_dir': str(out)})
@@ -113,12 +116,14 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
 
 def test_the_watchdog_applies_0_v_after_8_control_periods_without_a_valid_command(
         supervisor, domain_id):
-    """Lockstep, a probe as the controller: it answers the first sample with 200 V and every
+    """
+    Lockstep, a probe as the controller: it answers the first sample with 200 V and every
     later one with NaN (rejected, yet an answer: the run goes on). The plant holds the last
     valid command, 200 V, for 8 control periods of sim time (watchdog_periods), then applies
     0 V. The tip series says when: it is the core plant's run with 200 V for the first j
     plant steps and 0 V after (to 1e-9), and j is 8 periods, 40 steps (41: the comparison
-    of a sim time summed in 0.5 ms steps with 20 ms)."""
+    of a sim time summed in 0.5 ms steps with 20 ms).
+    """
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64
@@ -286,9 +291,11 @@ def rclpy_duration(seconds: float):
 @pytest.mark.parametrize('catch_up', ['answered', 'held'])
 def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
         supervisor, probe, catch_up):
-    """SIGSTOP the plant for 0.3 s (a VM stall, 120 control periods): with ``answered`` the
+    """
+    SIGSTOP the plant for 0.3 s (a VM stall, 120 control periods): with ``answered`` the
     controller answers every period of the backlog, with ``held`` the backlog runs on the
-    last command; either way sim time catches up with wall time."""
+    last command; either way sim time catches up with wall time.
+    """
     supervisor.start('controller')
     # A watchdog window of 20 periods (50 ms): longer than most stalls of a loaded
     # controller (which trip the default 20 ms), shorter than a held catch-up chunk (40
@@ -331,9 +338,11 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
 
 @realtime_bar
 def test_a_backlog_beyond_max_lag_is_given_up_as_a_slip(supervisor, probe):
-    """SIGSTOP the plant for 0.5 s with max_lag 0.2 s: the backlog (0.5 s) is given up and
+    """
+    SIGSTOP the plant for 0.5 s with max_lag 0.2 s: the backlog (0.5 s) is given up and
     counted as one slip of about that much, with a WARN in the log; sim time then goes on
-    one period behind the clock less the slip, instead of catching up."""
+    one period behind the clock less the slip, instead of catching up.
+    """
     plant = supervisor.start('plant', dict(ALONE, max_lag=0.2))
     diag = probe.diagnostics()
     before = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.0, 60.0)
@@ -445,10 +454,12 @@ def _broken_controller(tmp_path):
 
 def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(supervisor, probe,
                                                                             tmp_path):
-    """Each case: the node exits 2 before t = 0 with exactly one error line naming it.
+    """
+    Each case: the node exits 2 before t = 0 with exactly one error line naming it.
 
     The plants run alone (no peers to wait for), so one that got past its checks would
-    start at once: no plant may publish /clock or a tip sample, nor log its start."""
+    start at once: no plant may publish /clock or a tip sample, nor log its start.
+    """
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64
@@ -559,8 +570,10 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
 # ---------------------------------------------------------------------------- 6. mismatch
 
 def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
-    """stiffness_scale 1.21 raises the first mode by sqrt(1.21) = 1.1; sensor_noise_std
-    adds white noise of that standard deviation to the published sensor voltage."""
+    """
+    stiffness_scale 1.21 raises the first mode by sqrt(1.21) = 1.1; sensor_noise_std
+    adds white noise of that standard deviation to the published sensor voltage.
+    """
     from geometry_msgs.msg import PointStamped
     from std_msgs.msg import Float64
     sigma = 0.05
@@ -586,12 +599,14 @@ def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
 # ---------------------------------------------------------------------------- 8. supervisor
 
 def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_id, tmp_path):
-    """A supervisor (smart-beam run, a test) killed without running its clean-up must not
+    """
+    A supervisor (smart-beam run, a test) killed without running its clean-up must not
     leave its nodes behind: they get SIGINT from the kernel, and the logger closes its files.
 
     The supervisor runs the closed loop until the logger has flushed 300 kB (about 1 s of
     the run), then dies (os._exit): every node exits, and the bag reads as a whole, as many
-    messages as the CSV has rows."""
+    messages as the CSV has rows.
+    """
     from rosbags.highlevel import AnyReader
 
     from ros_harness import process_alive
@@ -631,9 +646,11 @@ def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_i
 
 def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(supervisor, probe,
                                                                              tmp_path):
-    """Lockstep is deterministic across a restart: the controller must see the restart
+    """
+    Lockstep is deterministic across a restart: the controller must see the restart
     (/clock going back) before it answers the first sample of the new run, so that the
-    new segment equals the offline simulation as a first run does."""
+    new segment equals the offline simulation as a first run does.
+    """
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     lock = {'mode': 'lockstep'}
@@ -657,8 +674,10 @@ def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(su
 
 
 def test_the_control_loop_nodes_run_at_a_higher_priority_than_the_logger(supervisor):
-    """Plant and controller at nice -10 (best effort), the logger at 0: with a CPU hog
-    beside a 3 s realtime run, 0.36-0.42 mm at 2.4-2.6 s against 0.46-1.93 mm without."""
+    """
+    Plant and controller at nice -10 (best effort), the logger at 0: with a CPU hog
+    beside a 3 s realtime run, 0.36-0.42 mm at 2.4-2.6 s against 0.46-1.93 mm without.
+    """
     if os.geteuid() != 0:
         pytest.skip('lowering the nice value needs root (CAP_SYS_NICE) here')
     procs = {n: supervisor.start(n) for n in ('logger', 'controller', 'plant')}

@@ -1,4 +1,5 @@
-"""Every control law over ROS 2: the lock-step run equals the core's offline simulation.
+"""
+Every control law over ROS 2: the lock-step run equals the core's offline simulation.
 
 One short lock-step run per law (0.4 s of beam time, 160 commands: the saturated start and
 its first switchings), through ``smart-beam run --controller-config FILE``.

@@ -1,7 +1,6 @@
 """The live view (smart_beam.live): a Foxglove WebSocket client against a running suite."""
 import asyncio
 import json
-import pathlib
 import socket
 import struct
 import threading
@@ -29,7 +28,8 @@ def free_port() -> int:
 
 
 class FoxgloveClient(threading.Thread):
-    """Connect (retrying until the server is up), subscribe to every channel, collect.
+    """
+    Connect (retrying until the server is up), subscribe to every channel, collect.
 
     ``messages[topic]`` gets ``(wall_s, log_time_ns, payload)`` of every messageData frame;
     it stops after ``idle_s`` without a frame once frames came, or at ``deadline_s``.

@@ -1,4 +1,5 @@
-"""Integration tests of the ROS 2 node suite: real processes over real DDS.
+"""
+Integration tests of the ROS 2 node suite: real processes over real DDS.
 
 Faults (controller killed, plant restarted, garbage, bad parameters, a killed logger) are
 in test_ros_faults.py. Each test leases its own ROS domain, starts the nodes it needs as subprocesses, and
@@ -57,10 +58,12 @@ def test_controller_answers_a_sensor_sample(supervisor, probe):
 
 
 def test_a_realtime_controller_answers_the_first_sample_of_a_restarted_run(supervisor, probe):
-    """The plant publishes each sample before its /clock. At a restart the new run's t = 0
+    """
+    The plant publishes each sample before its /clock. At a restart the new run's t = 0
     sample therefore arrives before the /clock that shows the restart, and the controller
     must answer it after its reset, as it answered t = 0 of the first run (it used to drop
-    it, and the restarted run's first command came one period late)."""
+    it, and the restarted run's first command came one period late).
+    """
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64
 
@@ -251,8 +254,10 @@ LOOP_RTF = 0.1
 
 
 class RunningLoop:
-    """A realtime closed loop (logger, controller, plant) on a domain of its own, watched by
-    a probe from before the plant's start; shared by the tests below (one start-up)."""
+    """
+    A realtime closed loop (logger, controller, plant) on a domain of its own, watched by
+    a probe from before the plant's start; shared by the tests below (one start-up).
+    """
 
     def __init__(self, tmp_path: pathlib.Path) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
@@ -316,8 +321,10 @@ def test_overrides_win_over_the_parameter_file_and_every_node_runs_on_sim_time(l
 
 
 def test_every_parameter_description_states_its_unit(loop):
-    """What `ros2 param describe` shows: each of the nodes' own parameters (not rclpy's)
-    says its unit (or bool, integer; files, choices for strings), see states_its_unit."""
+    """
+    What `ros2 param describe` shows: each of the nodes' own parameters (not rclpy's)
+    says its unit (or bool, integer; files, choices for strings), see states_its_unit.
+    """
     from rcl_interfaces.msg import ParameterType
 
     from ros_harness import describe_parameters, node_parameters, states_its_unit
@@ -377,17 +384,21 @@ def test_every_node_publishes_diagnostics_at_1_hz_with_the_documented_keys(loop)
 
 
 def test_state_is_published_only_with_publish_state(loop):
-    """publish_state is false here (observer feedback): no writer on state, no message;
-    with it true the plant publishes the 24 states (test_plant_clamps_... above)."""
+    """
+    publish_state is false here (observer feedback): no writer on state, no message;
+    with it true the plant publishes the 24 states (test_plant_clamps_... above).
+    """
     assert loop.probe.node.count_publishers(f'{NS}/state') == 0
     assert loop.states == []
     assert loop.probe.node.count_publishers(f'{NS}/sensor_voltage') == 1  # the graph is seen
 
 
 def test_the_transport_profile_is_in_force_udp_on_loopback_and_no_shared_memory(loop):
-    """supervisor.ros_env gives every node fastdds_loopback_udp.xml: the node processes
+    """
+    supervisor.ros_env gives every node fastdds_loopback_udp.xml: the node processes
     hold UDP sockets on 127.0.0.1 only and no Fast DDS shared-memory segment (which
-    rmw_fastrtps's LOCALHOST default maps from /dev/shm: fastrtps_*)."""
+    rmw_fastrtps's LOCALHOST default maps from /dev/shm: fastrtps_*).
+    """
     import psutil
     for name, proc in loop.sup.procs.items():
         maps = {line.split()[-1] for line in open(f'/proc/{proc.pid}/maps')

@@ -1,4 +1,5 @@
-"""ROS parameters as ROS tools see them: overrides on the command line, declared ranges.
+"""
+ROS parameters as ROS tools see them: overrides on the command line, declared ranges.
 
 The README's commands are run literally (``--ros-args --params-file config/smart_beam.yaml
 -p name:=value``, from the repository, no namespace remap: what ``ros2 run`` passes), and
@@ -43,8 +44,10 @@ def _readme_supervisor(domain_id, tmp_path):
 # ----------------------------------------------------------------------- the parameter file
 
 def test_the_parameter_file_has_one_shared_section_that_agrees_with_the_code():
-    """Only a /** section: rcl applies -p like a /** entry, after the file, so -p wins;
-    a node section (/**/plant:) would win over -p. Its values are the code's defaults."""
+    """
+    Only a /** section: rcl applies -p like a /** entry, after the file, so -p wins;
+    a node section (/**/plant:) would win over -p. Its values are the code's defaults.
+    """
     data = yaml.safe_load(PARAMS_FILE.read_text())
     assert list(data) == ['/**']
     given = data['/**']['ros__parameters']
@@ -97,8 +100,10 @@ OVERRIDES = {
 
 def test_every_parameter_given_with_p_after_the_parameter_file_takes_effect(
         domain_id, probe, tmp_path):
-    """`ros2 param get` of every parameter after `--params-file config/smart_beam.yaml
-    -p name:=value ...`: the -p value, not the file's (the file's node sections used to win)."""
+    """
+    `ros2 param get` of every parameter after `--params-file config/smart_beam.yaml
+    -p name:=value ...`: the -p value, not the file's (the file's node sections used to win).
+    """
     sup = _readme_supervisor(domain_id, tmp_path)
     wanted = {n: dict(v) for n, v in OVERRIDES.items()}
     wanted['logger']['output_dir'] = str(tmp_path / 'log')
@@ -129,8 +134,10 @@ def test_an_integer_given_with_p_for_a_double_parameter_takes_effect(domain_id, 
 
 def test_the_readme_commands_run_literally_stop_the_plant_at_its_duration(domain_id, probe,
                                                                           tmp_path):
-    """The README's three commands, with -p duration and -p output_dir: the plant runs
-    its 1.5 s and exits by itself; the logger logs to the given directory."""
+    """
+    The README's three commands, with -p duration and -p output_dir: the plant runs
+    its 1.5 s and exits by itself; the logger logs to the given directory.
+    """
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     sup = _readme_supervisor(domain_id, tmp_path)
@@ -179,9 +186,11 @@ def test_descriptors_unit_tests_without_dds():
 
 def test_every_range_and_choice_is_declared_where_ros_tools_read_it(domain_id, probe,
                                                                     tmp_path):
-    """`ros2 param describe` of every parameter: the declared range equals the one the node
+    """
+    `ros2 param describe` of every parameter: the declared range equals the one the node
     checks (closed; an open end is declared closed and said so), read-only as specified,
-    the choices in the description."""
+    the choices in the description.
+    """
     from smart_beam.params import FLOAT_MAX, INT64_MAX, Choices, Range
     sup = _readme_supervisor(domain_id, tmp_path)
     with sup:
@@ -224,8 +233,10 @@ def test_every_range_and_choice_is_declared_where_ros_tools_read_it(domain_id, p
 
 def test_a_value_outside_the_declared_range_stops_the_node_with_one_line(domain_id,
                                                                          tmp_path):
-    """rclpy itself refuses an override outside the declared range, with a traceback;
-    the node checks first, so the error is still one line naming the parameter."""
+    """
+    rclpy itself refuses an override outside the declared range, with a traceback;
+    the node checks first, so the error is still one line naming the parameter.
+    """
     sup = _readme_supervisor(domain_id, tmp_path)
     with sup:
         proc = sup.start_ros_args('plant', README_ARGS + ['-p', 'watchdog_periods:=0.5'])
@@ -271,8 +282,10 @@ def test_bad_bringup_parameters_are_refused_with_one_line(capsys, args, message)
 
 def test_a_lockstep_run_with_a_mismatched_plant_through_the_bringup_equals_the_offline_one(
         capsys, domain_id, tmp_path):
-    """`smart-beam run --plant-param stiffness_scale:=0.9 --params-file F` (F: damping x2 in
-    a /**/plant section) runs the plant the offline simulation of the same mismatch runs."""
+    """
+    `smart-beam run --plant-param stiffness_scale:=0.9 --params-file F` (F: damping x2 in
+    a /**/plant section) runs the plant the offline simulation of the same mismatch runs.
+    """
     from smart_beam.bringup import main
     from smart_beam.recorder import read_csv
     extra = tmp_path / 'damping.yaml'

@@ -1,4 +1,5 @@
-"""Honest summaries over ROS: a run that never settles says so, a settled one says when.
+"""
+Honest summaries over ROS: a run that never settles says so, a settled one says when.
 
 The logger's summary.json (``null``) and the bringup's printout (``> T s``), against the
 offline simulation of the same run (lock-step is that simulation, message for message).

@@ -1,4 +1,5 @@
-"""Two hosts: plant and logger on one, the controller on another, over a network link.
+"""
+Two hosts: plant and logger on one, the controller on another, over a network link.
 
 The hosts are two network namespaces joined by a veth pair (smart_beam.two_hosts), with
 addresses in 10.213.0.0/24 that exist only inside them: nothing leaves them. The nodes
@@ -70,8 +71,10 @@ def _bringup(pair, host, *args):
 @realtime_bar
 def test_a_realtime_run_with_the_controller_on_another_host_closes_the_loop(
         hosts, domain_id, tmp_path):
-    """`smart-beam run --nodes controller` on b, `--nodes plant,logger` on a: 3 s real
-    time, at most 0.3 mm over 2.4-2.6 s (offline 0.159 mm), no gaps."""
+    """
+    `smart-beam run --nodes controller` on b, `--nodes plant,logger` on a: 3 s real
+    time, at most 0.3 mm over 2.4-2.6 s (offline 0.159 mm), no gaps.
+    """
     controller = subprocess.Popen(
         _bringup(hosts, 'b', '--nodes', 'controller', '--domain-id', str(domain_id),
                  '--out', str(tmp_path / 'b')),
@@ -102,8 +105,10 @@ def test_a_realtime_run_with_the_controller_on_another_host_closes_the_loop(
 @realtime_bar
 def test_a_controller_killed_on_the_other_host_trips_the_watchdog_and_a_new_one_recloses(
         hosts, domain_id, tmp_path):
-    """SIGKILL of the controller on b: the plant on a applies 0 V with WARN; a new
-    controller on b closes the loop again and brings the tip below 0.3 mm within 3 s."""
+    """
+    SIGKILL of the controller on b: the plant on a applies 0 V with WARN; a new
+    controller on b closes the loop again and brings the tip below 0.3 mm within 3 s.
+    """
     from smart_beam.bringup import default_params_file
     from smart_beam.recorder import read_csv
     from smart_beam.supervisor import Supervisor, ros_env

@@ -83,7 +83,7 @@ def test_param_validation_names_the_parameter():
             params.validate(spec, bad)
         assert "parameter 'plant_step'" in str(err.value) and reason in str(err.value)
     mode = params.ParamSpec('mode', 'realtime', 'pacing', params.one_of('realtime', 'lockstep'))
-    with pytest.raises(params.ParameterError, match="must be one of"):
+    with pytest.raises(params.ParameterError, match='must be one of'):
         params.validate(mode, 'fast')
 
 
@@ -113,8 +113,10 @@ def test_latency_histogram_percentiles():
 
 
 def test_override_file_wins_over_the_node_section(tmp_path):
-    """The override file is a node section of its own, after the base file (rcl: the later
-    file wins). That the node then runs with the override: test_ros_nodes.py."""
+    """
+    The override file is a node section of its own, after the base file (rcl: the later
+    file wins). That the node then runs with the override: test_ros_nodes.py.
+    """
     import yaml
     path = write_override_file(tmp_path / 'o.yaml', 'logger', {'output_dir': '/x', 'a': True})
     assert yaml.safe_load(pathlib.Path(path).read_text()) == {
@@ -198,8 +200,10 @@ def test_the_next_logger_moves_a_killed_run_aside_and_reports_it(tmp_path):
 
 
 def test_bag_split_by_message_time_reads_as_one_bag_and_recovers_after_a_kill(tmp_path):
-    """3.2 s of 2 kHz samples split every 1 s: four files, one bag for rosbags; the kill
-    cuts the fourth file, recovery keeps every message flushed before it."""
+    """
+    3.2 s of 2 kHz samples split every 1 s: four files, one bag for rosbags; the kill
+    cuts the fourth file, recovery keeps every message flushed before it.
+    """
     from rclpy.serialization import serialize_message
     from rosbags.highlevel import AnyReader
     from std_msgs.msg import Float64

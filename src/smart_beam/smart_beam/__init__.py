@@ -1,4 +1,5 @@
-"""ROS 2 node suite for the smart beam: plant, controller and logger nodes and a bringup.
+"""
+ROS 2 node suite for the smart beam: plant, controller and logger nodes and a bringup.
 
 The nodes are thin adapters around :mod:`smart_beam_core`; all physics (model, exact
 discretisation, sliding mode controller, observer) lives there.

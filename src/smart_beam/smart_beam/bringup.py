@@ -1,4 +1,5 @@
-"""Bringup: ``smart-beam run`` starts plant, controller and logger, runs the release, stops.
+"""
+Bringup: ``smart-beam run`` starts plant, controller and logger, runs the release, stops.
 
 The three nodes run as separate processes on one ROS domain (``--domain-id``, else
 ``$ROS_DOMAIN_ID``, else a free one leased for the run). The plant waits until its peers
@@ -35,7 +36,8 @@ PARAMS_FILE = 'smart_beam.yaml'
 
 
 def default_params_file() -> pathlib.Path:
-    """Return the ROS parameter file ``config/smart_beam.yaml``.
+    """
+    Return the ROS parameter file ``config/smart_beam.yaml``.
 
     As the core finds its configs: the directory of the core's ``beam.yaml`` (the
     workspace's ``config/``, or ``$SMART_BEAM_CONFIG_DIR``) if it holds the file, else the
@@ -112,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
                                  'logger': 'flush_period:=0.2'}[node])
     net = ap.add_argument_group(
         'network', 'Where the nodes run: all on this host (loopback), or on several hosts '
-        '(lan): start each host\'s nodes with --nodes, the same --domain-id and --network '
+        "(lan): start each host's nodes with --nodes, the same --domain-id and --network "
         'lan; see doc/two_hosts.md.')
     net.add_argument('--network', choices=NETWORKS, default='loopback',
                      help='loopback (default): UDP on 127.0.0.1 only, nothing leaves the host; '

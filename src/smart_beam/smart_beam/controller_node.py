@@ -1,4 +1,5 @@
-"""Controller node: any control law of the core over ROS 2.
+"""
+Controller node: any control law of the core over ROS 2.
 
 The law (``law:`` in the controller file: the paper's SMC with its observer by default, or
 dvf, ppf, lqg, modal_smc, super_twisting) is built by

@@ -1,4 +1,5 @@
-"""The 1 Hz diagnostics publisher of every node (the meters are in :mod:`smart_beam.meters`).
+"""
+The 1 Hz diagnostics publisher of every node (the meters are in :mod:`smart_beam.meters`).
 
 Every node publishes one ``diagnostic_msgs/DiagnosticStatus`` named
 ``smart_beam/<node>`` on ``/diagnostics`` about once per wall-clock second, with its
@@ -32,7 +33,8 @@ def status_values(status: DiagnosticStatus) -> Dict[str, str]:
 
 
 class DiagnosticsPublisher:
-    """Publish a node's status on ``/diagnostics`` about once per wall second.
+    """
+    Publish a node's status on ``/diagnostics`` about once per wall second.
 
     Parameters
     ----------
@@ -45,6 +47,7 @@ class DiagnosticsPublisher:
     period_s : float
         Wall-clock period in s. A steady clock drives it so that diagnostics also flow
         before the first ``/clock`` message and when sim time stops.
+
     """
 
     def __init__(self, node, collect: Callable[[], Tuple[bytes, str, Dict[str, object]]],

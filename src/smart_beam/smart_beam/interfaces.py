@@ -1,4 +1,5 @@
-"""What the nodes share with each other and with tools: names, queue depths, QoS, status keys.
+"""
+What the nodes share with each other and with tools: names, queue depths, QoS, status keys.
 
 Topic names are relative so that ``-r __ns:=/smart_beam`` (the default namespace) and
 ordinary remapping work; ``/clock`` and ``/diagnostics`` are global as in any ROS system.
@@ -41,12 +42,14 @@ LOGGER_DEPTH = 200_000
 
 
 def data_qos(depth: int = DATA_DEPTH):
-    """Return the reliable, volatile, keep-last QoS used on every data topic.
+    """
+    Return the reliable, volatile, keep-last QoS used on every data topic.
 
     Parameters
     ----------
     depth : int
         History depth in messages.
+
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
@@ -65,7 +68,8 @@ def diagnostics_qos():
 
 
 def time_from_seconds(t_s: float):
-    """Split a non-negative time in seconds into ``(sec, nanosec)`` integers.
+    """
+    Split a non-negative time in seconds into ``(sec, nanosec)`` integers.
 
     The split goes through integer nanoseconds so that a stamp of ``k * dt`` round-trips
     to the same ``float`` in the logger for every step of a run.

@@ -1,4 +1,5 @@
-"""Live view: the suite's topics served over the Foxglove WebSocket protocol (foxglove-sdk).
+"""
+Live view: the suite's topics served over the Foxglove WebSocket protocol (foxglove-sdk).
 
 A node (``live``, in the suite's namespace) subscribes ``tip_displacement``,
 ``sensor_voltage``, ``actuator_voltage`` and ``sliding_variable`` and serves them with
@@ -53,7 +54,8 @@ TOPICS: List[Tuple[str, str]] = [
 
 
 class Decimator:
-    """Pass every ``every``-th message (the first included): a fixed fraction of a stream.
+    """
+    Pass every ``every``-th message (the first included): a fixed fraction of a stream.
 
     The suite's streams are regular in sim time (tip at each plant step, commands at each
     control instant), so counting keeps the messages sent evenly spaced in sim time, in
@@ -76,7 +78,8 @@ class Decimator:
 
 
 def cdr_header_stamp_ns(cdr: bytes) -> int:
-    """Stamp (ns) of a serialised message that starts with a ``std_msgs/Header``.
+    """
+    Stamp (ns) of a serialised message that starts with a ``std_msgs/Header``.
 
     CDR: a 4-byte encapsulation header, then ``stamp.sec`` (int32) and ``stamp.nanosec``
     (uint32), little-endian when the encapsulation says so (``00 01``), else big-endian.
@@ -87,7 +90,8 @@ def cdr_header_stamp_ns(cdr: bytes) -> int:
 
 
 class LiveRelay:
-    """Foxglove channels for the suite's topics behind per-channel decimators (no ROS in it).
+    """
+    Foxglove channels for the suite's topics behind per-channel decimators (no ROS in it).
 
     Parameters
     ----------
@@ -100,6 +104,7 @@ class LiveRelay:
         message in ``ceil(input rate / max_rate_hz)``.
     context : foxglove.Context, optional
         The SDK context the channels live in (one per relay keeps tests apart).
+
     """
 
     def __init__(self, input_rates_hz: Dict[str, float], namespace: str = NAMESPACE,
@@ -126,7 +131,8 @@ class LiveRelay:
             self.sent[topic] = 0
 
     def offer(self, topic: str, cdr: bytes, log_time_ns: int) -> bool:
-        """Send one serialised message of ``topic`` if its decimator passes it; return whether.
+        """
+        Send one serialised message of ``topic`` if its decimator passes it; return whether.
 
         Messages with a header (the tip) are sent with their own stamp as log time,
         the others with ``log_time_ns``.
@@ -155,7 +161,8 @@ LAYOUT_PLOTS = [
 
 
 def layout_json(window_s: float = 5.0) -> str:
-    """The Foxglove layout of ``config/foxglove_layout.json``: one plot per signal, stacked.
+    """
+    The Foxglove layout of ``config/foxglove_layout.json``: one plot per signal, stacked.
 
     Built with :mod:`foxglove.layouts`; every plot follows the latest ``window_s`` seconds
     of log time (sim time, live and in the logger's bag alike).

@@ -1,4 +1,5 @@
-"""Logger node: records a run to CSV and to a rosbag2-style MCAP bag, then summarises it.
+"""
+Logger node: records a run to CSV and to a rosbag2-style MCAP bag, then summarises it.
 
 Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage`` and
 ``sliding_variable`` (relative to the namespace). Files, in ``output_dir``:

@@ -31,7 +31,8 @@ class RateMeter:
 
 
 class LatencyHistogram:
-    """Fixed-bin histogram of durations (s), so cumulative percentiles cost O(1) memory.
+    """
+    Fixed-bin histogram of durations (s), so cumulative percentiles cost O(1) memory.
 
     Bins are 20 us wide up to 20 ms, then geometric (5 % wide) up to 10 s.
     """

@@ -1,4 +1,5 @@
-"""The parameters of the three nodes, and the one helper that loads a node's configuration.
+"""
+The parameters of the three nodes, and the one helper that loads a node's configuration.
 
 Each node declares its list (:data:`PLANT_PARAMS`, :data:`CONTROLLER_PARAMS`,
 :data:`LOGGER_PARAMS`) with :func:`load_node_config`, which also reads the core's beam and
@@ -128,7 +129,7 @@ LIVE_PARAMS = [
               'Hz (each topic is decimated by a whole factor to at most this)',
               in_range(1.0, 10000.0)),
     # Shared with the other nodes (the /** section): the topics' rates follow from them.
-    ParamSpec('mode', 'realtime', 'the plant\'s pacing, realtime or lockstep: the sensor '
+    ParamSpec('mode', 'realtime', "the plant's pacing, realtime or lockstep: the sensor "
               'voltage comes at every plant step (realtime) or control instant (lockstep)',
               one_of('realtime', 'lockstep')),
     ParamSpec('plant_step', 0.0005, 'plant step, s: the rate of the tip samples',
@@ -152,7 +153,8 @@ def known_parameter_names() -> set:
 
 @dataclasses.dataclass(frozen=True)
 class NodeConfig:
-    """What a node starts from: its parameter values and the core's config files they name.
+    """
+    What a node starts from: its parameter values and the core's config files they name.
 
     Attributes
     ----------
@@ -162,6 +164,7 @@ class NodeConfig:
         The beam model file, for a node with a ``beam_config`` parameter.
     controller : smart_beam_core.config.ControllerConfig or None
         The controller file, for a node with a ``controller_config`` parameter.
+
     """
 
     params: Dict[str, Any]
@@ -170,7 +173,8 @@ class NodeConfig:
 
 
 def load_node_config(node, specs: Sequence[ParamSpec]) -> NodeConfig:
-    """Declare and validate ``specs`` on ``node``, then load the config files they name.
+    """
+    Declare and validate ``specs`` on ``node``, then load the config files they name.
 
     Raises
     ------
@@ -178,6 +182,7 @@ def load_node_config(node, specs: Sequence[ParamSpec]) -> NodeConfig:
         For an invalid or unknown parameter (one line naming it).
     smart_beam_core.config.ConfigError
         For a config file that does not load (one line naming the file and key).
+
     """
     from smart_beam_core.config import load_controller_config, load_model_config
 

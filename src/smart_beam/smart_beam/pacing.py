@@ -1,4 +1,5 @@
-"""Real-time pacing of the plant: how many control periods a tick advances.
+"""
+Real-time pacing of the plant: how many control periods a tick advances.
 
 Kept apart from the node (no ROS here) so that the rules can be tested with made-up wall
 times:
@@ -24,7 +25,8 @@ import math
 
 
 class RealtimePacer:
-    """Decide, at each realtime tick, how many control periods the plant advances.
+    """
+    Decide, at each realtime tick, how many control periods the plant advances.
 
     Parameters
     ----------
@@ -38,6 +40,7 @@ class RealtimePacer:
         Backlog of sim time beyond which it is given up (a slip), s.
     n_periods : int
         Periods of the whole run (0 = unlimited): never advance past them.
+
     """
 
     def __init__(self, period: float, real_time_factor: float, max_catch_up_s: float,
@@ -58,7 +61,8 @@ class RealtimePacer:
         return wall_s * self.rtf - self.slipped_s
 
     def due(self, wall_s: float, periods_done: int, new_backlog: bool = True) -> int:
-        """Return the periods to advance now, ``wall_s`` wall seconds after the start.
+        """
+        Return the periods to advance now, ``wall_s`` wall seconds after the start.
 
         Parameters
         ----------
@@ -69,6 +73,7 @@ class RealtimePacer:
         new_backlog : bool
             False while a backlog found earlier is still being worked off (the plant's
             answered catch-up asks once per period): it is not counted as another overrun.
+
         """
         k_due = int(math.floor(self.paced_sim_time(wall_s) / self.period - 0.5))
         if self.n_periods:
@@ -94,7 +99,8 @@ class RealtimePacer:
 
 
 class AnsweredCatchUp:
-    """Decide how a backlog of control periods is caught up: one period per answer, or held.
+    """
+    Decide how a backlog of control periods is caught up: one period per answer, or held.
 
     After a stall of the plant (of the VM) the backlog runs one period per answer: sample,
     command, next period, as fast as the round trip, so that the controller sees every
@@ -109,6 +115,7 @@ class AnsweredCatchUp:
     ----------
     wait_s : float
         Wall time to wait for the answer to a sample, s.
+
     """
 
     def __init__(self, wait_s: float) -> None:
@@ -127,7 +134,8 @@ class AnsweredCatchUp:
 
     def periods(self, due: int, backlog: int, closed: bool, answered: bool,
                 waited_s: float) -> int:
-        """Return the periods to advance now; 0 = wait for the answer to the last sample.
+        """
+        Return the periods to advance now; 0 = wait for the answer to the last sample.
 
         Parameters
         ----------
@@ -141,6 +149,7 @@ class AnsweredCatchUp:
             The last sample published has been answered.
         waited_s : float
             Wall time since the last sample was published, s.
+
         """
         if not self.found:
             self.found = backlog

@@ -1,4 +1,5 @@
-"""Declaration and validation of ROS parameters with units and clear error messages.
+"""
+Declaration and validation of ROS parameters with units and clear error messages.
 
 Each node describes its parameters as a list of :class:`ParamSpec`. :func:`declare_all`
 declares them (with a descriptor whose text carries the unit), validates every value at
@@ -26,7 +27,8 @@ class ParameterError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class ParamSpec:
-    """One node parameter.
+    """
+    One node parameter.
 
     Attributes
     ----------
@@ -41,6 +43,7 @@ class ParamSpec:
         ``check(value) -> None`` when valid, else a short reason such as ``'must be > 0'``.
     read_only : bool
         True for parameters that only take effect at start (refused at runtime).
+
     """
 
     name: str
@@ -62,7 +65,7 @@ def coerce(spec: ParamSpec, value: Any) -> Any:
     if type(value) is not want:
         raise ParameterError(
             f"parameter '{spec.name}' = {value!r}: expected a {_type_name(spec.default)}, "
-            f"got a {_type_name(value)}")
+            f'got a {_type_name(value)}')
     if want is float and not math.isfinite(value):
         raise ParameterError(f"parameter '{spec.name}' = {value!r}: must be finite")
     return value
@@ -79,7 +82,8 @@ def validate(spec: ParamSpec, value: Any) -> Any:
 
 
 def descriptor_of(spec: ParamSpec) -> ParameterDescriptor:
-    """The ROS descriptor of ``spec``: description, read-only flag, declared range.
+    """
+    The ROS descriptor of ``spec``: description, read-only flag, declared range.
 
     A numeric parameter with a :class:`Range` check declares it (``floating_point_range``
     or ``integer_range``, step 0: continuous), which ``ros2 param describe`` and
@@ -106,7 +110,8 @@ def descriptor_of(spec: ParamSpec) -> ParameterDescriptor:
 
 
 def declare_all(node, specs: Sequence[ParamSpec], known: Collection[str]) -> Dict[str, Any]:
-    """Declare and validate ``specs`` on ``node``; return ``{name: value}``.
+    """
+    Declare and validate ``specs`` on ``node``; return ``{name: value}``.
 
     ``known`` holds every parameter name a smart_beam node takes (a shared ``/**`` section
     of a parameter file may give any of them): any other given name is refused.
@@ -115,6 +120,7 @@ def declare_all(node, specs: Sequence[ParamSpec], known: Collection[str]) -> Dic
     ------
     ParameterError
         For the first invalid value, naming the parameter.
+
     """
     values = {}
     # rclpy keeps the overrides (files and -p) of a node only in this private dict.
@@ -135,7 +141,8 @@ ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
 def reject_unknown(node, specs: Sequence[ParamSpec], known: Collection[str]) -> None:
-    """Raise ``ParameterError`` for a given parameter that no smart_beam node declares.
+    """
+    Raise ``ParameterError`` for a given parameter that no smart_beam node declares.
 
     rclpy ignores overrides of undeclared parameters, so a misspelt name in a parameter
     file would silently leave the default in force.
@@ -146,12 +153,13 @@ def reject_unknown(node, specs: Sequence[ParamSpec], known: Collection[str]) -> 
         if name not in known and not name.startswith('qos_overrides.'):
             raise ParameterError(
                 f"parameter '{name}': unknown to every smart_beam node (misspelt?); "
-                f"{node.get_name()} takes {sorted(s.name for s in specs)}")
+                f'{node.get_name()} takes {sorted(s.name for s in specs)}')
 
 
 def install_runtime_validation(node, specs: Sequence[ParamSpec],
                                on_change: Callable[[Dict[str, Any]], None]) -> None:
-    """Validate runtime parameter changes; apply the accepted ones with ``on_change``.
+    """
+    Validate runtime parameter changes; apply the accepted ones with ``on_change``.
 
     Changes to read-only parameters are refused by rclpy itself; invalid values of the
     others are refused here with the same one-line reason as at start.
@@ -186,7 +194,8 @@ INT64_MAX = 2 ** 63 - 1
 
 
 class Range:
-    """A check that a number lies in an interval, which also gives the ROS descriptor range.
+    """
+    A check that a number lies in an interval, which also gives the ROS descriptor range.
 
     Parameters
     ----------
@@ -201,6 +210,7 @@ class Range:
     a continuous one, so an open end is declared closed (``(0, inf)`` as
     ``[0, FLOAT_MAX]``); the check itself stays exact and refuses the end, and
     :meth:`constraint` says so in the descriptor's text.
+
     """
 
     def __init__(self, lo: float, hi: float, lo_open: bool = False,
@@ -281,7 +291,8 @@ def existing_file_or_empty(value: str) -> Optional[str]:
 
 
 def resolve_config_path(value: str, default_name: str) -> pathlib.Path:
-    """Resolve a config-file parameter to a path.
+    """
+    Resolve a config-file parameter to a path.
 
     Parameters
     ----------
@@ -291,6 +302,7 @@ def resolve_config_path(value: str, default_name: str) -> pathlib.Path:
         repository's ``config/`` directory (where the ROS parameter file points).
     default_name : str
         File name of the core's default, e.g. ``'beam.yaml'``.
+
     """
     from smart_beam_core.config import default_config_path
     if value == '':
@@ -308,7 +320,8 @@ _FALSE = ('false', 'False', 'FALSE', 'no', 'No', 'NO', 'off', 'Off', 'OFF')
 
 
 def parse_ros_value(text: str) -> Any:
-    """Read the value of ``-p name:=VALUE`` as rcl does.
+    """
+    Read the value of ``-p name:=VALUE`` as rcl does.
 
     rcl reads it as a YAML scalar or sequence: a quoted value is a string; unquoted, a
     boolean word (true, false, yes, no, on, off), an integer, a floating-point number

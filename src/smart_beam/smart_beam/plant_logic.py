@@ -1,4 +1,5 @@
-"""What the plant node does, without ROS: the start handshake, stepping, pacing, publishing order.
+"""
+What the plant node does, without ROS: the start handshake, stepping, pacing, publishing order.
 
 The plant node (:mod:`smart_beam.plant_node`) owns the publishers, the subscription and the
 timers; it forwards their callbacks to a :class:`PlantLoop`, which steps
@@ -73,7 +74,8 @@ def missing_peer(subscriber_nodes: Callable[[str], Iterable[str]],
                  matched: Dict[str, int], wait_for_logger: bool, wait_for_controller: bool,
                  logger_node: str = 'logger', controller_node: str = 'controller'
                  ) -> Optional[str]:
-    """Return what the start still waits for, or None when every peer is matched.
+    """
+    Return what the start still waits for, or None when every peer is matched.
 
     Parameters
     ----------
@@ -87,6 +89,7 @@ def missing_peer(subscriber_nodes: Callable[[str], Iterable[str]],
         writers our reader has matched.
     wait_for_logger, wait_for_controller : bool
         Which peers the run needs.
+
     """
     if wait_for_logger and logger_node not in subscriber_nodes(topics['tip']):
         return f'the logger on {topics["tip"]}'
@@ -108,7 +111,8 @@ def missing_peer(subscriber_nodes: Callable[[str], Iterable[str]],
 
 
 class StartHandshake:
-    """Decide when the run starts: :data:`SETTLE_S` after every peer is matched.
+    """
+    Decide when the run starts: :data:`SETTLE_S` after every peer is matched.
 
     Parameters
     ----------
@@ -118,6 +122,7 @@ class StartHandshake:
         Wall time at which the wait begins, s.
     log : Log
         Where the waiting and the giving up are reported.
+
     """
 
     WAIT, START, TIMEOUT = 'wait', 'start', 'timeout'
@@ -130,7 +135,8 @@ class StartHandshake:
         self.next_report = WAIT_REPORT_S  # s after `since`
 
     def poll(self, now: float, find_missing: Callable[[], Optional[str]]) -> str:
-        """Return :attr:`WAIT`, :attr:`START` (once) or :attr:`TIMEOUT`.
+        """
+        Return :attr:`WAIT`, :attr:`START` (once) or :attr:`TIMEOUT`.
 
         ``find_missing()`` says what is still missing (see :func:`missing_peer`); it is not
         asked again once every peer was matched.
@@ -153,7 +159,8 @@ class StartHandshake:
 # ----------------------------------------------------------------------------- the run
 
 class PlantLoop:
-    """Step the beam, apply the commands, and publish, in real time or lock-step.
+    """
+    Step the beam, apply the commands, and publish, in real time or lock-step.
 
     The node calls :meth:`start` once the handshake allows, then :meth:`tick` from its
     real-time timer or :meth:`poll_lockstep` from its lock-step timer, and
@@ -192,6 +199,7 @@ class PlantLoop:
         Called once when the run has covered ``duration``.
     clock : callable
         Wall clock in s (``time.monotonic``); tests pass made-up times.
+
     """
 
     def __init__(self, plant, outputs: PlantOutputs, log: Log, *, period: float,
@@ -285,7 +293,8 @@ class PlantLoop:
             self.outputs.state(self.plant.x)
 
     def _publish_sample(self) -> None:
-        """Publish the control-instant sample (state, sensor voltage) and ``/clock``.
+        """
+        Publish the control-instant sample (state, sensor voltage) and ``/clock``.
 
         Real time: sample first. The ``/clock`` message is what makes the controller
         update, with the latest sample it holds: so that sample must be this instant's,
@@ -307,7 +316,8 @@ class PlantLoop:
 
     # ------------------------------------------------------------------ commands
     def command(self, value: float) -> None:
-        """Take one ``actuator_voltage`` message (V).
+        """
+        Take one ``actuator_voltage`` message (V).
 
         A valid command during an answered catch-up runs the next period of the backlog
         at once; in lock-step any command (valid or not) answers the awaited sample.
@@ -346,7 +356,8 @@ class PlantLoop:
         self._advance_due(self.clock())
 
     def _advance_due(self, now: float) -> None:
-        """Advance what :class:`~smart_beam.pacing.RealtimePacer` says is due at ``now``.
+        """
+        Advance what :class:`~smart_beam.pacing.RealtimePacer` says is due at ``now``.
 
         One period behind the wall clock; a backlog caught up (:meth:`_catch_up_periods`),
         a hopeless one given up as a slip. Each period ends by publishing its sample.
@@ -390,7 +401,8 @@ class PlantLoop:
             self._finish()
 
     def _catch_up_periods(self, due: int, now: float) -> int:
-        """Return how many of ``due`` backlog periods to advance now (0 = wait for an answer).
+        """
+        Return how many of ``due`` backlog periods to advance now (0 = wait for an answer).
 
         :class:`~smart_beam.pacing.AnsweredCatchUp` decides: one period per answer, so the
         controller answers every sample of the backlog, or the rest held. Float64 commands
@@ -403,7 +415,8 @@ class PlantLoop:
                                      waited)
 
     def _advance_period(self) -> None:
-        """Lock-step: advance one control period in sub-steps, then publish the next sample.
+        """
+        Lock-step: advance one control period in sub-steps, then publish the next sample.
 
         The sub-steps' tip messages go out before the sample, in time order: the logger
         stamps the (unstamped) Float64 voltages with the latest tip stamp it took, so the

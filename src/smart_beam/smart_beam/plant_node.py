@@ -1,4 +1,5 @@
-"""Plant node: the smart beam's 24-state model, propagated exactly, over ROS 2.
+"""
+Plant node: the smart beam's 24-state model, propagated exactly, over ROS 2.
 
 The physics is :class:`smart_beam_core.plant.BeamPlant` (exact zero-order-hold steps); the
 pacing, the commands and the order of the messages are

@@ -1,4 +1,5 @@
-"""The logger's files: a long-format CSV, a rosbag2-style MCAP bag, summaries and figures.
+"""
+The logger's files: a long-format CSV, a rosbag2-style MCAP bag, summaries and figures.
 
 Nothing here needs ROS: the bag writer takes messages already serialised to CDR
 (``rclpy.serialization.serialize_message``, implemented in C, far cheaper than encoding in
@@ -51,12 +52,14 @@ MSG_DEFINITIONS: Dict[str, str] = {
 
 
 class CsvLog:
-    """Append-only CSV of ``(stamp_s, wall_s, topic, value)`` rows.
+    """
+    Append-only CSV of ``(stamp_s, wall_s, topic, value)`` rows.
 
     Parameters
     ----------
     path : path-like
         File to create (truncated if it exists).
+
     """
 
     def __init__(self, path) -> None:
@@ -84,7 +87,8 @@ class CsvLog:
 
 
 def read_csv(path) -> Dict[str, Dict[str, List[float]]]:
-    """Read a logger CSV into ``{topic: {'t': [...], 'wall': [...], 'value': [...]}}``.
+    """
+    Read a logger CSV into ``{topic: {'t': [...], 'wall': [...], 'value': [...]}}``.
 
     A last line cut short by a killed process is skipped.
     """
@@ -109,7 +113,8 @@ def read_csv(path) -> Dict[str, Dict[str, List[float]]]:
 
 
 class BagWriter:
-    """rosbag2-style MCAP bag: ``<dir>/<name>_<k>.mcap`` files plus ``<dir>/metadata.yaml``.
+    """
+    rosbag2-style MCAP bag: ``<dir>/<name>_<k>.mcap`` files plus ``<dir>/metadata.yaml``.
 
     Parameters
     ----------
@@ -123,6 +128,7 @@ class BagWriter:
         started, as rosbag2's ``max_bagfile_duration``; 0 = one file. The MCAP writer
         keeps an index entry per chunk in memory until its file is closed, so splitting
         bounds the memory of a long recording.
+
     """
 
     def __init__(self, directory, chunk_size: int = 256 * 1024,
@@ -173,7 +179,8 @@ class BagWriter:
             topic, 'cdr', self._schemas[msg_type], {'offered_qos_profiles': ''})
 
     def add_topic(self, topic: str, msg_type: str, definition: Optional[bytes] = None) -> None:
-        """Register ``topic`` with the ROS type ``msg_type`` (e.g. ``std_msgs/msg/Float64``).
+        """
+        Register ``topic`` with the ROS type ``msg_type`` (e.g. ``std_msgs/msg/Float64``).
 
         ``definition`` is the type's ros2msg text; by default :data:`MSG_DEFINITIONS`'.
         """
@@ -247,7 +254,8 @@ class BagWriter:
 
 
 class GapCounter:
-    """Count gaps in a sample series stamped with sim time.
+    """
+    Count gaps in a sample series stamped with sim time.
 
     A gap is a step between consecutive stamps longer than ``1.5 * expected_step_s``;
     ``missing`` counts the samples such gaps imply. A step back by more than half a step
@@ -278,7 +286,8 @@ class GapCounter:
 
 
 def sim_wall_drift(t_sim, t_wall, window_s: float = 0.5, real_time_factor: float = 1.0):
-    """Drift of sim time against wall time over a logged run, robust to receive delays.
+    """
+    Drift of sim time against wall time over a logged run, robust to receive delays.
 
     Each sample's offset ``sim - rtf * (wall - wall_0)`` is its true offset minus the
     delay with which the logger received it; the delay is never negative, so the largest
@@ -300,6 +309,7 @@ def sim_wall_drift(t_sim, t_wall, window_s: float = 0.5, real_time_factor: float
         Sim-time drift (positive: sim time ahead), s.
     elapsed_s : float
         Wall time between the window centres, s.
+
     """
     import numpy as np
     sim = np.asarray(t_sim, dtype=float)
@@ -332,7 +342,8 @@ def _bag_files(directory: pathlib.Path) -> List[pathlib.Path]:
 
 
 def recover_bag(directory) -> Dict[str, int]:
-    """Rewrite a bag whose writer was killed into a complete, readable one.
+    """
+    Rewrite a bag whose writer was killed into a complete, readable one.
 
     A killed writer leaves its last MCAP file without the summary and footer (which
     readers such as ``rosbags`` need), and possibly a last chunk cut short. The records of
@@ -351,6 +362,7 @@ def recover_bag(directory) -> Dict[str, int]:
     dict
         ``messages`` recovered, ``bytes_total`` of the original files and ``bytes_unread``
         (the unparseable tail, lost).
+
     """
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
@@ -398,7 +410,8 @@ def recover_bag(directory) -> Dict[str, int]:
 # ----------------------------------------------------------------------------- runs
 
 class Segment:
-    """The files of one run (one plant start): CSV, bag and gap counter.
+    """
+    The files of one run (one plant start): CSV, bag and gap counter.
 
     Parameters
     ----------
@@ -410,6 +423,7 @@ class Segment:
         Expected sim time between tip samples, s (a longer step is a gap).
     bag_split_s : float
         Sim time per bag file, s; 0 = one file.
+
     """
 
     def __init__(self, directory: pathlib.Path, topics: Sequence[Tuple[str, str]],
@@ -455,7 +469,8 @@ class Segment:
 
 
 def summarize_log(directory, voltage_limit_V: float) -> dict:
-    """Summarise the CSV of a segment with :func:`smart_beam_core.experiment.summarize`.
+    """
+    Summarise the CSV of a segment with :func:`smart_beam_core.experiment.summarize`.
 
     Parameters
     ----------
@@ -468,6 +483,7 @@ def summarize_log(directory, voltage_limit_V: float) -> dict:
     -------
     dict
         The core's summary keys plus per-topic sample counts (``samples``).
+
     """
     import numpy as np
     from smart_beam_core.experiment import summarize
@@ -504,7 +520,8 @@ def _segment_dirs(directory: pathlib.Path):
 
 
 def preserve_interrupted_run(out: pathlib.Path, voltage_limit_V: float) -> Optional[dict]:
-    """Move a run whose logger was killed out of ``out`` and make its files readable.
+    """
+    Move a run whose logger was killed out of ``out`` and make its files readable.
 
     Parameters
     ----------
@@ -521,6 +538,7 @@ def preserve_interrupted_run(out: pathlib.Path, voltage_limit_V: float) -> Optio
         ``directory`` (where the run now is), ``csv_rows`` and ``bag_messages`` (what was
         recovered, over all its segments) and ``last_tip_stamp_s`` (sim time, s, of the
         last tip sample kept; rows after the last flush before the kill are lost).
+
     """
     segs = [d for d in _segment_dirs(out) if (d / 'log.csv').exists()]
     if not segs:

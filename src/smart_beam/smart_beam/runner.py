@@ -1,4 +1,5 @@
-"""Process entry point shared by the nodes: init, spin, clean shutdown, one-line errors.
+"""
+Process entry point shared by the nodes: init, spin, clean shutdown, one-line errors.
 
 rclpy's own signal handlers are replaced by handlers that only set a flag: the node then
 leaves the spin loop, gets a chance to drain and close its files (the logger must not lose
@@ -37,7 +38,8 @@ def _config_errors():
 
 
 def make_executor(context, kind: Optional[str] = None):
-    """Return the executor of a node process.
+    """
+    Return the executor of a node process.
 
     ``kind`` (default ``$SMART_BEAM_EXECUTOR``, else ``events``): ``events`` is rclpy's
     EventsExecutor, whose per-callback overhead (about 13 us here) is a tenth of the
@@ -56,7 +58,8 @@ def make_executor(context, kind: Optional[str] = None):
 
 def run_node(make_node: Callable[[rclpy.context.Context], object], name: str,
              argv: Optional[List[str]] = None, spin_timeout_s: float = 0.05) -> int:
-    """Create a node with ``make_node(context)``, spin it until SIGINT/SIGTERM, return an exit code.
+    """
+    Create a node with ``make_node(context)``, spin it until SIGINT/SIGTERM, return an exit code.
 
     Parameters
     ----------
@@ -70,6 +73,7 @@ def run_node(make_node: Callable[[rclpy.context.Context], object], name: str,
         Command line including ROS arguments; ``sys.argv`` by default.
     spin_timeout_s : float
         Wall timeout of each ``spin_once`` in s, bounding the reaction time to signals.
+
     """
     argv = sys.argv if argv is None else argv
     stop = {'signal': None}

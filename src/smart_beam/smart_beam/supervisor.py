@@ -1,4 +1,5 @@
-"""A small process supervisor for the nodes (ros2 launch is not available here).
+"""
+A small process supervisor for the nodes (ros2 launch is not available here).
 
 Each node runs as ``sys.executable -m smart_beam.<node>_node --ros-args ...`` in its own
 session (so a signal to the supervisor's terminal does not reach it twice), with its
@@ -85,7 +86,8 @@ def _apply_middleware(env, network: str = 'loopback',
 
 
 def lan_static_peers(hosts: Sequence[str]) -> str:
-    """``ROS_STATIC_PEERS`` for ``hosts`` (addresses or names of the other hosts).
+    """
+    ``ROS_STATIC_PEERS`` for ``hosts`` (addresses or names of the other hosts).
 
     With static peers, Fast DDS sends its discovery to them instead of to the multicast
     group, so the nodes of this host would no longer find each other: 127.0.0.1 is added.
@@ -99,7 +101,8 @@ def lan_static_peers(hosts: Sequence[str]) -> str:
 
 def ros_env(domain_id: int, base: Optional[Dict[str, str]] = None, network: str = 'loopback',
             static_peers: Optional[Sequence[str]] = None) -> Dict[str, str]:
-    """Return an environment for nodes on ``domain_id``.
+    """
+    Return an environment for nodes on ``domain_id``.
 
     Parameters
     ----------
@@ -113,6 +116,7 @@ def ros_env(domain_id: int, base: Optional[Dict[str, str]] = None, network: str 
     static_peers : sequence of str, optional
         ``lan`` only: the other hosts, into ``ROS_STATIC_PEERS`` (see :func:`lan_static_peers`);
         None keeps the ``ROS_STATIC_PEERS`` of ``base``.
+
     """
     env = dict(os.environ if base is None else base)
     _apply_middleware(env, network, static_peers)
@@ -123,7 +127,8 @@ def ros_env(domain_id: int, base: Optional[Dict[str, str]] = None, network: str 
 
 def use_ros_env_in_this_process(network: str = 'loopback',
                                 static_peers: Optional[Sequence[str]] = None) -> None:
-    """Give this process the middleware settings of :func:`ros_env` (not the domain id).
+    """
+    Give this process the middleware settings of :func:`ros_env` (not the domain id).
 
     For an in-process node (a test probe, a benchmark's watcher) that joins the nodes'
     graph; call it before the process's first ``rclpy.init``, when Fast DDS reads its
@@ -133,7 +138,8 @@ def use_ros_env_in_this_process(network: str = 'loopback',
 
 
 class DomainLease:
-    """An exclusive claim on a ROS domain id among smart_beam runs on this machine.
+    """
+    An exclusive claim on a ROS domain id among smart_beam runs on this machine.
 
     A lock file per id, held with ``flock`` for the lease's lifetime; the kernel drops it
     when the process dies, so a crashed run never keeps an id.
@@ -169,7 +175,8 @@ def _try_lock(domain_id: int) -> Optional[int]:
 
 def allocate_domain_id(preferred: Optional[int] = None, lo: int = 1,
                        hi: int = DOMAIN_MAX) -> DomainLease:
-    """Lease a domain id: ``preferred`` if given (shared if another run holds it), else a free one.
+    """
+    Lease a domain id: ``preferred`` if given (shared if another run holds it), else a free one.
 
     Parameters
     ----------
@@ -177,6 +184,7 @@ def allocate_domain_id(preferred: Optional[int] = None, lo: int = 1,
         An explicit id (``--domain-id`` or ``$ROS_DOMAIN_ID``); used even when it is busy.
     lo, hi : int
         Inclusive search range for a free id.
+
     """
     if preferred is not None:
         if not DOMAIN_MIN <= preferred <= DOMAIN_MAX:
@@ -193,7 +201,8 @@ def allocate_domain_id(preferred: Optional[int] = None, lo: int = 1,
 
 
 def write_override_file(path: os.PathLike, node: str, overrides: Dict[str, object]) -> str:
-    """Write ``overrides`` as a ROS parameter file for ``node``; return its path.
+    """
+    Write ``overrides`` as a ROS parameter file for ``node``; return its path.
 
     rcl gives a node-specific section of a parameter file precedence over ``-p`` on the
     command line, so overrides of such parameters go in a second file, which wins over
@@ -209,7 +218,8 @@ def node_command(node: str, params_file=None,
                  overrides: Optional[Dict[str, object]] = None,
                  namespace: str = NAMESPACE, use_sim_time: bool = True,
                  override_file: Optional[os.PathLike] = None) -> List[str]:
-    """Return the command line of one node.
+    """
+    Return the command line of one node.
 
     Parameters
     ----------
@@ -222,6 +232,7 @@ def node_command(node: str, params_file=None,
         Parameters that win over the files: written to ``override_file`` (passed as the
         last ``--params-file``, in a node section, so it also wins over node sections of
         the files) when given, else passed as ``-p name:=value``.
+
     """
     overrides = dict(overrides or {})
     overrides['use_sim_time'] = use_sim_time
@@ -254,7 +265,8 @@ NODE_NICE = {'plant': -10, 'controller': -10, 'logger': 0, 'live': 15}
 
 
 def _child_setup(parent_pid: int, nice: int = 0):
-    """Return a ``preexec_fn`` that has the child get SIGINT when its parent dies (Linux),
+    """
+    Return a ``preexec_fn`` that has the child get SIGINT when its parent dies (Linux),
     and sets its nice value (best effort).
 
     Nodes run in sessions of their own, so a supervisor killed without its clean-up (a
@@ -281,7 +293,8 @@ def _child_setup(parent_pid: int, nice: int = 0):
 
 
 class NodeProcess:
-    """One node process; its stdout and stderr go to ``log_path``.
+    """
+    One node process; its stdout and stderr go to ``log_path``.
 
     The node gets SIGINT if the process that started it dies, and its nice value from
     :data:`NODE_NICE` (see :func:`_child_setup`).
@@ -352,7 +365,8 @@ class NodeProcess:
 
 
 class Supervisor:
-    """Start nodes, watch them, and stop them all (last started first).
+    """
+    Start nodes, watch them, and stop them all (last started first).
 
     Use as a context manager so that an exception or Ctrl-C still stops every node.
 
@@ -370,6 +384,7 @@ class Supervisor:
         Working directory of the nodes.
     network, static_peers
         As in :func:`ros_env`.
+
     """
 
     def __init__(self, domain_id: int, log_dir: os.PathLike, params_file=None,
@@ -389,7 +404,8 @@ class Supervisor:
     def start(self, node: str, overrides: Optional[Dict[str, object]] = None,
               name: Optional[str] = None, prefix: Sequence[str] = (),
               env: Optional[Dict[str, str]] = None) -> NodeProcess:
-        """Start ``node`` (plant, controller, logger) with parameter overrides.
+        """
+        Start ``node`` (plant, controller, logger) with parameter overrides.
 
         ``prefix`` goes before the command (``['ip', 'netns', 'exec', 'hostb']``: another
         network namespace); ``env`` replaces the supervisor's environment for this node.
@@ -401,7 +417,8 @@ class Supervisor:
 
     def start_ros_args(self, node: str, ros_args: Sequence[str], name: Optional[str] = None,
                        prefix: Sequence[str] = ()) -> NodeProcess:
-        """Start ``node`` with exactly ``--ros-args <ros_args>``, as ``ros2 run`` would.
+        """
+        Start ``node`` with exactly ``--ros-args <ros_args>``, as ``ros2 run`` would.
 
         No namespace remap, no parameter file and no ``use_sim_time`` are added: the
         node's defaults and ``ros_args`` decide (the README's commands, run literally).

@@ -1,4 +1,5 @@
-"""Two hosts on one machine: a pair of network namespaces joined by a veth link.
+"""
+Two hosts on one machine: a pair of network namespaces joined by a veth link.
 
 For the two-host test and benchmark (``smart-beam run --network lan`` across a link):
 :class:`NetnsPair` makes two network namespaces, each with its end of a veth pair and an
@@ -41,7 +42,8 @@ def _ip(*args: str) -> None:
 
 
 class NetnsPair:
-    """Two network namespaces ``a`` and ``b`` joined by a veth pair.
+    """
+    Two network namespaces ``a`` and ``b`` joined by a veth pair.
 
     Parameters
     ----------
@@ -51,6 +53,7 @@ class NetnsPair:
     tag : str, optional
         Part of the names (default: unique per process and call), so that concurrent
         pairs never collide.
+
     """
 
     def __init__(self, address_a: str = '10.213.0.1', address_b: str = '10.213.0.2',
@@ -84,7 +87,8 @@ class NetnsPair:
         return self
 
     def _wait_until_up(self, timeout: float) -> None:
-        """Wait until both ends report carrier (operstate UP).
+        """
+        Wait until both ends report carrier (operstate UP).
 
         The kernel sets it asynchronously (linkwatch, up to a second later), and Fast DDS
         reads the interfaces once, when a participant is created: a node started before
@@ -118,7 +122,8 @@ class NetnsPair:
         return [int(p) for p in proc.stdout.split()] if proc.returncode == 0 else []
 
     def remove(self) -> None:
-        """Delete both namespaces (the veth pair goes with them); idempotent.
+        """
+        Delete both namespaces (the veth pair goes with them); idempotent.
 
         A process still running inside (only this pair's: its names are unique) is
         killed first, since a namespace with a process in it outlives ``ip netns del``.
@@ -141,7 +146,8 @@ class NetnsPair:
 
 
 class DiagnosticsTap:
-    """Every ``/diagnostics`` status seen from inside a namespace, as dicts.
+    """
+    Every ``/diagnostics`` status seen from inside a namespace, as dicts.
 
     Parameters
     ----------
@@ -154,6 +160,7 @@ class DiagnosticsTap:
 
     Each status is ``{'wall': monotonic s at reception, 'name', 'level' (int), 'message',
     'values': {key: str}}``; the monotonic clock is the machine's, shared by namespaces.
+
     """
 
     def __init__(self, domain_id: int, prefix: Sequence[str], env: Dict[str, str]) -> None:
@@ -178,8 +185,10 @@ class DiagnosticsTap:
 
     def where(self, node: str, predicate: Callable[[Dict[str, str]], bool], timeout: float,
               after: float = 0.0) -> Optional[dict]:
-        """The first status of ``node`` received after ``after`` (monotonic s) whose values
-        satisfy ``predicate``, waiting up to ``timeout`` s; None if none came."""
+        """
+        The first status of ``node`` received after ``after`` (monotonic s) whose values
+        satisfy ``predicate``, waiting up to ``timeout`` s; None if none came.
+        """
         name = f'smart_beam/{node}'
         end = time.monotonic() + timeout
         seen = 0

@@ -1,4 +1,5 @@
-"""Actuator commands as the plant takes them: checked, clamped, and dropped to 0 V when silent.
+"""
+Actuator commands as the plant takes them: checked, clamped, and dropped to 0 V when silent.
 
 No ROS here: the plant node hands each command and its own clock readings to a
 :class:`CommandWatchdog` and applies :attr:`CommandWatchdog.voltage` at every plant step.
@@ -10,7 +11,8 @@ from typing import Optional
 
 
 class CommandWatchdog:
-    """Keep the voltage to apply: the last valid command, held, or 0 V once commands stop.
+    """
+    Keep the voltage to apply: the last valid command, held, or 0 V once commands stop.
 
     A command that is not finite is rejected (the last good value stays); one beyond the
     voltage limit is clamped to it. The watchdog trips, and the voltage is 0 V, after
@@ -28,6 +30,7 @@ class CommandWatchdog:
         so that a plant catching up after its own stall does not trip it: during a
         catch-up many periods pass at once, and no command can arrive in between. None
         (lock-step): sim time alone counts.
+
     """
 
     def __init__(self, voltage_limit: float, window_s: float,
@@ -49,12 +52,14 @@ class CommandWatchdog:
         return 0.0 if self.tripped else self.command_V
 
     def take(self, value: float, sim_t: float, wall: float) -> bool:
-        """Take one command ``value`` (V) received at ``sim_t`` / ``wall``; True if valid.
+        """
+        Take one command ``value`` (V) received at ``sim_t`` / ``wall``; True if valid.
 
         Returns
         -------
         bool
             False for a rejected (non-finite) value, which changes nothing but the count.
+
         """
         if not math.isfinite(value):
             self.rejected += 1
@@ -73,7 +78,8 @@ class CommandWatchdog:
         self.last_sim_t = -math.inf
 
     def silence_s(self, sim_t: float, wall: float, resumed_wall: float) -> Optional[float]:
-        """Sim time the commands have been silent for, s; None before the first command.
+        """
+        Sim time the commands have been silent for, s; None before the first command.
 
         ``resumed_wall`` is the wall time at which the plant last resumed after a stall of
         its own longer than the window: wall time before it does not count.
@@ -87,12 +93,14 @@ class CommandWatchdog:
         return since
 
     def check(self, sim_t: float, wall: float, resumed_wall: float = -math.inf) -> Optional[float]:
-        """Trip when the commands have been silent too long; return the silence if it tripped now.
+        """
+        Trip when the commands have been silent too long; return the silence if it tripped now.
 
         Returns
         -------
         float or None
             The silence in sim seconds when this call tripped the watchdog, else None.
+
         """
         since = self.silence_s(sim_t, wall, resumed_wall)
         if since is None or self.tripped or since <= self.window_s:

@@ -1,4 +1,5 @@
-"""Benchmarks and the soak of the smart_beam node suite (they import the nodes, never back).
+"""
+Benchmarks and the soak of the smart_beam node suite (they import the nodes, never back).
 
 ``python -m smart_beam_bench.bench_ros``: real-time and lock-step figures of the three
 nodes beside the machine's own baselines; ``python -m smart_beam_bench.soak``: memory,

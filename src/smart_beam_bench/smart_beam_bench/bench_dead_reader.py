@@ -1,4 +1,5 @@
-"""Benchmark: what a dead reader costs a RELIABLE writer, with Fast DDS's lease and with ours.
+"""
+Benchmark: what a dead reader costs a RELIABLE writer, with Fast DDS's lease and with ours.
 
 ``python -m smart_beam_bench.bench_dead_reader [--window 5] [--windows 5] [--json]``
 

@@ -1,4 +1,5 @@
-"""Benchmark of the ROS 2 node suite: real time at 400 Hz, and lock-step throughput.
+"""
+Benchmark of the ROS 2 node suite: real time at 400 Hz, and lock-step throughput.
 
 ``python -m smart_beam_bench.bench_ros [--duration 60] [--lockstep-duration 10]
 [--ping-pong-duration 5] [--lockstep-only]`` runs
@@ -43,7 +44,8 @@ CONTROL_PERIOD_S = 1.0 / RATE_HZ
 # ----------------------------------------------------------------------------- bare loop
 
 def bare_loop(duration_s: float, rate_hz: float = RATE_HZ) -> dict:
-    """Sleep to a fixed-rate schedule for ``duration_s``; return period-error statistics.
+    """
+    Sleep to a fixed-rate schedule for ``duration_s``; return period-error statistics.
 
     The period error of a wake-up is ``|actual interval - nominal period|``; the loop
     keeps its absolute schedule (no accumulation) like a real-time loop should.
@@ -217,7 +219,8 @@ def _ping_pong_node(role: str, context, duration_s: float, warmup_s: float):
 
 
 def ping_pong_role(role: str, duration_s: float, warmup_s: float) -> dict:
-    """Run one side of the ping-pong in this process; return its result.
+    """
+    Run one side of the ping-pong in this process; return its result.
 
     The node is spun by :func:`smart_beam.runner.run_node`, i.e. exactly as the plant and
     the controller are: the executor of :func:`smart_beam.runner.make_executor` (the
@@ -238,7 +241,8 @@ def ping_pong_role(role: str, duration_s: float, warmup_s: float) -> dict:
 
 
 def ping_pong(domain_id: int, duration_s: float = 5.0, warmup_s: float = 1.0) -> dict:
-    """Bare rclpy ping-pong between two processes: the ceiling of lock-step throughput.
+    """
+    Bare rclpy ping-pong between two processes: the ceiling of lock-step throughput.
 
     Two processes in the nodes' ROS environment (:func:`smart_beam.supervisor.ros_env`:
     the domain, UDPv4 transport, localhost discovery) exchange ``std_msgs/Float64`` with
@@ -263,6 +267,7 @@ def ping_pong(domain_id: int, duration_s: float = 5.0, warmup_s: float = 1.0) ->
         control period), ``rtt_p50_ms`` / ``rtt_p99_ms`` / ``rtt_max_ms``, ``resent``
         (pings taken as lost), and ``cpu_percent`` of each process (``ping``: over the
         measured window; ``echo``: over its whole active exchange).
+
     """
     from smart_beam.supervisor import ros_env
     env = ros_env(domain_id)

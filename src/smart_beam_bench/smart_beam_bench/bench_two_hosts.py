@@ -1,4 +1,5 @@
-"""Benchmark: the real-time closed loop over a link between two hosts, beside loopback.
+"""
+Benchmark: the real-time closed loop over a link between two hosts, beside loopback.
 
 ``python -m smart_beam_bench.bench_two_hosts [--duration 30] [--pairs 1]`` (root: it makes two
 network namespaces, :class:`smart_beam.two_hosts.NetnsPair`) runs, one after the other on
@@ -33,7 +34,8 @@ from .bench_ros import CONTROL_PERIOD_S, _cpu_seconds, run_suite
 
 def run_link_suite(domain_id: int, out: pathlib.Path, duration: float, pair,
                    bare: bool = True) -> dict:
-    """The real-time closed loop across ``pair``: plant and logger on a, controller on b.
+    """
+    The real-time closed loop across ``pair``: plant and logger on a, controller on b.
 
     Returns the plant's and controller's last diagnostic values, the logger's summary,
     the CPU per node and (``bare``) the bare loop's statistics, like

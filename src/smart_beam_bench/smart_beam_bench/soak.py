@@ -1,4 +1,5 @@
-"""Soak test of the ROS 2 node suite: a long real-time closed loop, watched for leaks and drift.
+"""
+Soak test of the ROS 2 node suite: a long real-time closed loop, watched for leaks and drift.
 
 ``python -m smart_beam_bench.soak [--duration 600] [--out DIR] [--json]`` runs plant, controller
 (observer feedback) and logger as processes in real time for ``--duration`` seconds of sim
@@ -76,7 +77,8 @@ def take_sample(t_s: float, pids: Dict[str, int], watch) -> dict:
 
 
 def memory_stats(samples: List[dict], warmup_s: float) -> Dict[str, dict]:
-    """Per node: RSS after the warm-up, max, end, growth (MB) and fitted growth rate (MB/min).
+    """
+    Per node: RSS after the warm-up, max, end, growth (MB) and fitted growth rate (MB/min).
 
     The start value is the first sample at or after ``warmup_s`` (start-up allocations
     and imports are done by then); the rate is the slope of a least-squares line through
@@ -113,7 +115,8 @@ def cpu_stats(samples: List[dict]) -> Dict[str, float]:
 
 
 def log_analysis(directory: pathlib.Path, every_s: float = 60.0) -> dict:
-    """Drift of the logged tip series against wall time, overall and every ``every_s``; tip peaks.
+    """
+    Drift of the logged tip series against wall time, overall and every ``every_s``; tip peaks.
 
     :func:`smart_beam.recorder.sim_wall_drift` compares the least-delayed samples of the
     first and the last half second; applied to the series up to each checkpoint it gives

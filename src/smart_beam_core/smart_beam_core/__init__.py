@@ -1,4 +1,5 @@
-"""smart_beam_core: the ROS-free model, reduction, sliding mode control and experiments.
+"""
+smart_beam_core: the ROS-free model, reduction, sliding mode control and experiments.
 
 Typical use (also from a notebook)::
 
@@ -16,7 +17,7 @@ from .model import build_beam_model
 from .plant import BeamPlant
 
 __all__ = [
-    "BeamPlant", "ConfigError", "ControllerConfig", "ModelConfig", "build_beam_model",
-    "build_controller", "default_config_path", "design_controller", "load_controller_config",
-    "load_model_config", "simulate", "summarize",
+    'BeamPlant', 'ConfigError', 'ControllerConfig', 'ModelConfig', 'build_beam_model',
+    'build_controller', 'default_config_path', 'design_controller', 'load_controller_config',
+    'load_model_config', 'simulate', 'summarize',
 ]

@@ -1,4 +1,5 @@
-"""Benchmark: exact-discretisation closed loop against scipy's solve_ivp, in the same run.
+"""
+Benchmark: exact-discretisation closed loop against scipy's solve_ivp, in the same run.
 
 5 s of beam time at a 2.5 ms hold with the observer-based SMC. The baseline is how a user
 would write it without exact discretisation: ``solve_ivp(method="LSODA")`` restarted at every
@@ -31,7 +32,7 @@ def _lsoda_closed_loop(model, cfg, duration: float, rtol: float, atol: float):
     for k in range(n):
         u = controller.update(sensor_voltage=float(c @ x)).voltage
         sol = solve_ivp(lambda t, x: A @ x + b * u, (k * cfg.period, (k + 1) * cfg.period), x,
-                        method="LSODA", rtol=rtol, atol=atol)
+                        method='LSODA', rtol=rtol, atol=atol)
         x = sol.y[:, -1]
         tips[k + 1] = model.tip_row @ x
     return tips
@@ -39,9 +40,9 @@ def _lsoda_closed_loop(model, cfg, duration: float, rtol: float, atol: float):
 
 def run_benchmark(duration: float = 5.0, repeats: int = 3, rtol: float = 1e-8, atol: float = 1e-12) -> dict:
     """Time both loops; the exact one best of ``repeats``, the baseline once (it is slow)."""
-    model = build_beam_model(load_model_config(default_config_path("beam.yaml")))
-    cfg = load_controller_config(default_config_path("controller.yaml")).replace(feedback="observer")
-    best = float("inf")
+    model = build_beam_model(load_model_config(default_config_path('beam.yaml')))
+    cfg = load_controller_config(default_config_path('controller.yaml')).replace(feedback='observer')
+    best = float('inf')
     for _ in range(repeats):
         t0 = time.perf_counter()
         res = simulate(model, cfg, duration, plant_dt=cfg.period)
@@ -61,23 +62,23 @@ def run_benchmark(duration: float = 5.0, repeats: int = 3, rtol: float = 1e-8, a
     lsoda = time.perf_counter() - t0
     tips_exact = res.tip
     return {
-        "beam_time_s": duration,
-        "control_period_s": cfg.period,
-        "exact_wall_s": best,
-        "lsoda_wall_s": lsoda,
-        "speedup": lsoda / best,
-        "real_time_factor": duration / best,
-        "us_per_plant_step": us_per_step,
-        "max_tip_difference_m": float(np.max(np.abs(tips_exact - tips_ref))),
-        "lsoda_tolerances": {"rtol": rtol, "atol": atol},
+        'beam_time_s': duration,
+        'control_period_s': cfg.period,
+        'exact_wall_s': best,
+        'lsoda_wall_s': lsoda,
+        'speedup': lsoda / best,
+        'real_time_factor': duration / best,
+        'us_per_plant_step': us_per_step,
+        'max_tip_difference_m': float(np.max(np.abs(tips_exact - tips_ref))),
+        'lsoda_tolerances': {'rtol': rtol, 'atol': atol},
     }
 
 
 def format_benchmark(r: dict) -> str:
     """A markdown table of :func:`run_benchmark`'s result."""
-    return "\n".join([
+    return '\n'.join([
         f"| {r['beam_time_s']:g} s beam time, {r['control_period_s'] * 1e3:g} ms hold, observer SMC | value |",
-        "| --- | --- |",
+        '| --- | --- |',
         f"| exact discretisation loop, wall | {r['exact_wall_s']:.3f} s |",
         f"| solve_ivp LSODA restarted per hold (rtol {r['lsoda_tolerances']['rtol']:g}, atol {r['lsoda_tolerances']['atol']:g}), wall | {r['lsoda_wall_s']:.2f} s |",
         f"| speed-up over LSODA | {r['speedup']:.0f} x |",
@@ -89,9 +90,9 @@ def format_benchmark(r: dict) -> str:
 
 def main(argv=None) -> int:
     """``smart-beam bench``: print the benchmark table (``--json`` for the raw numbers)."""
-    ap = argparse.ArgumentParser(prog="smart-beam bench", description=__doc__)
-    ap.add_argument("--duration", type=float, default=5.0, help="beam time, s (default 5)")
-    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap = argparse.ArgumentParser(prog='smart-beam bench', description=__doc__)
+    ap.add_argument('--duration', type=float, default=5.0, help='beam time, s (default 5)')
+    ap.add_argument('--json', action='store_true', help='print one JSON object')
     args = ap.parse_args(argv)
     r = run_benchmark(args.duration)
     print(json.dumps(r) if args.json else format_benchmark(r))

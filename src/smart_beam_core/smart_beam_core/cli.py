@@ -16,9 +16,9 @@ def _positive_seconds(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number of seconds') from None
     if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"{text!r} s; allowed > 0")
+        raise argparse.ArgumentTypeError(f'{text!r} s; allowed > 0')
     return v
 
 
@@ -33,8 +33,8 @@ def _positive_volts(text: str) -> float:
 
 
 def _load(args):
-    model_cfg = load_model_config(args.beam or default_config_path("beam.yaml"))
-    ctrl_cfg = load_controller_config(args.controller or default_config_path("controller.yaml"))
+    model_cfg = load_model_config(args.beam or default_config_path('beam.yaml'))
+    ctrl_cfg = load_controller_config(args.controller or default_config_path('controller.yaml'))
     return model_cfg, ctrl_cfg
 
 
@@ -50,7 +50,7 @@ def cmd_design(args) -> int:
         fit = fit_g_to_table4(model)
         print(json.dumps(fit.to_json()) if args.json else format_fit(fit))
         return 0
-    design = design_controller(model, ctrl_cfg.replace(feedback="state"))
+    design = design_controller(model, ctrl_cfg.replace(feedback='state'))
     print(json.dumps(design_report(model, design)) if args.json else format_report(model, design))
     return 0
 
@@ -60,8 +60,8 @@ def cmd_simulate(args) -> int:
     from .model import build_beam_model
 
     model_cfg, ctrl_cfg = _load(args)
-    changes = {k: v for k, v in (("feedback", args.feedback), ("switching", args.switching),
-                                 ("period", args.period), ('law', args.law)) if v is not None}
+    changes = {k: v for k, v in (('feedback', args.feedback), ('switching', args.switching),
+                                 ('period', args.period), ('law', args.law)) if v is not None}
     ctrl_cfg = ctrl_cfg.replace(**changes)
     model = build_beam_model(model_cfg)
     schedule = None
@@ -84,7 +84,7 @@ def cmd_simulate(args) -> int:
     show = n_steps > 2e5 and not args.quiet
 
     def progress(frac):
-        print(f"\r  simulating {args.duration:g} s: {frac * 100:3.0f} %", end="", file=sys.stderr, flush=True)
+        print(f'\r  simulating {args.duration:g} s: {frac * 100:3.0f} %', end='', file=sys.stderr, flush=True)
 
     result = simulate(model, ctrl_cfg, args.duration, open_loop=args.open_loop, plant_dt=plant_dt,
                       progress=progress if show else None, disturbance=schedule,
@@ -96,39 +96,39 @@ def cmd_simulate(args) -> int:
                                                      excitation=excitation)
     summary = result.summary()
     out = Path(args.out)
-    files = [write_csv(out / ("open_loop.csv" if args.open_loop else "closed_loop.csv"), result)]
+    files = [write_csv(out / ('open_loop.csv' if args.open_loop else 'closed_loop.csv'), result)]
     if reference is not None:
-        files.append(write_csv(out / "open_loop.csv", reference))
+        files.append(write_csv(out / 'open_loop.csv', reference))
     if not args.no_figures:
         from .controller import design_controller
         from .figures import bode_full_vs_reduced, experiment_figures
 
         design = design_controller(model, ctrl_cfg)
         extra = () if design.observer_model is None else (design.observer_model,)
-        files.append(bode_full_vs_reduced(model, design.reduced, out / "bode.png", extra))
+        files.append(bode_full_vs_reduced(model, design.reduced, out / 'bode.png', extra))
         files += experiment_figures(None if args.open_loop else result,
                                     result if args.open_loop else reference, out)
-    summary.update({"feedback": None if args.open_loop else ctrl_cfg.feedback,
+    summary.update({'feedback': None if args.open_loop else ctrl_cfg.feedback,
                     'law': None if args.open_loop else ctrl_cfg.law,
-                    "switching": None if args.open_loop else ctrl_cfg.switching,
-                    "period_s": ctrl_cfg.period, "open_loop": args.open_loop,
-                    "files": [str(f) for f in files]})
+                    'switching': None if args.open_loop else ctrl_cfg.switching,
+                    'period_s': ctrl_cfg.period, 'open_loop': args.open_loop,
+                    'files': [str(f) for f in files]})
     if args.json:
         print(json.dumps(summary))
     else:
-        mode = ("open loop" if args.open_loop
-                else f"SMC, {ctrl_cfg.feedback} feedback, {ctrl_cfg.switching}"
+        mode = ('open loop' if args.open_loop
+                else f'SMC, {ctrl_cfg.feedback} feedback, {ctrl_cfg.switching}'
                 if ctrl_cfg.law == 'smc' else f'law {ctrl_cfg.law}, sensor voltage only')
-        print(f"release from {model_cfg.initial_tip_displacement * 1e3:g} mm, {mode}, "
-              f"{ctrl_cfg.period * 1e3:g} ms hold, {args.duration:g} s")
-        for key in ("tip_peak_2p4_2p6_mm", "settling_time_0p2mm_s", "u_rms_4_5_V", "saturation_fraction"):
+        print(f'release from {model_cfg.initial_tip_displacement * 1e3:g} mm, {mode}, '
+              f'{ctrl_cfg.period * 1e3:g} ms hold, {args.duration:g} s')
+        for key in ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V', 'saturation_fraction'):
             v = summary[key]
             if key == 'settling_time_0p2mm_s':
                 text = format_settling(v, summary['duration_s'])
             else:
                 text = 'n/a' if v is None else f'{v:.4g}'
             print(f'  {key:24s} {text}')
-        print(f"  wrote {len(files)} files to {out}/")
+        print(f'  wrote {len(files)} files to {out}/')
     return 0
 
 
@@ -184,28 +184,28 @@ def cmd_registered(name: str, argv) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="smart-beam", description="Piezoelectric smart beam with sliding mode control.")
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = argparse.ArgumentParser(prog='smart-beam', description='Piezoelectric smart beam with sliding mode control.')
+    sub = ap.add_subparsers(dest='command', required=True)
 
     def files(p):
-        p.add_argument("--beam", help="beam model YAML (default: config/beam.yaml)")
-        p.add_argument("--controller", help="controller YAML (default: config/controller.yaml)")
+        p.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
+        p.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
 
-    d = sub.add_parser("design", help="the paper's Tables 2-4 beside the model's values")
+    d = sub.add_parser('design', help="the paper's Tables 2-4 beside the model's values")
     files(d)
-    d.add_argument("--json", action="store_true", help="print one JSON object")
+    d.add_argument('--json', action='store_true', help='print one JSON object')
     d.add_argument('--refit-G', action='store_true',
                    help="refit G on this model to Table 4's A + BH eigenvalues (least squares)")
-    s = sub.add_parser("simulate", help="offline release experiment, CSV and figures")
+    s = sub.add_parser('simulate', help='offline release experiment, CSV and figures')
     files(s)
     s.add_argument('--law', choices=LAWS, help='control law (default: as in the controller file)')
-    s.add_argument("--feedback", choices=("state", "observer"))
-    s.add_argument("--switching", choices=("sign", "atan"))
-    s.add_argument("--period", type=_positive_seconds, help="control period, s")
-    s.add_argument("--duration", type=_positive_seconds, default=5.0, help="beam time, s (default 5)")
-    s.add_argument("--open-loop", action="store_true", help="no control (0 V)")
-    s.add_argument("--out", default="out/simulate", help="output directory (default out/simulate)")
-    s.add_argument("--no-figures", action="store_true", help="CSV only")
+    s.add_argument('--feedback', choices=('state', 'observer'))
+    s.add_argument('--switching', choices=('sign', 'atan'))
+    s.add_argument('--period', type=_positive_seconds, help='control period, s')
+    s.add_argument('--duration', type=_positive_seconds, default=5.0, help='beam time, s (default 5)')
+    s.add_argument('--open-loop', action='store_true', help='no control (0 V)')
+    s.add_argument('--out', default='out/simulate', help='output directory (default out/simulate)')
+    s.add_argument('--no-figures', action='store_true', help='CSV only')
     s.add_argument('--disturbance', metavar='FILE',
                    help='tip force/impulse schedule, CSV or YAML (smart_beam_core.disturbance)')
     s.add_argument('--excitation', choices=('multisine', 'chirp'),
@@ -219,15 +219,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--excitation-start', type=float, default=0.0, metavar='S',
                    help='excitation from this time on, s (default 0)')
     s.add_argument('--seed', type=int, default=0, help='excitation seed (default 0)')
-    s.add_argument("--quiet", action="store_true", help="no progress line")
-    s.add_argument("--json", action="store_true", help="print one JSON object")
-    sub.add_parser("bench", help="exact discretisation vs solve_ivp benchmark", add_help=False)
-    sub.add_parser("robustness", help="model mismatch and sensor noise table", add_help=False)
+    s.add_argument('--quiet', action='store_true', help='no progress line')
+    s.add_argument('--json', action='store_true', help='print one JSON object')
+    sub.add_parser('bench', help='exact discretisation vs solve_ivp benchmark', add_help=False)
+    sub.add_parser('robustness', help='model mismatch and sensor noise table', add_help=False)
     sub.add_parser('limit', help='the physical limit of a plant (linear programs)', add_help=False)
     sub.add_parser('compare', help='every control law on mismatched plants, against the limit',
                    add_help=False)
     sub.add_parser('identify', help='resonances of a logged run with an excitation', add_help=False)
-    sub.add_parser("run", help="the closed-loop experiment over ROS 2 (plant, controller, logger)", add_help=False)
+    sub.add_parser('run', help='the closed-loop experiment over ROS 2 (plant, controller, logger)', add_help=False)
     return ap
 
 
@@ -235,26 +235,26 @@ def main(argv=None) -> int:
     """Entry point of the ``smart-beam`` console script."""
     argv = sys.argv[1:] if argv is None else list(argv)
     # bench and run parse their own options.
-    if argv and argv[0] == "bench":
+    if argv and argv[0] == 'bench':
         return cmd_bench(argv[1:])
     if argv and argv[0] == 'run':
         return cmd_registered('run', argv[1:])
-    if argv and argv[0] == "robustness":
+    if argv and argv[0] == 'robustness':
         return cmd_robustness(argv[1:])
     if argv and argv[0] == 'limit':
         from .limit import main as limit_main
         return limit_main(argv[1:])
-    if argv and argv[0] == "compare":
+    if argv and argv[0] == 'compare':
         return cmd_compare(argv[1:])
     if argv and argv[0] == 'identify':
         return cmd_identify(argv[1:])
     args = build_parser().parse_args(argv)
     try:
-        return {"design": cmd_design, "simulate": cmd_simulate}[args.command](args)
+        return {'design': cmd_design, 'simulate': cmd_simulate}[args.command](args)
     except ConfigError as exc:
-        print(f"smart-beam {args.command}: error: {exc}", file=sys.stderr)
+        print(f'smart-beam {args.command}: error: {exc}', file=sys.stderr)
         return 2
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

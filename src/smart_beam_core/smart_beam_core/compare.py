@@ -1,4 +1,5 @@
-"""``smart-beam compare``: every control law on mismatched plants, against the physical limit.
+"""
+``smart-beam compare``: every control law on mismatched plants, against the physical limit.
 
 Each law keeps its nominal design (``config/controller.yaml``) while the plant changes:
 stiffness x0.8 ... x1.2 by damping x0.5, x1, x2, and on the nominal beam 1 % sensor noise
@@ -35,7 +36,6 @@ from .controller import build_controller
 from .experiment import simulate, summarize
 from .linear_loop import spectral_radius
 from .model import BeamModel, build_beam_model
-from .plant import BeamPlant
 from .robustness import classify_ending
 
 STIFFNESS = (0.8, 0.9, 1.0, 1.1, 1.2)
@@ -167,7 +167,8 @@ def _limit_task(plant_key: tuple[float, float, float]):
 
 
 class PeriodStepper:
-    """The plant of :func:`~.experiment.simulate` stepped a whole control period at a time.
+    """
+    The plant of :func:`~.experiment.simulate` stepped a whole control period at a time.
 
     Within a period the held voltage is constant, so the state at the next control instant
     and the tip at the ``n`` plant steps in between are ``Phi^n x + Gamma_n u`` and
@@ -181,6 +182,7 @@ class PeriodStepper:
         The plant.
     period, plant_step : float
         s; ``plant_step`` divides ``period``.
+
     """
 
     def __init__(self, model: BeamModel, period: float, plant_step: float):
@@ -200,7 +202,8 @@ class PeriodStepper:
         self.c = model.C[0]
 
     def run(self, controller, duration: float, noise_std: float = 0.0, seed: int | None = None):
-        """The release under ``controller``: ``(t, tip, t_control, u_control)``.
+        """
+        The release under ``controller``: ``(t, tip, t_control, u_control)``.
 
         The sensor noise is drawn as ``BeamPlant`` draws it (one normal per plant sample, the
         controller seeing those of the control instants), so a seed gives the same noise.
@@ -230,7 +233,8 @@ class PeriodStepper:
 
 
 def settling_time(t: np.ndarray, tip: np.ndarray, band: float = 2e-4) -> float | None:
-    """The last sample time with ``|tip| >= band`` (0 if none); None if the run ends there.
+    """
+    The last sample time with ``|tip| >= band`` (0 if none); None if the run ends there.
 
     As :func:`~.experiment.summarize` counts it, except that a run whose last sample is still
     outside the band has not settled (None), and a NaN counts as outside.
@@ -327,7 +331,8 @@ def limit_available() -> bool:
 def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
             duration: float = DURATION, seed: int = 0, jobs: int | None = None,
             progress: bool = False, use_limit: bool = True, limit_cache_dir=None) -> dict:
-    """Run every law on every case; return ``{"records": [...], ...}``.
+    """
+    Run every law on every case; return ``{"records": [...], ...}``.
 
     Parameters
     ----------
@@ -357,6 +362,7 @@ def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
         ``records`` (one per law and case, keys :data:`RECORD_KEYS`), ``limits`` (one per
         plant), ``limit_available``, ``bar`` (per sensor-only law, see :func:`bar_verdicts`),
         ``notes``, ``wall_time_s``, ``duration_s``, ``peak_sensor_voltage_V``.
+
     """
     t0 = time.monotonic()
     laws = list(LAWS) if laws is None else list(laws)
@@ -441,7 +447,8 @@ def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
 
 
 def bar_verdicts(records: list[dict], endings: dict, cases) -> dict:
-    """Issue 7's bar per sensor-only law, from the records of a full comparison.
+    """
+    Issue 7's bar per sensor-only law, from the records of a full comparison.
 
     Per law: ``worst_grid_ratio`` (largest settling ratio to the limit over the grid, null if
     a point has none) and its case, ``max_grid_late_peak_mm``, ``nominal_tip_peak_mm``,
@@ -542,7 +549,7 @@ def format_tables(result: dict) -> str:
         if not v['sensor_only']:
             meets = 'reference (state feedback)'
         lines.append(f"| {law} | {'yes' if v['sensor_only'] else 'no'} | {worst} | {nominal} | "
-                     f"{peak} | {late} | {bounded} | {meets} |")
+                     f'{peak} | {late} | {bounded} | {meets} |')
     for key, title, unit, fmt in METRICS:
         lines += ['', f"{title}{', ' + unit if unit else ''}:", '',
                   '| law | ' + ' | '.join(cases) + ' |', '|' + ' --- |' * (len(cases) + 1)]
@@ -564,7 +571,7 @@ def format_tables(result: dict) -> str:
             p_text = 'n/a' if p is None else f'{p:.4f}'
             lines.append(f'| x{k:g} | x{d:g} | x{g:g} | {t_text} | {p_text} |')
     lines += ['', f"{duration:g} s runs; noise std {0.01 * result['peak_sensor_voltage_V']:.4f} "
-              f"V (1 % of the peak open-loop sensor voltage); wall time "
+              f'V (1 % of the peak open-loop sensor voltage); wall time '
               f"{result['wall_time_s']:.1f} s."]
     lines += [f'Note: {n}.' for n in result['notes']]
     return '\n'.join(lines)
@@ -637,7 +644,7 @@ def main(argv=None) -> int:
                     help='do not compute the physical limit (its columns are null)')
     ap.add_argument('--no-limit-cache', action='store_true',
                     help="solve every plant's limit again (default: reuse the results the "
-                         "limit keeps in its cache directory, ~/.cache/smart_beam/limit)")
+                         'limit keeps in its cache directory, ~/.cache/smart_beam/limit)')
     ap.add_argument('--duration', type=float, default=DURATION,
                     help='beam time of each run, s (default 10; the bar is defined on 10 s)')
     args = ap.parse_args(argv)

@@ -1,4 +1,5 @@
-"""Typed, validated, immutable configuration of the beam model and of the controller.
+"""
+Typed, validated, immutable configuration of the beam model and of the controller.
 
 Both files are plain YAML (see ``config/beam.yaml`` and ``config/controller.yaml``). Every
 value is checked when it is loaded; a bad one raises :class:`ConfigError` whose message names
@@ -26,12 +27,12 @@ class ConfigError(ValueError):
 
 
 def _section(data: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
-    path = f"{where}{key}"
+    path = f'{where}{key}'
     if key not in data:
-        raise ConfigError(f"{path}: missing (a mapping is required)")
+        raise ConfigError(f'{path}: missing (a mapping is required)')
     value = data[key]
     if not isinstance(value, Mapping):
-        raise ConfigError(f"{path}: expected a mapping, got {value!r}")
+        raise ConfigError(f'{path}: expected a mapping, got {value!r}')
     return value
 
 
@@ -43,7 +44,7 @@ def _number(value: Any, path: str) -> float:
                 return float(value)
             except ValueError:
                 pass
-        raise ConfigError(f"{path}: expected a number, got {value!r}")
+        raise ConfigError(f'{path}: expected a number, got {value!r}')
     return float(value)
 
 
@@ -56,15 +57,15 @@ def _real(
     hi: float | None = None,
     lo_open: bool = False,
     hi_open: bool = False,
-    unit: str = "",
+    unit: str = '',
     default: float | None = None,
 ) -> float:
     """Read a finite real number within [lo, hi] (open ends where asked)."""
-    path = f"{where}{key}"
+    path = f'{where}{key}'
     if key not in data:
         if default is not None:
             return float(default)
-        raise ConfigError(f"{path}: missing (a number{_range_text(lo, hi, lo_open, hi_open, unit)} is required)")
+        raise ConfigError(f'{path}: missing (a number{_range_text(lo, hi, lo_open, hi_open, unit)} is required)')
     value = _number(data[key], path)
     bad = not math.isfinite(value)
     if lo is not None:
@@ -73,39 +74,39 @@ def _real(
         bad |= value >= hi if hi_open else value > hi
     if bad:
         raise ConfigError(
-            f"{path}: {data[key]!r} is out of range; allowed{_range_text(lo, hi, lo_open, hi_open, unit)}"
+            f'{path}: {data[key]!r} is out of range; allowed{_range_text(lo, hi, lo_open, hi_open, unit)}'
         )
     return value
 
 
 def _range_text(lo, hi, lo_open, hi_open, unit) -> str:
-    u = f" {unit}" if unit else ""
+    u = f' {unit}' if unit else ''
     if lo is not None and hi is not None:
         return f" {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{u}"
     if lo is not None:
         return f" {'>' if lo_open else '>='} {lo:g}{u}"
     if hi is not None:
         return f" {'<' if hi_open else '<='} {hi:g}{u}"
-    return f" finite{u}"
+    return f' finite{u}'
 
 
 def _integer(data, key, where, *, lo: int, hi: int | None = None, default: int | None = None) -> int:
-    path = f"{where}{key}"
+    path = f'{where}{key}'
     if key not in data:
         if default is not None:
             return default
-        raise ConfigError(f"{path}: missing (an integer >= {lo} is required)")
+        raise ConfigError(f'{path}: missing (an integer >= {lo} is required)')
     value = data[key]
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{path}: expected an integer, got {value!r}")
+        raise ConfigError(f'{path}: expected an integer, got {value!r}')
     if value < lo or (hi is not None and value > hi):
-        allowed = f"[{lo}, {hi}]" if hi is not None else f">= {lo}"
-        raise ConfigError(f"{path}: {value!r} is out of range; allowed {allowed}")
+        allowed = f'[{lo}, {hi}]' if hi is not None else f'>= {lo}'
+        raise ConfigError(f'{path}: {value!r} is out of range; allowed {allowed}')
     return value
 
 
 def _choice(data, key, where, choices: tuple[str, ...], default: str | None = None) -> str:
-    path = f"{where}{key}"
+    path = f'{where}{key}'
     if key not in data:
         if default is not None:
             return default
@@ -117,17 +118,17 @@ def _choice(data, key, where, choices: tuple[str, ...], default: str | None = No
 
 
 def _vector(data, key, where, *, length: int | None = None) -> tuple[float, ...] | None:
-    path = f"{where}{key}"
+    path = f'{where}{key}'
     if key not in data or data[key] is None:
         return None
     value = data[key]
     if not isinstance(value, (list, tuple)) or not value:
-        raise ConfigError(f"{path}: expected a non-empty list of numbers, got {value!r}")
-    numbers = tuple(_number(v, f"{path}[{i}]") for i, v in enumerate(value))
+        raise ConfigError(f'{path}: expected a non-empty list of numbers, got {value!r}')
+    numbers = tuple(_number(v, f'{path}[{i}]') for i, v in enumerate(value))
     if not all(math.isfinite(v) for v in numbers):
-        raise ConfigError(f"{path}: {value!r} has a non-finite entry")
+        raise ConfigError(f'{path}: {value!r} has a non-finite entry')
     if length is not None and len(numbers) != length:
-        raise ConfigError(f"{path}: {value!r} has {len(numbers)} entries; {length} are required")
+        raise ConfigError(f'{path}: {value!r} has {len(numbers)} entries; {length} are required')
     return numbers
 
 
@@ -144,13 +145,13 @@ def _read_yaml(path: str | os.PathLike) -> Mapping[str, Any]:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the file ({exc.strerror})") from None
+        raise ConfigError(f'{path}: cannot read the file ({exc.strerror})') from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+        raise ConfigError(f'{path}: not valid YAML ({exc})') from None
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{path}: the top level must be a mapping, got {type(data).__name__}")
+        raise ConfigError(f'{path}: the top level must be a mapping, got {type(data).__name__}')
     return data
 
 
@@ -159,7 +160,7 @@ def _load(path: str | os.PathLike, from_dict):
     try:
         return from_dict(_read_yaml(path))
     except ConfigError as exc:
-        raise ConfigError(f"{Path(path).name}: {exc}") from None
+        raise ConfigError(f'{Path(path).name}: {exc}') from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -179,7 +180,8 @@ class BeamConfig:
 
 @dataclass(frozen=True)
 class PiezoConfig:
-    """The collocated piezo sensor/actuator pair bonded on both faces of the beam.
+    """
+    The collocated piezo sensor/actuator pair bonded on both faces of the beam.
 
     Attributes
     ----------
@@ -199,6 +201,7 @@ class PiezoConfig:
         Dimensionless gain G_c of the sensor's signal conditioning.
     actuator_pattern : str
         ``force`` (eq. 35 as printed, h ~ [-1 0 1 0]) or ``moment`` (h ~ [0 -1 0 1]).
+
     """
 
     position: float
@@ -234,83 +237,85 @@ class ModelConfig:
         count = round(self.piezo.length / self.element_length)
         return range(first, first + count)
 
-    def replace(self, **changes: Any) -> "ModelConfig":
+    def replace(self, **changes: Any) -> 'ModelConfig':
         """Return a validated copy with top-level fields replaced."""
         new = dataclasses.replace(self, **changes)
         _check_model(new)
         return new
 
 
-_MODEL_KEYS = {"beam", "piezo", "mesh", "damping", "initial_tip_displacement"}
+_MODEL_KEYS = {'beam', 'piezo', 'mesh', 'damping', 'initial_tip_displacement'}
 
 
-def model_config_from_dict(data: Mapping[str, Any], where: str = "") -> ModelConfig:
+def model_config_from_dict(data: Mapping[str, Any], where: str = '') -> ModelConfig:
     """Build a :class:`ModelConfig` from a mapping (the parsed ``beam.yaml``)."""
     _reject_unknown(data, _MODEL_KEYS, where)
-    b = _section(data, "beam", where)
-    bw = f"{where}beam."
+    b = _section(data, 'beam', where)
+    bw = f'{where}beam.'
     _reject_unknown(b, {f.name for f in dataclasses.fields(BeamConfig)}, bw)
     beam = BeamConfig(
-        length=_real(b, "length", bw, lo=0, lo_open=True, unit="m"),
-        width=_real(b, "width", bw, lo=0, lo_open=True, unit="m"),
-        thickness=_real(b, "thickness", bw, lo=0, lo_open=True, unit="m"),
-        youngs_modulus=_real(b, "youngs_modulus", bw, lo=0, lo_open=True, unit="Pa"),
-        density=_real(b, "density", bw, lo=0, lo_open=True, unit="kg/m^3"),
+        length=_real(b, 'length', bw, lo=0, lo_open=True, unit='m'),
+        width=_real(b, 'width', bw, lo=0, lo_open=True, unit='m'),
+        thickness=_real(b, 'thickness', bw, lo=0, lo_open=True, unit='m'),
+        youngs_modulus=_real(b, 'youngs_modulus', bw, lo=0, lo_open=True, unit='Pa'),
+        density=_real(b, 'density', bw, lo=0, lo_open=True, unit='kg/m^3'),
     )
-    p = _section(data, "piezo", where)
-    pw = f"{where}piezo."
+    p = _section(data, 'piezo', where)
+    pw = f'{where}piezo.'
     _reject_unknown(p, {f.name for f in dataclasses.fields(PiezoConfig)}, pw)
     piezo = PiezoConfig(
-        position=_real(p, "position", pw, lo=0, unit="m"),
-        length=_real(p, "length", pw, lo=0, lo_open=True, unit="m"),
-        thickness=_real(p, "thickness", pw, lo=0, lo_open=True, unit="m"),
-        youngs_modulus=_real(p, "youngs_modulus", pw, lo=0, lo_open=True, unit="Pa"),
-        density=_real(p, "density", pw, lo=0, lo_open=True, unit="kg/m^3"),
-        d31=_real(p, "d31", pw, lo=0, lo_open=True, unit="m/V"),
-        e31=_real(p, "e31", pw, lo=0, lo_open=True, unit="V m/N"),
-        conditioning_gain=_real(p, "conditioning_gain", pw, lo=0, lo_open=True),
-        actuator_pattern=_choice(p, "actuator_pattern", pw, ("force", "moment"), default="force"),
+        position=_real(p, 'position', pw, lo=0, unit='m'),
+        length=_real(p, 'length', pw, lo=0, lo_open=True, unit='m'),
+        thickness=_real(p, 'thickness', pw, lo=0, lo_open=True, unit='m'),
+        youngs_modulus=_real(p, 'youngs_modulus', pw, lo=0, lo_open=True, unit='Pa'),
+        density=_real(p, 'density', pw, lo=0, lo_open=True, unit='kg/m^3'),
+        d31=_real(p, 'd31', pw, lo=0, lo_open=True, unit='m/V'),
+        e31=_real(p, 'e31', pw, lo=0, lo_open=True, unit='V m/N'),
+        conditioning_gain=_real(p, 'conditioning_gain', pw, lo=0, lo_open=True),
+        actuator_pattern=_choice(p, 'actuator_pattern', pw, ('force', 'moment'), default='force'),
     )
-    m = _section(data, "mesh", where)
-    _reject_unknown(m, {"elements"}, f"{where}mesh.")
-    elements = _integer(m, "elements", f"{where}mesh.", lo=1, hi=200)
-    d = _section(data, "damping", where)
-    _reject_unknown(d, {"alpha", "beta"}, f"{where}damping.")
-    alpha = _real(d, "alpha", f"{where}damping.", lo=0, unit="1/s")
-    beta = _real(d, "beta", f"{where}damping.", lo=0, unit="s")
-    w0 = _real(data, "initial_tip_displacement", where, lo=-0.1, hi=0.1, unit="m")
+    m = _section(data, 'mesh', where)
+    _reject_unknown(m, {'elements'}, f'{where}mesh.')
+    elements = _integer(m, 'elements', f'{where}mesh.', lo=1, hi=200)
+    d = _section(data, 'damping', where)
+    _reject_unknown(d, {'alpha', 'beta'}, f'{where}damping.')
+    alpha = _real(d, 'alpha', f'{where}damping.', lo=0, unit='1/s')
+    beta = _real(d, 'beta', f'{where}damping.', lo=0, unit='s')
+    w0 = _real(data, 'initial_tip_displacement', where, lo=-0.1, hi=0.1, unit='m')
     cfg = ModelConfig(beam, piezo, elements, alpha, beta, w0)
     _check_model(cfg, where)
     return cfg
 
 
-def _check_model(cfg: ModelConfig, where: str = "") -> None:
+def _check_model(cfg: ModelConfig, where: str = '') -> None:
     """Cross-field rules: the patch lies on the beam and covers whole elements."""
     L, pos, lp = cfg.beam.length, cfg.piezo.position, cfg.piezo.length
     tol = 1e-9 * L
     if pos + lp > L + tol:
         raise ConfigError(
-            f"{where}piezo.position + {where}piezo.length: {pos:g} + {lp:g} m = {pos + lp:g} m "
-            f"lies beyond the beam; allowed <= beam.length = {L:g} m"
+            f'{where}piezo.position + {where}piezo.length: {pos:g} + {lp:g} m = {pos + lp:g} m '
+            f'lies beyond the beam; allowed <= beam.length = {L:g} m'
         )
     le = cfg.element_length
-    for key, x in (("position", pos), ("position + length", pos + lp)):
+    for key, x in (('position', pos), ('position + length', pos + lp)):
         n = x / le
         if abs(n - round(n)) * le > tol:
             raise ConfigError(
-                f"{where}piezo.{key} = {x:g} m does not fall on a node of the mesh "
-                f"({where}mesh.elements = {cfg.elements}, nodes every {le:g} m); "
-                "the patch must cover whole elements"
+                f'{where}piezo.{key} = {x:g} m does not fall on a node of the mesh '
+                f'({where}mesh.elements = {cfg.elements}, nodes every {le:g} m); '
+                'the patch must cover whole elements'
             )
 
 
 def load_model_config(path: str | os.PathLike) -> ModelConfig:
-    """Load and validate a beam model file such as ``config/beam.yaml``.
+    """
+    Load and validate a beam model file such as ``config/beam.yaml``.
 
     Raises
     ------
     ConfigError
         Naming the file, the key, the value and what is allowed.
+
     """
     return _load(path, model_config_from_dict)
 
@@ -321,7 +326,8 @@ def load_model_config(path: str | os.PathLike) -> ModelConfig:
 
 @dataclass(frozen=True)
 class ObserverConfig:
-    """Steady-state Kalman filter on a balanced model of ``order`` states.
+    """
+    Steady-state Kalman filter on a balanced model of ``order`` states.
 
     ``process_noise`` (V^2) is the variance of a fictitious disturbance entering like the
     actuator voltage; ``measurement_noise`` (V^2) that of the sensor voltage.
@@ -349,7 +355,8 @@ class DvfConfig:
 
 @dataclass(frozen=True)
 class PpfConfig:
-    """Positive position feedback on chosen modes of the design model.
+    """
+    Positive position feedback on chosen modes of the design model.
 
     The sensor voltage (a strain rate) is integrated with a leak of ``leak_frequency`` (rad/s)
     into a strain-like signal q (V s); for each mode i in ``modes`` (1 = lowest) a filter
@@ -367,7 +374,8 @@ class PpfConfig:
 
 @dataclass(frozen=True)
 class LqgConfig:
-    """LQR on the Kalman filter's balanced model, cost ``sum tip_weight tip^2 + u^2``.
+    """
+    LQR on the Kalman filter's balanced model, cost ``sum tip_weight tip^2 + u^2``.
 
     ``tip_weight`` is in V^2/m^2 (the voltage, V, one metre of tip deflection is worth).
     The filter is the ``observer`` section's.
@@ -378,7 +386,8 @@ class LqgConfig:
 
 @dataclass(frozen=True)
 class ModalSmcConfig:
-    """Sliding mode on a band-pass estimate of the mode-1 rate (see :mod:`.laws`).
+    """
+    Sliding mode on a band-pass estimate of the mode-1 rate (see :mod:`.laws`).
 
     ``s`` is the sensor voltage through a second-order band-pass (quality factor
     ``quality_factor``, centred on ``frequency_ratio`` times the design model's first natural
@@ -394,7 +403,8 @@ class ModalSmcConfig:
 
 @dataclass(frozen=True)
 class SuperTwistingConfig:
-    """Super-twisting on the same band-pass mode-1 rate ``s`` as :class:`ModalSmcConfig`.
+    """
+    Super-twisting on the same band-pass mode-1 rate ``s`` as :class:`ModalSmcConfig`.
 
     With ``sigma = s / boundary_layer``: ``u = -proportional_gain psi(sigma) + v``,
     ``v[k+1] = e^(-integral_leak period) v[k] - integral_gain period sat(sigma)``,
@@ -418,7 +428,8 @@ LAW_SECTIONS = {'dvf': DvfConfig, 'ppf': PpfConfig, 'lqg': LqgConfig,
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """The control law and its parameters; by default the paper's sliding mode controller.
+    """
+    The control law and its parameters; by default the paper's sliding mode controller.
 
     Attributes
     ----------
@@ -444,17 +455,18 @@ class ControllerConfig:
         One of :data:`LAWS`; ``smc`` (the default) is the paper's SMC.
     dvf, ppf, lqg, modal_smc, super_twisting
         The keys of each law (:data:`LAW_SECTIONS`); only the chosen law's are used.
+
     """
 
     reduced_order: int = 3
     G: tuple[float, ...] | None = (4.5552, -2.5701)
     sliding_poles: tuple[float, ...] | None = None
-    switching: str = "atan"
+    switching: str = 'atan'
     atan_gain: float = 10.0
     gain_k: float = 200.0
     voltage_limit: float = 200.0
     period: float = 0.0025
-    feedback: str = "observer"
+    feedback: str = 'observer'
     observer: ObserverConfig = ObserverConfig()
     law: str = 'smc'
     dvf: DvfConfig = DvfConfig()
@@ -463,8 +475,9 @@ class ControllerConfig:
     modal_smc: ModalSmcConfig = ModalSmcConfig()
     super_twisting: SuperTwistingConfig = SuperTwistingConfig()
 
-    def replace(self, **changes: Any) -> "ControllerConfig":
-        """Return a validated copy with fields replaced.
+    def replace(self, **changes: Any) -> 'ControllerConfig':
+        """
+        Return a validated copy with fields replaced.
 
         A section's keys can be given as ``<section>_<key>``: ``observer_order=...``,
         ``dvf_gain=...``, ``modal_smc_boundary_layer=...``.
@@ -482,13 +495,13 @@ class ControllerConfig:
         """Check the reduced and observer orders against the full model's ``n_states``."""
         if not self.reduced_order < n_states:
             raise ConfigError(
-                f"reduced_order: {self.reduced_order} is out of range; allowed [2, {n_states - 1}] "
-                f"(below the model order {n_states})"
+                f'reduced_order: {self.reduced_order} is out of range; allowed [2, {n_states - 1}] '
+                f'(below the model order {n_states})'
             )
         if not self.reduced_order <= self.observer.order <= n_states:
             raise ConfigError(
-                f"observer.order: {self.observer.order} is out of range; allowed "
-                f"[reduced_order = {self.reduced_order}, model order = {n_states}]"
+                f'observer.order: {self.observer.order} is out of range; allowed '
+                f'[reduced_order = {self.reduced_order}, model order = {n_states}]'
             )
 
 
@@ -497,15 +510,15 @@ class ControllerConfig:
         n = len(self.observer.mode_process_noise)
         if n > n_modes:
             raise ConfigError(
-                f"observer.mode_process_noise: {n} entries; the {self.observer.order}-state filter "
-                f"model has {n_modes} modes; allowed at most {n_modes}"
+                f'observer.mode_process_noise: {n} entries; the {self.observer.order}-state filter '
+                f'model has {n_modes} modes; allowed at most {n_modes}'
             )
 
 
 def _controller_to_dict(cfg: ControllerConfig) -> dict[str, Any]:
     d = dataclasses.asdict(cfg)
-    d["G"] = list(cfg.G) if cfg.G is not None else None
-    d["sliding_poles"] = list(cfg.sliding_poles) if cfg.sliding_poles is not None else None
+    d['G'] = list(cfg.G) if cfg.G is not None else None
+    d['sliding_poles'] = list(cfg.sliding_poles) if cfg.sliding_poles is not None else None
     for section in LAW_SECTIONS:
         d[section] = {k: list(v) if isinstance(v, tuple) else v for k, v in d[section].items()}
     return d
@@ -585,66 +598,67 @@ _CONTROLLER_KEYS = {f.name for f in dataclasses.fields(ControllerConfig)}
 
 
 def _mode_variances(data: Mapping[str, Any], key: str, where: str, order: int) -> tuple[float, ...]:
-    """Read a list of variances >= 0, at most ``order`` of them (a mode has >= 1 state).
+    """
+    Read a list of variances >= 0, at most ``order`` of them (a mode has >= 1 state).
 
     Missing, null or an empty list mean none. Whether the filter's model has as many modes
     is checked at design time (:meth:`ControllerConfig.check_observer_modes`).
     """
-    path = f"{where}{key}"
+    path = f'{where}{key}'
     value = data.get(key)
     if value is None or (isinstance(value, (list, tuple)) and not value):
         return ()
     numbers = _vector(data, key, where)
     bad = [v for v in numbers if v < 0]
     if bad:
-        raise ConfigError(f"{path}: {list(value)!r} has the negative entry {bad[0]!r}; allowed >= 0 V^2")
+        raise ConfigError(f'{path}: {list(value)!r} has the negative entry {bad[0]!r}; allowed >= 0 V^2')
     if len(numbers) > order:
-        raise ConfigError(f"{path}: {len(numbers)} entries; allowed at most one per mode of the "
-                          f"{order}-state filter model ({where}order = {order})")
+        raise ConfigError(f'{path}: {len(numbers)} entries; allowed at most one per mode of the '
+                          f'{order}-state filter model ({where}order = {order})')
     return numbers
 
 
-def controller_config_from_dict(data: Mapping[str, Any], where: str = "") -> ControllerConfig:
+def controller_config_from_dict(data: Mapping[str, Any], where: str = '') -> ControllerConfig:
     """Build a :class:`ControllerConfig` from a mapping (the parsed ``controller.yaml``)."""
     _reject_unknown(data, _CONTROLLER_KEYS, where)
     law = _choice(data, 'law', where, LAWS, default='smc')
-    feedback = _choice(data, "feedback", where, ("observer", "state"), default="observer")
+    feedback = _choice(data, 'feedback', where, ('observer', 'state'), default='observer')
     if feedback == 'state' and law != 'smc':
         raise ConfigError(f"{where}feedback: 'state' is only for law smc; law {law} reads the "
                           'sensor voltage alone (allowed: observer)')
-    r = _integer(data, "reduced_order", where, lo=2, hi=100)
-    G = _vector(data, "G", where, length=r - 1)
-    poles = _vector(data, "sliding_poles", where, length=r - 1)
+    r = _integer(data, 'reduced_order', where, lo=2, hi=100)
+    G = _vector(data, 'G', where, length=r - 1)
+    poles = _vector(data, 'sliding_poles', where, length=r - 1)
     if G is None and poles is None:
-        raise ConfigError(f"{where}G: missing; give G ({r - 1} numbers) or sliding_poles")
+        raise ConfigError(f'{where}G: missing; give G ({r - 1} numbers) or sliding_poles')
     if G is not None and poles is not None:
-        raise ConfigError(f"{where}sliding_poles: given together with G; give only one of them")
+        raise ConfigError(f'{where}sliding_poles: given together with G; give only one of them')
     if poles is not None and any(p >= 0 for p in poles):
-        raise ConfigError(f"{where}sliding_poles: {list(poles)!r} must all be < 0 1/s")
-    obs_data = data.get("observer", {}) or {}
+        raise ConfigError(f'{where}sliding_poles: {list(poles)!r} must all be < 0 1/s')
+    obs_data = data.get('observer', {}) or {}
     if not isinstance(obs_data, Mapping):
-        raise ConfigError(f"{where}observer: expected a mapping, got {obs_data!r}")
-    ow = f"{where}observer."
+        raise ConfigError(f'{where}observer: expected a mapping, got {obs_data!r}')
+    ow = f'{where}observer.'
     _reject_unknown(obs_data, {f.name for f in dataclasses.fields(ObserverConfig)}, ow)
     defaults = ObserverConfig()
-    order = _integer(obs_data, "order", ow, lo=r, hi=1000, default=defaults.order)
+    order = _integer(obs_data, 'order', ow, lo=r, hi=1000, default=defaults.order)
     observer = ObserverConfig(
         order=order,
-        process_noise=_real(obs_data, "process_noise", ow, lo=0, lo_open=True, unit="V^2",
+        process_noise=_real(obs_data, 'process_noise', ow, lo=0, lo_open=True, unit='V^2',
                             default=defaults.process_noise),
-        measurement_noise=_real(obs_data, "measurement_noise", ow, lo=0, lo_open=True, unit="V^2",
+        measurement_noise=_real(obs_data, 'measurement_noise', ow, lo=0, lo_open=True, unit='V^2',
                                 default=defaults.measurement_noise),
-        mode_process_noise=_mode_variances(obs_data, "mode_process_noise", ow, order),
+        mode_process_noise=_mode_variances(obs_data, 'mode_process_noise', ow, order),
     )
     return ControllerConfig(
         reduced_order=r,
         G=G,
         sliding_poles=poles,
-        switching=_choice(data, "switching", where, ("sign", "atan")),
-        atan_gain=_real(data, "atan_gain", where, lo=0, lo_open=True, unit="1/(unit of s)", default=10.0),
-        gain_k=_real(data, "gain_k", where, lo=0, unit="V"),
-        voltage_limit=_real(data, "voltage_limit", where, lo=0, lo_open=True, unit="V"),
-        period=_real(data, "period", where, lo=0, hi=1.0, lo_open=True, unit="s"),
+        switching=_choice(data, 'switching', where, ('sign', 'atan')),
+        atan_gain=_real(data, 'atan_gain', where, lo=0, lo_open=True, unit='1/(unit of s)', default=10.0),
+        gain_k=_real(data, 'gain_k', where, lo=0, unit='V'),
+        voltage_limit=_real(data, 'voltage_limit', where, lo=0, lo_open=True, unit='V'),
+        period=_real(data, 'period', where, lo=0, hi=1.0, lo_open=True, unit='s'),
         feedback=feedback,
         observer=observer,
         law=law,
@@ -653,12 +667,14 @@ def controller_config_from_dict(data: Mapping[str, Any], where: str = "") -> Con
 
 
 def load_controller_config(path: str | os.PathLike) -> ControllerConfig:
-    """Load and validate a controller file such as ``config/controller.yaml``.
+    """
+    Load and validate a controller file such as ``config/controller.yaml``.
 
     Raises
     ------
     ConfigError
         Naming the file, the key, the value and what is allowed.
+
     """
     return _load(path, controller_config_from_dict)
 
@@ -668,25 +684,26 @@ def load_controller_config(path: str | os.PathLike) -> ControllerConfig:
 
 
 def default_config_dir() -> Path:
-    """The directory holding ``beam.yaml`` and ``controller.yaml``.
+    """
+    The directory holding ``beam.yaml`` and ``controller.yaml``.
 
     ``$SMART_BEAM_CONFIG_DIR`` if set; else the workspace's ``config/`` found above this
     package (source tree, editable or symlink install); else the installed share directory.
     """
-    env = os.environ.get("SMART_BEAM_CONFIG_DIR")
+    env = os.environ.get('SMART_BEAM_CONFIG_DIR')
     if env:
         return Path(env)
     here = Path(__file__).resolve()
     for parent in here.parents:
-        if (parent / "config" / "beam.yaml").is_file() and (parent / "src").is_dir():
-            return parent / "config"
+        if (parent / 'config' / 'beam.yaml').is_file() and (parent / 'src').is_dir():
+            return parent / 'config'
     import sys
 
-    for prefix in (sys.prefix, *os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
-        candidate = Path(prefix) / "share" / "smart_beam_core" / "config"
-        if (candidate / "beam.yaml").is_file():
+    for prefix in (sys.prefix, *os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)):
+        candidate = Path(prefix) / 'share' / 'smart_beam_core' / 'config'
+        if (candidate / 'beam.yaml').is_file():
             return candidate
-    raise ConfigError("config directory: not found; set SMART_BEAM_CONFIG_DIR")
+    raise ConfigError('config directory: not found; set SMART_BEAM_CONFIG_DIR')
 
 
 def default_config_path(name: str) -> Path:

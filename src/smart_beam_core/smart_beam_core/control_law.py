@@ -1,4 +1,5 @@
-"""What every control law offers: one update per control period and its linearisation at rest.
+"""
+What every control law offers: one update per control period and its linearisation at rest.
 
 A law is called once per control period with the sample of that instant (the sensor voltage,
 or the full plant state for the state-feedback reference) and returns the voltage to hold
@@ -18,7 +19,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class ControlOutput:
-    """One control update.
+    """
+    One control update.
 
     Attributes
     ----------
@@ -31,6 +33,7 @@ class ControlOutput:
     signals : mapping of str to float
         Further named internal signals of the law (documented per law), e.g. the integrator
         state of the super-twisting law.
+
     """
 
     voltage: float
@@ -41,7 +44,8 @@ class ControlOutput:
 
 @dataclass(frozen=True)
 class LinearRealisation:
-    """A law near rest as a discrete-time linear system, one step per control period.
+    """
+    A law near rest as a discrete-time linear system, one step per control period.
 
     ``xc[k+1] = A xc[k] + B w[k]``, ``u[k] = C xc[k] + D w[k]``, with ``w[k]`` the law's input
     (the sensor voltage, shape (1,), or the plant state, shape (n,)) and ``xc[0] = 0`` the state
@@ -56,6 +60,7 @@ class LinearRealisation:
     D : ndarray, (1, p)
     sensor_only : bool
         ``w`` is the sensor voltage (True) or the full plant state (False).
+
     """
 
     A: np.ndarray
@@ -76,7 +81,8 @@ class NotLinearisable(ValueError):
 
 @runtime_checkable
 class ControlLaw(Protocol):
-    """A controller called once per control period.
+    """
+    A controller called once per control period.
 
     Attributes
     ----------
@@ -90,6 +96,7 @@ class ControlLaw(Protocol):
         True: :meth:`update` takes ``sensor_voltage``; False: it takes the plant ``state``.
     has_sliding_variable : bool
         Whether :attr:`ControlOutput.sliding_variable` carries a value (else NaN).
+
     """
 
     name: str
@@ -123,7 +130,8 @@ def sensor_sample(sensor_voltage: float | None) -> float:
 
 
 def observer_realisation(observer, k_post: np.ndarray) -> LinearRealisation:
-    """A Kalman observer with ``u = k_post @ x_post``: its realisation on the prior estimate.
+    """
+    A Kalman observer with ``u = k_post @ x_post``: its realisation on the prior estimate.
 
     ``x_post = (I - L c) x_prior + L y``, ``u = k_post x_post``,
     ``x_prior[k+1] = Phi x_post + Gamma u``.
@@ -139,7 +147,8 @@ def observer_realisation(observer, k_post: np.ndarray) -> LinearRealisation:
 
 
 class DelayedLaw:
-    """A law whose commands reach the actuator ``periods`` control periods late.
+    """
+    A law whose commands reach the actuator ``periods`` control periods late.
 
     The law does not know: it computes as if its command were applied at once (a transport
     delay of the rig, e.g. a slower amplifier or network). 0 V is held until the first
@@ -150,6 +159,7 @@ class DelayedLaw:
     law : ControlLaw
     periods : int
         Extra delay, whole control periods (>= 0).
+
     """
 
     def __init__(self, law: ControlLaw, periods: int):

@@ -1,5 +1,7 @@
-"""The paper's controller (state source, observer or full state, plus the SMC law) and the
-factory of every law :func:`build_controller` (``law:`` in ``controller.yaml``)."""
+"""
+The paper's controller (state source, observer or full state, plus the SMC law) and the
+factory of every law :func:`build_controller` (``law:`` in ``controller.yaml``).
+"""
 
 from __future__ import annotations
 
@@ -32,16 +34,18 @@ class ControllerDesign:
 
 
 def design_controller(model: BeamModel, cfg: ControllerConfig) -> ControllerDesign:
-    """Reduce the model, design the SMC (and the observer's model) for ``cfg``.
+    """
+    Reduce the model, design the SMC (and the observer's model) for ``cfg``.
 
     Raises
     ------
     ConfigError
         If the orders do not fit the model, or ``observer.mode_process_noise`` has more
         entries than the filter's model has modes.
+
     """
     cfg.check_model_order(model.n_states)
-    observer_model = reduce_model(model, cfg.observer.order) if cfg.feedback == "observer" else None
+    observer_model = reduce_model(model, cfg.observer.order) if cfg.feedback == 'observer' else None
     if observer_model is not None:
         cfg.check_observer_modes(mode_count(observer_model.A))
     reduced = (
@@ -61,7 +65,8 @@ def _leading(bt: BalancedTruncation, r: int) -> BalancedTruncation:
 
 
 class SmcController:
-    """Sliding mode controller with a zero-order hold, called once per control period.
+    """
+    Sliding mode controller with a zero-order hold, called once per control period.
 
     Parameters
     ----------
@@ -70,6 +75,7 @@ class SmcController:
     Notes
     -----
     A :class:`~.control_law.ControlLaw`: ``sliding_variable`` is the SMC's s (eq. 67).
+
     """
 
     name = 'smc'
@@ -99,7 +105,8 @@ class SmcController:
             self.observer.reset()
 
     def update(self, sensor_voltage: float | None = None, state: np.ndarray | None = None) -> ControlOutput:
-        """Compute the voltage to hold over the next period.
+        """
+        Compute the voltage to hold over the next period.
 
         Parameters
         ----------
@@ -112,17 +119,18 @@ class SmcController:
         ------
         ValueError
             If the input this feedback needs is missing or not finite (the observer is untouched).
+
         """
         if self.observer is not None:
             if sensor_voltage is None or not math.isfinite(sensor_voltage):
-                raise ValueError(f"sensor_voltage: {sensor_voltage!r} V; a finite value is required")
+                raise ValueError(f'sensor_voltage: {sensor_voltage!r} V; a finite value is required')
             x_r = self.observer.correct(float(sensor_voltage))[: self._r]
         else:
             if state is None:
-                raise ValueError("state: required for state feedback")
+                raise ValueError('state: required for state feedback')
             state = np.asarray(state, dtype=float)
             if state.shape != (self._T.shape[1],) or not np.all(np.isfinite(state)):
-                raise ValueError(f"state: {self._T.shape[1]} finite values are required")
+                raise ValueError(f'state: {self._T.shape[1]} finite values are required')
             x_r = self._T @ state
         u, s, saturated = self.law(x_r)
         if self.observer is not None:
@@ -130,12 +138,14 @@ class SmcController:
         return ControlOutput(u, s, saturated)
 
     def linear_realisation(self) -> LinearRealisation:
-        """The SMC near rest: ``u = K_r x_r`` with the atan switching's slope at s = 0.
+        """
+        The SMC near rest: ``u = K_r x_r`` with the atan switching's slope at s = 0.
 
         Raises
         ------
         NotLinearisable
             For sgn switching, which is not linear near s = 0.
+
         """
         law = self.law
         if law.switching.kind != 'atan':
@@ -153,7 +163,8 @@ class SmcController:
 
 
 def build_controller(model: BeamModel, cfg: ControllerConfig) -> ControlLaw:
-    """Design and build the law ``cfg.law`` for the design model ``model`` (~0.1 s).
+    """
+    Design and build the law ``cfg.law`` for the design model ``model`` (~0.1 s).
 
     ``smc`` gives an :class:`SmcController`; the other laws are in :mod:`.laws`.
     """

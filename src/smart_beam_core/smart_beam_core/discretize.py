@@ -1,4 +1,5 @@
-"""Exact zero-order-hold discretisation: the integrator of the plant and of the observer.
+"""
+Exact zero-order-hold discretisation: the integrator of the plant and of the observer.
 
 With the input held over a step of ``dt`` seconds, ``x[k+1] = Phi x[k] + Gamma u[k]`` is the
 exact solution of ``dx/dt = A x + B u``, whatever the stiffness (the beam's eigenvalues reach
@@ -14,7 +15,8 @@ import scipy.linalg
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """``Phi = e^{A dt}`` and ``Gamma = int_0^dt e^{A t} dt B`` from one augmented exponential.
+    """
+    ``Phi = e^{A dt}`` and ``Gamma = int_0^dt e^{A t} dt B`` from one augmented exponential.
 
     Parameters
     ----------
@@ -22,9 +24,10 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     B : ndarray, (n, m)
     dt : float
         Step, s (> 0).
+
     """
     if not (dt > 0 and math.isfinite(dt)):
-        raise ValueError(f"dt: {dt!r} s; allowed > 0")
+        raise ValueError(f'dt: {dt!r} s; allowed > 0')
     n, m = B.shape
     aug = np.zeros((n + m, n + m))
     aug[:n, :n] = A * dt

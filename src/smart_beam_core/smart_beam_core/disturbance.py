@@ -1,4 +1,5 @@
-"""Disturbances at the beam's tip: a held force, an impulse, and schedules of both from a file.
+"""
+Disturbances at the beam's tip: a held force, an impulse, and schedules of both from a file.
 
 A tip force F (N) enters through the FEM's tip load vector ``f`` (1 on the tip's
 translational DOF): ``M d2q/dt2 + D dq/dt + K q = h u + f F``, so ``dx/dt = A x + B u +
@@ -51,23 +52,27 @@ CSV_HEADERS = (('t_s', 'tip_force_N'), ('t_s', 'tip_force_N', 'tip_impulse_Ns'))
 
 
 def check_tip_force(value: Any, name: str = 'tip_force') -> float:
-    """Return ``value`` as a float if it is a finite force within the limit, N.
+    """
+    Return ``value`` as a float if it is a finite force within the limit, N.
 
     Raises
     ------
     ValueError
         One line naming ``name``, the value and the allowed range.
+
     """
     return _check(value, name, TIP_FORCE_LIMIT_N, 'N')
 
 
 def check_tip_impulse(value: Any, name: str = 'tip_impulse') -> float:
-    """Return ``value`` as a float if it is a finite impulse within the limit, N s.
+    """
+    Return ``value`` as a float if it is a finite impulse within the limit, N s.
 
     Raises
     ------
     ValueError
         One line naming ``name``, the value and the allowed range.
+
     """
     return _check(value, name, TIP_IMPULSE_LIMIT_NS, 'N s')
 
@@ -102,7 +107,8 @@ class DisturbanceSchedule:
 
     @classmethod
     def from_rows(cls, rows: Iterable[Sequence[Any]], where: str = '') -> 'DisturbanceSchedule':
-        """Build a schedule from rows ``(t_s, tip_force_N[, tip_impulse_Ns])``.
+        """
+        Build a schedule from rows ``(t_s, tip_force_N[, tip_impulse_Ns])``.
 
         Parameters
         ----------
@@ -114,6 +120,7 @@ class DisturbanceSchedule:
         ------
         ConfigError
             One line naming the row, the column, the value and what is allowed.
+
         """
         events = []
         last_t = None
@@ -125,7 +132,7 @@ class DisturbanceSchedule:
                                   '[t_s, tip_force_N, tip_impulse_Ns]')
             t = _time(row[0], f'{here}: t_s')
             if last_t is not None and not t > last_t:
-                raise ConfigError(f'{here}: t_s: {row[0]!r} s is not after the previous row\'s '
+                raise ConfigError(f"{here}: t_s: {row[0]!r} s is not after the previous row's "
                                   f'{last_t:g} s; times must increase strictly')
             try:
                 force = check_tip_force(row[1], f'{here}: tip_force_N')
@@ -157,7 +164,8 @@ class DisturbanceSchedule:
 
 
 class DisturbancePlayer:
-    """Applies a :class:`DisturbanceSchedule` to a :class:`~.plant.BeamPlant`, row by row.
+    """
+    Applies a :class:`DisturbanceSchedule` to a :class:`~.plant.BeamPlant`, row by row.
 
     Call :meth:`apply_due` before each plant step: every row due at the plant's time
     (``t_s <= plant.t + 1 ns``) not applied yet is applied in order (its force held from
@@ -225,13 +233,15 @@ def _yaml_rows(path: Path) -> list:
 
 
 def load_disturbance_schedule(path: str | os.PathLike) -> DisturbanceSchedule:
-    """Load and validate a schedule file (CSV or YAML, see the module docstring).
+    """
+    Load and validate a schedule file (CSV or YAML, see the module docstring).
 
     Raises
     ------
     ConfigError
         One line starting with the file's name, naming the row, the column, the value and
         what is allowed.
+
     """
     path = Path(path)
     suffix = path.suffix.lower()

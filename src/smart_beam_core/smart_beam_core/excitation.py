@@ -1,4 +1,5 @@
-"""Excitation voltages for measuring the beam's frequency response, one sample per control instant.
+"""
+Excitation voltages for measuring the beam's frequency response, one sample per control instant.
 
 Two signals, both deterministic functions of the control instant ``k`` (time ``k * period``),
 so that a run with an excitation repeats exactly and a node can compute any sample without
@@ -29,7 +30,8 @@ KINDS = ('multisine', 'chirp')
 
 
 class Excitation:
-    """A deterministic excitation voltage (see the module docstring).
+    """
+    A deterministic excitation voltage (see the module docstring).
 
     Parameters
     ----------
@@ -53,6 +55,7 @@ class Excitation:
     ------
     ValueError
         One line naming the parameter, its value and what is allowed.
+
     """
 
     def __init__(self, kind: str = 'multisine', amplitude_V: float = 20.0,

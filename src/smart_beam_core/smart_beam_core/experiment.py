@@ -19,12 +19,13 @@ from .excitation import Excitation
 from .model import BeamModel
 from .plant import BeamPlant
 
-CSV_COLUMNS = ("t_s", "tip_displacement_m", "sensor_voltage_V", "actuator_voltage_V", "sliding_variable")
+CSV_COLUMNS = ('t_s', 'tip_displacement_m', 'sensor_voltage_V', 'actuator_voltage_V', 'sliding_variable')
 
 
 @dataclass
 class SimulationResult:
-    """Time series of one run, sampled at every plant step including t = 0.
+    """
+    Time series of one run, sampled at every plant step including t = 0.
 
     ``actuator_voltage`` and ``sliding_variable`` at a sample hold the value in force from that
     instant on (the command computed at the last control instant at or before it); at the
@@ -47,6 +48,7 @@ class SimulationResult:
     tip_force : ndarray or None
         Tip force held from each sample on, N (like ``actuator_voltage``); None when the
         run had no disturbance schedule.
+
     """
 
     t: np.ndarray
@@ -79,7 +81,8 @@ def simulate(
     controller: ControlLaw | None = None,
     excitation: Excitation | None = None,
 ) -> SimulationResult:
-    """Run the release experiment.
+    """
+    Run the release experiment.
 
     At each control instant t_k the controller gets y[k] (or x[k]); its voltage is held over
     the period while the plant takes ``round(period / plant_dt)`` exact steps. This is the
@@ -109,14 +112,15 @@ def simulate(
     excitation : Excitation, optional
         Its sample of control instant k is added to the command (the whole voltage in open
         loop); the sum is clipped to the voltage limit (and then counts as saturated).
+
     """
     if not (duration > 0 and math.isfinite(duration)):
-        raise ValueError(f"duration: {duration!r} s; allowed > 0")
+        raise ValueError(f'duration: {duration!r} s; allowed > 0')
     period = cfg.period
     plant_dt = period if plant_dt is None else plant_dt
     n_sub = round(period / plant_dt)
     if n_sub < 1 or abs(n_sub * plant_dt - period) > 1e-9 * period:
-        raise ValueError(f"plant_dt: {plant_dt!r} s must divide the control period {period!r} s")
+        raise ValueError(f'plant_dt: {plant_dt!r} s must divide the control period {period!r} s')
     n_periods = math.ceil(duration / period - 1e-9)
     plant = plant if plant is not None else BeamPlant(model)
     if open_loop:
@@ -126,7 +130,7 @@ def simulate(
     else:
         if abs(controller.period - period) > 1e-12 * period:
             raise ValueError(f"controller.period: {controller.period!r} s; the run's period is "
-                             f"{period!r} s")
+                             f'{period!r} s')
         controller.reset()
     state_feedback = controller is not None and not controller.sensor_only
 
@@ -193,7 +197,8 @@ def summarize(
     voltage_limit: float = 200.0,
     saturated: np.ndarray | None = None,
 ) -> dict:
-    """Figures of merit of a release run.
+    """
+    Figures of merit of a release run.
 
     Parameters
     ----------
@@ -217,6 +222,7 @@ def summarize(
         its end, or there is no sample),
         ``u_rms_4_5_V`` (rms voltage over 4-5 s, V; None if not covered),
         ``saturation_fraction`` (of the commands), ``duration_s``.
+
     """
     t, tip = np.asarray(t, float), np.asarray(tip, float)
     t_u, u = np.asarray(t_u, float), np.asarray(u, float)
@@ -241,16 +247,17 @@ def summarize(
     else:
         frac = float(np.mean(np.abs(u) >= voltage_limit * (1 - 1e-12)))
     return {
-        "tip_peak_2p4_2p6_mm": peak,
-        "settling_time_0p2mm_s": settling,
-        "u_rms_4_5_V": rms,
-        "saturation_fraction": frac,
-        "duration_s": float(t[-1]) if t.size else 0.0,
+        'tip_peak_2p4_2p6_mm': peak,
+        'settling_time_0p2mm_s': settling,
+        'u_rms_4_5_V': rms,
+        'saturation_fraction': frac,
+        'duration_s': float(t[-1]) if t.size else 0.0,
     }
 
 
 def write_csv(path: str | os.PathLike, result: SimulationResult) -> Path:
-    """Write the time series to ``path`` (columns :data:`CSV_COLUMNS`, SI units).
+    """
+    Write the time series to ``path`` (columns :data:`CSV_COLUMNS`, SI units).
 
     A run with a disturbance schedule gets one more column, ``tip_force_N``.
     """
@@ -262,7 +269,7 @@ def write_csv(path: str | os.PathLike, result: SimulationResult) -> Path:
     if result.tip_force is not None:
         series.append(result.tip_force)
         columns.append('tip_force_N')
-    with path.open("w", newline="") as f:
+    with path.open('w', newline='') as f:
         w = csv.writer(f)
         w.writerow(columns)
         for row in zip(*series):

@@ -1,4 +1,5 @@
-"""``smart-beam identify``: the beam's frequency response from logged sensor and actuator voltages.
+"""
+``smart-beam identify``: the beam's frequency response from logged sensor and actuator voltages.
 
 What a rig engineer does with a sweep: from the actuator voltage ``u`` and the sensor voltage
 ``y`` of a run with an excitation (:mod:`.excitation`), estimate the frequency response
@@ -72,7 +73,8 @@ class IdentifyError(ValueError):
 
 @dataclass
 class Record:
-    """Actuator and sensor voltages on one uniform grid.
+    """
+    Actuator and sensor voltages on one uniform grid.
 
     Attributes
     ----------
@@ -86,6 +88,7 @@ class Record:
         The file read.
     filled : int
         Sensor samples missing in the log and filled by linear interpolation.
+
     """
 
     t0: float
@@ -125,7 +128,8 @@ def _has_actuator_voltage(path: Path) -> bool:
 
 
 def read_record(path, t_start: float = 0.0) -> Record:
-    """Read the actuator and sensor voltages of a log (see the module docstring).
+    """
+    Read the actuator and sensor voltages of a log (see the module docstring).
 
     Parameters
     ----------
@@ -137,6 +141,7 @@ def read_record(path, t_start: float = 0.0) -> Record:
     Raises
     ------
     IdentifyError
+
     """
     file = _pick_file(Path(path))
     with file.open(newline='') as f:
@@ -205,7 +210,8 @@ def _on_sensor_grid(file, t_y, y, t_u, u, t_start) -> Record:
 
 
 def frequency_response(u, y, fs: float, segment_s: float = 20.0):
-    """H1 estimate ``S_uy / S_uu`` and the coherence (Welch, Hann windows, half overlap).
+    """
+    H1 estimate ``S_uy / S_uu`` and the coherence (Welch, Hann windows, half overlap).
 
     Parameters
     ----------
@@ -226,6 +232,7 @@ def frequency_response(u, y, fs: float, segment_s: float = 20.0):
     coherence : ndarray
     excited : ndarray of bool
         Where ``S_uu`` is within 40 dB of its largest value: the band the input excites.
+
     """
     nperseg = int(min(len(u), round(segment_s * fs)))
     f, Suu = signal.welch(u, fs, nperseg=nperseg)
@@ -239,7 +246,8 @@ def frequency_response(u, y, fs: float, segment_s: float = 20.0):
 
 
 def _excited_band(f, excited, fs: float) -> np.ndarray:
-    """Indices of the widest contiguous run of excited bins (the lowest of equal ones).
+    """
+    Indices of the widest contiguous run of excited bins (the lowest of equal ones).
 
     A voltage held at a slower rate than the sensor's repeats its band as images above the
     hold's Nyquist frequency (400 Hz hold, 2 kHz sensor: 205-395 Hz for a 5-195 Hz input,
@@ -255,7 +263,8 @@ def _excited_band(f, excited, fs: float) -> np.ndarray:
 
 
 def fit_modes(f, H, fs: float, initial, weight=None, n_residual: int = RESIDUAL_TERMS):
-    """Fit natural frequencies and damping ratios of modes to a frequency response.
+    """
+    Fit natural frequencies and damping ratios of modes to a frequency response.
 
     The model ``sum_i r_i / (z - p_i) + conj(r_i) / (z - conj(p_i)) + sum_k c_k z^-k``
     (``z = e^{j 2 pi f / fs}``, ``p_i = e^{lambda_i / fs}``, ``k < n_residual``: the modes
@@ -282,6 +291,7 @@ def fit_modes(f, H, fs: float, initial, weight=None, n_residual: int = RESIDUAL_
         Natural frequency (Hz), damping ratio and significance of each mode, in the order
         of ``initial``; the significance is the rise of the weighted misfit when the mode's
         residue is left out, over the misfit per degree of freedom (an F statistic).
+
     """
     from scipy.optimize import least_squares
 
@@ -328,7 +338,8 @@ def fit_modes(f, H, fs: float, initial, weight=None, n_residual: int = RESIDUAL_
 
 
 def find_resonances(u, y, fs: float, segment_s: float = 20.0):
-    """Find and fit the resonances of the response from ``u`` to ``y`` (see the module doc).
+    """
+    Find and fit the resonances of the response from ``u`` to ``y`` (see the module doc).
 
     Peaks are looked for in a coarse estimate (segments of ``segment_s / 8``: eight times the
     averages, far fewer peaks made by noise), then all of them are fitted at once
@@ -343,6 +354,7 @@ def find_resonances(u, y, fs: float, segment_s: float = 20.0):
         The band fitted, Hz (None: no band of at least 16 bins is excited).
     fine : tuple
         The fine estimate ``(f, H, coherence, excited)`` of :func:`frequency_response`.
+
     """
     fine = frequency_response(u, y, fs, segment_s)
     f, H, coherence, excited = fine
@@ -404,7 +416,8 @@ def find_resonances(u, y, fs: float, segment_s: float = 20.0):
 
 def identify(path, beam_path=None, segment_s: float = 20.0, t_start: float = 0.0,
              figure_dir=None) -> dict:
-    """Identify the resonances of a log and compare them with the model's.
+    """
+    Identify the resonances of a log and compare them with the model's.
 
     Parameters
     ----------
@@ -427,6 +440,7 @@ def identify(path, beam_path=None, segment_s: float = 20.0, t_start: float = 0.0
         ``errors_percent`` (each model resonance against the nearest identified one, None
         where none lies within 10 %), ``damping_ratios``, ``peaks_hz``, ``sample_rate_hz``,
         ``duration_s``, ``band_hz`` (fitted), ``source``, ``notes`` and ``files``.
+
     """
     from .model import build_beam_model
 

@@ -1,4 +1,5 @@
-"""How well ``smart-beam identify`` finds the first three resonances: excitation, length, sampling.
+"""
+How well ``smart-beam identify`` finds the first three resonances: excitation, length, sampling.
 
 Offline runs of the default beam with an excitation (:mod:`.excitation`, band 5-195 Hz),
 identified as ``identify`` does (:func:`.identify.find_resonances`); each row gives the

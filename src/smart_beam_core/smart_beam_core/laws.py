@@ -1,4 +1,5 @@
-"""Control laws beside the paper's SMC, each fed by the sensor voltage alone.
+"""
+Control laws beside the paper's SMC, each fed by the sensor voltage alone.
 
 Every law here is a :class:`~.control_law.ControlLaw`: one update per control period with the
 sample of that instant, the command limited to +-``voltage_limit``, and its linear
@@ -43,7 +44,8 @@ from .reduction import reduce_model
 
 
 def modal_residues(model: BeamModel) -> np.ndarray:
-    """``b_i c_i`` of each mode, lowest first: the sensor's rate response to the actuator.
+    """
+    ``b_i c_i`` of each mode, lowest first: the sensor's rate response to the actuator.
 
     In the scaled modal coordinates mode i obeys ``eta_i'' + ... = b_i u`` and adds
     ``c_i eta_i'`` to the sensor voltage; ``u = -g y`` damps mode i when ``b_i c_i > 0``.
@@ -59,7 +61,8 @@ def natural_frequencies(model: BeamModel) -> np.ndarray:
 
 
 def tustin(A, B, C, D, period: float, prewarp: float) -> tuple[np.ndarray, ...]:
-    """Bilinear map of ``(A, B, C, D)`` with the frequency ``prewarp`` (rad/s) kept exact.
+    """
+    Bilinear map of ``(A, B, C, D)`` with the frequency ``prewarp`` (rad/s) kept exact.
 
     Prewarping is the plain Tustin map at the step ``(2 / w) tan(w T / 2)``: ``s`` is replaced
     by ``(w / tan(w T / 2)) (z - 1) / (z + 1)``, which maps ``j w`` onto ``e^{j w T}``.
@@ -72,7 +75,8 @@ def tustin(A, B, C, D, period: float, prewarp: float) -> tuple[np.ndarray, ...]:
 
 
 def bandpass_realisation(center: float, quality_factor: float, period: float):
-    """Discrete band-pass ``(w/Q) s / (s^2 + (w/Q) s + w^2)``, unit gain and zero phase at w.
+    """
+    Discrete band-pass ``(w/Q) s / (s^2 + (w/Q) s + w^2)``, unit gain and zero phase at w.
 
     Returns ``(A, B, C, D)`` of the Tustin image prewarped at ``w = center`` (rad/s).
     """
@@ -100,7 +104,8 @@ class _Filtered:
 
 
 class DirectRateFeedback:
-    """``u = -sat(sgn(b_1 c_1) gain y)``: a saturated damper on the strain rate.
+    """
+    ``u = -sat(sgn(b_1 c_1) gain y)``: a saturated damper on the strain rate.
 
     No sliding variable; no internal signal.
     """
@@ -130,7 +135,8 @@ class DirectRateFeedback:
 
 
 class PositivePositionFeedback:
-    """PPF on the modes ``cfg.ppf.modes`` of the design model (see :class:`~.config.PpfConfig`).
+    """
+    PPF on the modes ``cfg.ppf.modes`` of the design model (see :class:`~.config.PpfConfig`).
 
     The continuous prototype, state ``[q, xi_1, xi_1', xi_2, xi_2', ...]``::
 
@@ -210,7 +216,8 @@ def _kalman(model: BeamModel, cfg: ControllerConfig):
 
 
 class LqgController:
-    """LQR on the Kalman filter's balanced model plus that filter.
+    """
+    LQR on the Kalman filter's balanced model plus that filter.
 
     The gain minimises ``sum_k tip_weight tip_k^2 + u_k^2`` on the filter's ZOH model
     (``tip = tip_row Ti x_b``); ``u = sat(-K x_post)``. The filter's time update takes the
@@ -252,7 +259,8 @@ class LqgController:
 
 
 class _ModeOneRate:
-    """The sliding variable of the two mode-1 laws: s, the sensor through a band-pass on mode 1.
+    """
+    The sliding variable of the two mode-1 laws: s, the sensor through a band-pass on mode 1.
 
     ``sign`` is ``sgn(b_1 c_1)``: ``u = -sign k sat(s / phi)`` damps mode 1.
     """
@@ -269,7 +277,8 @@ class _ModeOneRate:
 
 
 class ModalSmc(_ModeOneRate):
-    """Boundary-layer sliding mode on the mode-1 rate: ``u = -sgn(b_1 c_1) k sat(s / phi)``.
+    """
+    Boundary-layer sliding mode on the mode-1 rate: ``u = -sgn(b_1 c_1) k sat(s / phi)``.
 
     ``s`` (V) is the sensor voltage through the band-pass of :func:`bandpass_realisation`
     centred on the design model's first mode: the mode-1 part of the strain rate, with little
@@ -308,7 +317,8 @@ class ModalSmc(_ModeOneRate):
 
 
 class SuperTwisting(_ModeOneRate):
-    """Super-twisting on the mode-1 rate ``s`` of :class:`ModalSmc` (see the config class).
+    """
+    Super-twisting on the mode-1 rate ``s`` of :class:`ModalSmc` (see the config class).
 
     ``u = -sign kp psi(sigma) + v``, ``v[k+1] = clip(a v[k] - sign ki T sat(sigma))`` with
     ``a = e^(-leak T)``, ``sigma = s / phi``; ``psi`` is linear inside the layer and ``sqrt``

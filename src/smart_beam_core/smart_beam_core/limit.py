@@ -1,4 +1,5 @@
-"""The physical limit: the best any input sequence could do on a plant, with perfect knowledge.
+"""
+The physical limit: the best any input sequence could do on a plant, with perfect knowledge.
 
 Over all voltage sequences held every control period with ``|u| <= voltage_limit``, starting from
 the plant's initial state ``model.x0``, two linear programs in the held voltages give
@@ -65,7 +66,8 @@ _ALGORITHM = 'smart_beam limit v2'
 
 @dataclass(frozen=True)
 class PhysicalLimit:
-    """The physical limit of one plant.
+    """
+    The physical limit of one plant.
 
     Attributes
     ----------
@@ -76,6 +78,7 @@ class PhysicalLimit:
         None when no admissible input brings the tip into the band by the end of the run.
     inputs : dict
         Everything the figures depend on (plant scales, grid, limits) and how they were solved.
+
     """
 
     min_tip_peak_2p4_2p6_mm: float
@@ -98,7 +101,8 @@ def _check(name: str, value: float, ok: bool, allowed: str) -> float:
 
 
 class LimitProblem:
-    """Responses of one plant on the plant-step grid, and the LPs built on them.
+    """
+    Responses of one plant on the plant-step grid, and the LPs built on them.
 
     Parameters
     ----------
@@ -111,6 +115,7 @@ class LimitProblem:
         V, ``|u| <= voltage_limit``.
     actuator_gain_scale : float
         Factor on B.
+
     """
 
     def __init__(self, model: BeamModel, period: float = 0.0025, plant_step: float = 0.0005,
@@ -233,7 +238,8 @@ class LimitProblem:
         return sp.hstack([u_part, sp.csr_matrix(z_coef)]).tocsr()
 
     def _solve(self, c, A, lb, ub, bounds_lo, bounds_hi, methods=('highs-ipm', 'highs-ds')):
-        """``min c x`` subject to ``lb <= A x <= ub`` (equal sides: equality) and the bounds.
+        """
+        ``min c x`` subject to ``lb <= A x <= ub`` (equal sides: equality) and the bounds.
 
         ``methods`` are tried in turn until one solves or proves infeasibility, each within
         its time limit. The feasibility LPs take the interior point method (with crossover)
@@ -292,7 +298,8 @@ class LimitProblem:
     # -- (b) settling ----------------------------------------------------------------------
 
     def _settle_lp(self, j: int, end: int, band_mm: float, tail_rows=None):
-        """Inputs keeping |tip_i| <= band for j < i <= end (then 0 V, tail rows on the free tail).
+        """
+        Inputs keeping |tip_i| <= band for j < i <= end (then 0 V, tail rows on the free tail).
 
         Returns ``(status, inputs in V)``: status 0 solved, 2 infeasible, other: undecided
         (inputs None unless solved).
@@ -332,7 +339,8 @@ class LimitProblem:
         return res.status, (res.x[:K] * self.v_scale if res.status == 0 else None)
 
     def relaxed_feasible(self, j: int, band_mm: float, window_samples: int) -> bool:
-        """False proves that no input keeps |tip| <= band at every sample after j.
+        """
+        False proves that no input keeps |tip| <= band at every sample after j.
 
         An LP the solvers leave undecided counts as feasible: it proves nothing.
         """
@@ -341,7 +349,8 @@ class LimitProblem:
 
     def certified_input(self, j: int, band_mm: float, window_samples: int,
                         max_rounds: int = 12) -> np.ndarray | None:
-        """Held voltages (V) with |tip| < band at every sample after j, verified (None: not found).
+        """
+        Held voltages (V) with |tip| < band at every sample after j, verified (None: not found).
 
         The window (j, end] is solved with free inputs, the input is zero after it and the free
         tail is constrained on a sparse set of rows, grown by the samples a full simulation
@@ -367,7 +376,8 @@ class LimitProblem:
 
 
 def plant_scales(model: BeamModel) -> tuple[float | None, float | None]:
-    """Stiffness and damping scales of a model built by ``build_beam_model`` from its config.
+    """
+    Stiffness and damping scales of a model built by ``build_beam_model`` from its config.
 
     None where the model is not such a scaled beam (or has no damping to scale).
     """
@@ -404,7 +414,8 @@ def _cache_key(model: BeamModel, args: dict) -> str:
 def physical_limit(model: BeamModel, *, period=0.0025, voltage_limit=200.0, duration=10.0,
                    plant_step=0.0005, window=(2.4, 2.6), band=2e-4,
                    actuator_gain_scale=1.0, settle_window=0.1, cache_dir=None) -> PhysicalLimit:
-    """The physical limit of the plant ``model`` released from ``model.x0``.
+    """
+    The physical limit of the plant ``model`` released from ``model.x0``.
 
     Parameters
     ----------
@@ -435,6 +446,7 @@ def physical_limit(model: BeamModel, *, period=0.0025, voltage_limit=200.0, dura
     Returns
     -------
     PhysicalLimit
+
     """
     args = {'period': period, 'voltage_limit': voltage_limit, 'duration': duration,
             'plant_step': plant_step, 'window': [float(v) for v in window], 'band': band,

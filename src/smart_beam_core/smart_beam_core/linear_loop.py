@@ -1,4 +1,5 @@
-"""The sampled closed loop linearised about rest: the plant and any control law.
+"""
+The sampled closed loop linearised about rest: the plant and any control law.
 
 Near rest no limit is reached and every smoothed switching function is in its linear range
 (the SMC's (2/pi) atan(g s) ~ (2 g / pi) s), so the loop is linear: its spectral radius below
@@ -17,7 +18,8 @@ from .model import BeamModel
 
 
 def closed_loop_matrix(plant: BeamModel, controller: ControlLaw) -> np.ndarray:
-    """One control period of ``[x; xc]`` (plant state, the law's realisation state).
+    """
+    One control period of ``[x; xc]`` (plant state, the law's realisation state).
 
     For the observer SMC ``xc`` is the observer's prior estimate; for state feedback there
     is no ``xc``. ``plant`` may differ from the law's design model (stiffness, damping,
@@ -27,6 +29,7 @@ def closed_loop_matrix(plant: BeamModel, controller: ControlLaw) -> np.ndarray:
     ------
     NotLinearisable
         For a law that is not linear near rest (sgn switching).
+
     """
     r = controller.linear_realisation()
     Phi, Gamma = zoh(plant.A, plant.B, controller.period)

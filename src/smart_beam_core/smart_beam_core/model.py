@@ -1,4 +1,5 @@
-"""Finite element model of the clamped-free smart beam and its state-space form (eqs. 16-47).
+"""
+Finite element model of the clamped-free smart beam and its state-space form (eqs. 16-47).
 
 Hermite (Euler-Bernoulli) beam elements of equal length; the elements under the piezo patch
 are "smart" elements with the laminate's flexural rigidity and mass per length (after eq. 24).
@@ -42,7 +43,8 @@ def hermite_stiffness(flexural_rigidity: float, le: float) -> np.ndarray:
 
 
 def assemble_cantilever(le: float, EI, rhoA) -> tuple[np.ndarray, np.ndarray]:
-    """Global mass and stiffness of a chain of equal elements clamped at node 0.
+    """
+    Global mass and stiffness of a chain of equal elements clamped at node 0.
 
     Parameters
     ----------
@@ -55,6 +57,7 @@ def assemble_cantilever(le: float, EI, rhoA) -> tuple[np.ndarray, np.ndarray]:
     -------
     M, K : ndarray, (2 n, 2 n)
         With the clamped DOFs (w0, th0) removed; DOFs ordered w1, th1, ..., wn, thn.
+
     """
     n_el = len(EI)
     ndof = 2 * (n_el + 1)
@@ -95,7 +98,8 @@ def section_properties(cfg: ModelConfig) -> SectionProperties:
 
 @dataclass(frozen=True)
 class BeamModel:
-    """Second-order FEM matrices and the state-space model ``dx/dt = A x + B u, y = C x``.
+    """
+    Second-order FEM matrices and the state-space model ``dx/dt = A x + B u, y = C x``.
 
     Attributes
     ----------
@@ -116,6 +120,7 @@ class BeamModel:
     length : float
         Beam length, m.
     config : ModelConfig
+
     """
 
     M: np.ndarray
@@ -150,7 +155,8 @@ class BeamModel:
 
     @cached_property
     def B_tip(self) -> np.ndarray:
-        """Input matrix of a tip force, ``(n, 1)``: ``dx/dt = A x + B u + B_tip F`` (F in N).
+        """
+        Input matrix of a tip force, ``(n, 1)``: ``dx/dt = A x + B u + B_tip F`` (F in N).
 
         ``[0; M^-1 f]`` with ``f`` = :attr:`tip_load`; an impulse J (N s) on the tip is the
         velocity jump ``B_tip[:, 0] * J`` (``M dq/dt`` changes by ``f J``).
@@ -171,8 +177,9 @@ class BeamModel:
         w2 = scipy.linalg.eigh(self.K, self.M, eigvals_only=True)
         return np.sqrt(w2) / (2.0 * np.pi)
 
-    def modal_realization(self) -> "ModalRealization":
-        """The same system in scaled modal coordinates, where its gramians can be solved accurately.
+    def modal_realization(self) -> 'ModalRealization':
+        """
+        The same system in scaled modal coordinates, where its gramians can be solved accurately.
 
         With mass-normalised modes ``Phi`` (``Phi^T M Phi = I``, ``Phi^T K Phi = W^2``) and
         ``xi = [W eta; d eta/dt]``, ``q = Phi eta``, Rayleigh damping keeps every mode apart and
@@ -221,7 +228,8 @@ def _patch_end_dofs(cfg: ModelConfig) -> tuple[int | None, int | None]:
 def build_beam_model(
     cfg: ModelConfig, stiffness_scale: float = 1.0, damping_scale: float = 1.0
 ) -> BeamModel:
-    """Assemble the beam and return its :class:`BeamModel`.
+    """
+    Assemble the beam and return its :class:`BeamModel`.
 
     Parameters
     ----------
@@ -230,11 +238,12 @@ def build_beam_model(
         Factor on K, for model-mismatch studies (the plant differs from the design model).
     damping_scale : float
         Factor on the Rayleigh damping D = alpha M + beta K (K already scaled).
+
     """
     if not (stiffness_scale > 0 and np.isfinite(stiffness_scale)):
-        raise ValueError(f"stiffness_scale: {stiffness_scale!r}; allowed > 0")
+        raise ValueError(f'stiffness_scale: {stiffness_scale!r}; allowed > 0')
     if not (damping_scale >= 0 and np.isfinite(damping_scale)):
-        raise ValueError(f"damping_scale: {damping_scale!r}; allowed >= 0")
+        raise ValueError(f'damping_scale: {damping_scale!r}; allowed >= 0')
     n_el = cfg.elements
     sec = section_properties(cfg)
     smart = set(cfg.patch_elements())
@@ -249,7 +258,7 @@ def build_beam_model(
     b, pz = cfg.beam.width, cfg.piezo
     z = sec.lever_arm
     pattern = np.zeros(ndof)
-    if pz.actuator_pattern == "force":
+    if pz.actuator_pattern == 'force':
         # eq. (35) as printed: [-1 0 1 0] on (w1, th1, w2, th2) of the patch's end nodes.
         if first_rot is not None:
             pattern[first_rot - 1] = -1.0

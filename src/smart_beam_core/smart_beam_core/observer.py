@@ -1,4 +1,5 @@
-"""Steady-state discrete Kalman filter on a balanced model, driven by the sensor voltage.
+"""
+Steady-state discrete Kalman filter on a balanced model, driven by the sensor voltage.
 
 The paper's controller reads the reduced states straight from the simulation; a rig only has
 the sensor voltage. A filter on the 3-state model fails (its third state is half of the mode-4
@@ -25,7 +26,8 @@ from .reduction import BalancedTruncation
 
 
 def mode_projectors(A: np.ndarray) -> list[tuple[float, np.ndarray]]:
-    """Spectral projectors of ``A`` onto its modes, lowest natural frequency first.
+    """
+    Spectral projectors of ``A`` onto its modes, lowest natural frequency first.
 
     A mode is a complex-conjugate pair of eigenvalues, or one real eigenvalue.
 
@@ -40,11 +42,12 @@ def mode_projectors(A: np.ndarray) -> list[tuple[float, np.ndarray]]:
         ``(|lambda|, P)`` per mode, sorted by ``|lambda|`` (rad/s for a state matrix); ``P`` is
         the real (n, n) projector onto the mode's invariant subspace along the others, so the
         projectors sum to the identity and commute with ``A`` (and with ``e^{A t}``).
+
     """
     w, V = np.linalg.eig(A)
     Vi = np.linalg.inv(V)
     scale = max(float(np.max(np.abs(w))), 1.0)
-    remaining = list(np.argsort(np.abs(w), kind="stable"))
+    remaining = list(np.argsort(np.abs(w), kind='stable'))
     modes = []
     while remaining:
         j = remaining.pop(0)
@@ -64,7 +67,8 @@ def mode_count(A: np.ndarray) -> int:
 
 
 class KalmanObserver:
-    """``x_hat`` of a balanced truncation, updated once per control period.
+    """
+    ``x_hat`` of a balanced truncation, updated once per control period.
 
     Measurement update with the sample y[k], then the control u[k] is computed from the
     posterior, then the time update with u[k] over the period.
@@ -101,6 +105,7 @@ class KalmanObserver:
     correlation removed. A large ``q_i`` makes the filter follow mode i quickly from the
     measurement rather than from the model, so that a plant whose mode i is a few per cent
     off in frequency is still tracked in phase.
+
     """
 
     def __init__(self, reduced: BalancedTruncation, period: float, process_noise: float,
@@ -110,12 +115,12 @@ class KalmanObserver:
         Q = process_noise * (self.Gamma @ self.Gamma.T)
         q_modes = [float(q) for q in mode_process_noise]
         if any(not np.isfinite(q) or q < 0 for q in q_modes):
-            raise ValueError(f"mode_process_noise: {q_modes!r}; allowed finite values >= 0 V^2")
+            raise ValueError(f'mode_process_noise: {q_modes!r}; allowed finite values >= 0 V^2')
         if q_modes:
             modes = mode_projectors(reduced.A)
             if len(q_modes) > len(modes):
                 raise ValueError(f"mode_process_noise: {len(q_modes)} entries; the filter's model "
-                                 f"has {len(modes)} modes")
+                                 f'has {len(modes)} modes')
             for q, (_, P) in zip(q_modes, modes):
                 g = P @ self.Gamma
                 Q = Q + q * (g @ g.T)

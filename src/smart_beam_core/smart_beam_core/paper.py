@@ -1,4 +1,5 @@
-"""The numbers the paper prints, for side-by-side reports and for the tests.
+"""
+The numbers the paper prints, for side-by-side reports and for the tests.
 
 Table 2's f4 = 153.5 Hz is a typo: Table 4's -190.95 +- 2359.6i is 376.77 Hz, as is the model.
 """
@@ -40,7 +41,8 @@ PAPER_RO = 0.58936
 
 
 def match_eigenvalues(computed: np.ndarray, printed: np.ndarray) -> np.ndarray:
-    """Pair each printed eigenvalue with the nearest computed one (each used once).
+    """
+    Pair each printed eigenvalue with the nearest computed one (each used once).
 
     Returns the computed values in the printed order.
     """

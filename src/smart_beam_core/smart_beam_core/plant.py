@@ -12,7 +12,8 @@ from .model import BeamModel
 
 
 class BeamPlant:
-    """The full FEM beam, stepped exactly with the actuator voltage held over each step.
+    """
+    The full FEM beam, stepped exactly with the actuator voltage held over each step.
 
     A tip force (:attr:`tip_force`, N) is held over the steps like the voltage and enters
     through the tip load vector; :meth:`apply_tip_impulse` changes the momentum at once;
@@ -28,12 +29,13 @@ class BeamPlant:
         Standard deviation, V, of white noise added to :attr:`sensor_voltage` (0: none).
     seed : int, optional
         Seed of the noise generator.
+
     """
 
     def __init__(self, model: BeamModel, x0: np.ndarray | None = None,
                  sensor_noise_std: float = 0.0, seed: int | None = None):
         if not (sensor_noise_std >= 0 and math.isfinite(sensor_noise_std)):
-            raise ValueError(f"sensor_noise_std: {sensor_noise_std!r} V; allowed >= 0")
+            raise ValueError(f'sensor_noise_std: {sensor_noise_std!r} V; allowed >= 0')
         self.model = model
         self._x0 = np.array(model.x0 if x0 is None else x0, dtype=float)
         self._zoh = ZohCache(model.A, model.B)
@@ -53,7 +55,8 @@ class BeamPlant:
         self.release_times: list[float] = []
 
     def release(self) -> None:
-        """Put the beam back to its initial state and let go, keeping time running.
+        """
+        Put the beam back to its initial state and let go, keeping time running.
 
         The state becomes the initial one (by default the static deflection of
         ``initial_tip_displacement``, at rest); :attr:`t`, :attr:`steps` and the held
@@ -73,18 +76,21 @@ class BeamPlant:
         self._tip_force = check_tip_force(value)
 
     def apply_tip_impulse(self, impulse: float) -> None:
-        """Apply the tip impulse ``impulse`` (N s) now: the velocities jump by ``M^-1 f J``.
+        """
+        Apply the tip impulse ``impulse`` (N s) now: the velocities jump by ``M^-1 f J``.
 
         Raises
         ------
         ValueError
             If it is not finite or beyond the limit (the state is untouched).
+
         """
         impulse = check_tip_impulse(impulse)
         self._x += self.model.B_tip[:, 0] * impulse
 
     def step(self, u: float, dt: float) -> None:
-        """Advance by ``dt`` seconds with the actuator voltage ``u`` (V) held constant.
+        """
+        Advance by ``dt`` seconds with the actuator voltage ``u`` (V) held constant.
 
         The tip force :attr:`tip_force` is held over the step too.
 
@@ -92,9 +98,10 @@ class BeamPlant:
         ------
         ValueError
             If ``u`` is not finite or ``dt`` is not a positive number; the state is untouched.
+
         """
         if not math.isfinite(u):
-            raise ValueError(f"u: {u!r} V is not finite")
+            raise ValueError(f'u: {u!r} V is not finite')
         Phi, Gamma = self._zoh(dt)
         np.multiply(Gamma[:, 0], u, out=self._gamma_u)
         self._x = Phi @ self._x

@@ -1,4 +1,5 @@
-"""Gramians, Hankel singular values and balanced truncation (section 3.2).
+"""
+Gramians, Hankel singular values and balanced truncation (section 3.2).
 
 python-control's ``balred``/``balreal`` need slycot, which has no wheel here, so the
 square-root balancing algorithm is written out below on top of scipy's Lyapunov solver.
@@ -15,7 +16,8 @@ import scipy.linalg
 
 
 def gramians(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Controllability and observability gramians of a stable system (eqs. 48-50).
+    """
+    Controllability and observability gramians of a stable system (eqs. 48-50).
 
     Returns ``Wc, Wo`` solving ``A Wc + Wc A^T = -B B^T`` and ``A^T Wo + Wo A = -C^T C``
     (the paper's W_C^2 and W_O^2), symmetrised against round-off.
@@ -33,7 +35,8 @@ def _psd_factor(W: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class BalancedTruncation:
-    """The leading ``r`` balanced coordinates of a system, ``x_b = T x``, ``x ~ Ti x_b``.
+    """
+    The leading ``r`` balanced coordinates of a system, ``x_b = T x``, ``x ~ Ti x_b``.
 
     Attributes
     ----------
@@ -45,6 +48,7 @@ class BalancedTruncation:
         The matching columns of P, so that ``T @ Ti = I_r``.
     hsv : ndarray
         All Hankel singular values of the full system, descending.
+
     """
 
     A: np.ndarray
@@ -61,7 +65,8 @@ class BalancedTruncation:
 
 
 def reduce_model(model, r: int) -> BalancedTruncation:
-    """Balanced truncation of a :class:`~smart_beam_core.model.BeamModel` to ``r`` states.
+    """
+    Balanced truncation of a :class:`~smart_beam_core.model.BeamModel` to ``r`` states.
 
     The gramians are solved in the model's scaled modal coordinates (accurate to round-off)
     and the transformation is mapped back, so ``T`` and ``Ti`` act on the physical state.
@@ -74,7 +79,8 @@ def reduce_model(model, r: int) -> BalancedTruncation:
 
 
 def balanced_truncation(A: np.ndarray, B: np.ndarray, C: np.ndarray, r: int) -> BalancedTruncation:
-    """Balance the system and keep its ``r`` most controllable and observable states.
+    """
+    Balance the system and keep its ``r`` most controllable and observable states.
 
     Solve in well-scaled coordinates (see :func:`reduce_model`): the gramians' accuracy
     decides the balanced states, and states 1 and 2 of the beam differ by 4e-4 in sigma.
@@ -88,15 +94,16 @@ def balanced_truncation(A: np.ndarray, B: np.ndarray, C: np.ndarray, r: int) -> 
         A stable system.
     r : int
         States to keep, 1 <= r <= n, with sigma_r > 0.
+
     """
     n = A.shape[0]
     if not 1 <= r <= n:
-        raise ValueError(f"r: {r} is out of range; allowed [1, {n}]")
+        raise ValueError(f'r: {r} is out of range; allowed [1, {n}]')
     Wc, Wo = gramians(A, B, C)
     Lc, Lo = _psd_factor(Wc), _psd_factor(Wo)
     U, hsv, Vt = np.linalg.svd(Lo.T @ Lc)
     if hsv[r - 1] <= 0:
-        raise ValueError(f"r: {r} keeps a Hankel singular value of zero (not minimal)")
+        raise ValueError(f'r: {r} keeps a Hankel singular value of zero (not minimal)')
     scale = 1.0 / np.sqrt(hsv[:r])
     T = (scale[:, None] * U[:, :r].T) @ Lo.T
     Ti = (Lc @ Vt[:r].T) * scale[None, :]

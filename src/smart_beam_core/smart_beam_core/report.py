@@ -21,20 +21,20 @@ def design_report(model: BeamModel, design: ControllerDesign) -> dict:
     hsv = design.reduced.hsv
     smc = design.smc
     return {
-        "natural_frequencies_hz": f.tolist(),
-        "open_loop_eigenvalues": [[z.real, z.imag] for z in ol],
-        "closed_loop_eigenvalues": [[z.real, z.imag] for z in cl],
-        "hankel_singular_values": hsv.tolist(),
-        "G": smc.G.tolist(),
-        "B_r": design.reduced.B.ravel().tolist(),
-        "B12": smc.B12,
-        "sliding_eigenvalues": [[z.real, z.imag] for z in smc.sliding_eigenvalues],
-        "RC": smc.RC,
-        "RO": smc.RO,
-        "conditions": {
-            "i_sliding_motion_hurwitz": smc.sliding_motion_hurwitz,
-            "ii_n_minus_1_stable_plus_zero": smc.stable_except_zero,
-            "iii_RC_greater_than_RO": smc.performance_condition,
+        'natural_frequencies_hz': f.tolist(),
+        'open_loop_eigenvalues': [[z.real, z.imag] for z in ol],
+        'closed_loop_eigenvalues': [[z.real, z.imag] for z in cl],
+        'hankel_singular_values': hsv.tolist(),
+        'G': smc.G.tolist(),
+        'B_r': design.reduced.B.ravel().tolist(),
+        'B12': smc.B12,
+        'sliding_eigenvalues': [[z.real, z.imag] for z in smc.sliding_eigenvalues],
+        'RC': smc.RC,
+        'RO': smc.RO,
+        'conditions': {
+            'i_sliding_motion_hurwitz': smc.sliding_motion_hurwitz,
+            'ii_n_minus_1_stable_plus_zero': smc.stable_except_zero,
+            'iii_RC_greater_than_RO': smc.performance_condition,
         },
     }
 
@@ -43,26 +43,26 @@ def format_report(model: BeamModel, design: ControllerDesign) -> str:
     """The report as text tables, each value beside the paper's printed one."""
     lines = []
     f = model.natural_frequencies_hz()
-    lines.append("Table 2  natural frequencies, Hz")
+    lines.append('Table 2  natural frequencies, Hz')
     lines.append(f"  {'mode':>4} {'model':>12} {'paper':>10} {'rel. error':>11}")
     for i, fi in enumerate(f):
         if i < len(paper.TABLE2_FREQUENCIES_HZ):
             p = paper.TABLE2_FREQUENCIES_HZ[i]
-            note = "  (paper's f4 is a typo: its Table 4 gives 376.77 Hz)" if i == 3 else ""
-            lines.append(f"  {i + 1:>4} {fi:12.5g} {p:10.5g} {_rel(fi, p):11.2e}{note}")
+            note = "  (paper's f4 is a typo: its Table 4 gives 376.77 Hz)" if i == 3 else ''
+            lines.append(f'  {i + 1:>4} {fi:12.5g} {p:10.5g} {_rel(fi, p):11.2e}{note}')
         else:
-            lines.append(f"  {i + 1:>4} {fi:12.5g}")
+            lines.append(f'  {i + 1:>4} {fi:12.5g}')
     hsv = design.reduced.hsv
-    lines.append("")
-    lines.append("Table 3  Hankel singular values (all; the paper lists 14)")
+    lines.append('')
+    lines.append('Table 3  Hankel singular values (all; the paper lists 14)')
     lines.append(f"  {'i':>4} {'model':>12} {'paper':>10} {'rel. error':>11}")
     for i, s in enumerate(hsv):
         if i < len(paper.TABLE3_HANKEL_SINGULAR_VALUES):
             p = paper.TABLE3_HANKEL_SINGULAR_VALUES[i]
-            lines.append(f"  {i + 1:>4} {s:12.5g} {p:10.5g} {_rel(s, p):11.2e}")
+            lines.append(f'  {i + 1:>4} {s:12.5g} {p:10.5g} {_rel(s, p):11.2e}')
         else:
-            lines.append(f"  {i + 1:>4} {s:12.5g}")
-    lines.append("")
+            lines.append(f'  {i + 1:>4} {s:12.5g}')
+    lines.append('')
     ol = paper.match_eigenvalues(model.eigenvalues(), paper.TABLE4_OPEN_LOOP)
     cl = paper.match_eigenvalues(design.smc.closed_loop_eigenvalues, paper.TABLE4_CLOSED_LOOP)
     G = design.smc.G
@@ -70,17 +70,17 @@ def format_report(model: BeamModel, design: ControllerDesign) -> str:
     lines.append(f"  {'A (model)':>24} {'paper':>20} {'rel':>8}   {'A+BH (model)':>24} {'paper':>20} {'rel':>8}")
 
     def c(z):
-        return f"{z.real:.5g}{z.imag:+.5g}i"
+        return f'{z.real:.5g}{z.imag:+.5g}i'
 
     for a, pa, b, pb in zip(ol, paper.TABLE4_OPEN_LOOP, cl, paper.TABLE4_CLOSED_LOOP):
-        lines.append(f"  {c(a):>24} {c(pa):>20} {_rel(a, pa):8.1e}   {c(b):>24} {c(pb):>20} {_rel(b, pb):8.1e}")
+        lines.append(f'  {c(a):>24} {c(pa):>20} {_rel(a, pa):8.1e}   {c(b):>24} {c(pb):>20} {_rel(b, pb):8.1e}')
     smc = design.smc
-    lines.append("")
-    lines.append(f"  R^C = {smc.RC:.5g} (paper {paper.PAPER_RC}),  R^O = {smc.RO:.5g} (paper {paper.PAPER_RO})")
-    lines.append(f"  B_r = {np.array2string(design.reduced.B.ravel(), precision=5)}, B12 = {smc.B12:.5g}")
+    lines.append('')
+    lines.append(f'  R^C = {smc.RC:.5g} (paper {paper.PAPER_RC}),  R^O = {smc.RO:.5g} (paper {paper.PAPER_RO})')
+    lines.append(f'  B_r = {np.array2string(design.reduced.B.ravel(), precision=5)}, B12 = {smc.B12:.5g}')
     lines.append(
-        "  conditions: (i) sliding motion Hurwitz: "
-        f"{smc.sliding_motion_hurwitz}; (ii) n-1 stable + one zero: {smc.stable_except_zero}; "
-        f"(iii) R^C > R^O: {smc.performance_condition}"
+        '  conditions: (i) sliding motion Hurwitz: '
+        f'{smc.sliding_motion_hurwitz}; (ii) n-1 stable + one zero: {smc.stable_except_zero}; '
+        f'(iii) R^C > R^O: {smc.performance_condition}'
     )
-    return "\n".join(lines)
+    return '\n'.join(lines)

@@ -1,4 +1,5 @@
-"""Robustness of the observer-based SMC to model mismatch and sensor noise.
+"""
+Robustness of the observer-based SMC to model mismatch and sensor noise.
 
 Superseded by :mod:`.compare` (every law, a wider grid, the physical limit); kept as it was.
 
@@ -36,16 +37,17 @@ NOISE_FRACTION = (0.0, 0.001, 0.01)
 def classify_ending(t: np.ndarray, tip: np.ndarray, rho: float) -> str:
     """``decays`` (rho < 1), else ``grows`` or ``limit cycle`` from the last four seconds."""
     if not np.all(np.isfinite(tip)):
-        return "grows"
+        return 'grows'
     if rho < 1.0:
-        return "decays"
+        return 'decays'
     end = t[-1]
     rms = [np.sqrt(np.mean(tip[(t >= end - k - 1) & (t < end - k)] ** 2)) for k in (3, 2, 1, 0)]
-    return "grows" if all(b > 1.1 * a for a, b in zip(rms, rms[1:])) else "limit cycle"
+    return 'grows' if all(b > 1.1 * a for a, b in zip(rms, rms[1:])) else 'limit cycle'
 
 
 def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None, beam_path=None) -> dict:
-    """Run the grid; returns the peak sensor voltage used for the noise and one row per case.
+    """
+    Run the grid; returns the peak sensor voltage used for the noise and one row per case.
 
     Parameters
     ----------
@@ -55,10 +57,11 @@ def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None
         Seed of the sensor noise.
     controller_path, beam_path : path-like, optional
         Controller and beam model files (default ``config/controller.yaml``, ``config/beam.yaml``).
+
     """
-    model_cfg = load_model_config(beam_path or default_config_path("beam.yaml"))
-    cfg = load_controller_config(controller_path or default_config_path("controller.yaml")).replace(
-        feedback="observer")
+    model_cfg = load_model_config(beam_path or default_config_path('beam.yaml'))
+    cfg = load_controller_config(controller_path or default_config_path('controller.yaml')).replace(
+        feedback='observer')
     nominal = build_beam_model(model_cfg)
     y_peak = float(np.max(np.abs(simulate(nominal, cfg, 5.0, open_loop=True, plant_dt=5e-4).sensor_voltage)))
     rows = []
@@ -73,34 +76,34 @@ def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None
         ending = classify_ending(r.t, r.tip, rhos[ks, ds])
         summary = r.summary()
         rows.append({
-            "stiffness_factor": ks, "damping_factor": ds, "noise_fraction": nf,
-            "noise_std_V": nf * y_peak,
-            "tip_peak_2p4_2p6_mm": summary["tip_peak_2p4_2p6_mm"],
+            'stiffness_factor': ks, 'damping_factor': ds, 'noise_fraction': nf,
+            'noise_std_V': nf * y_peak,
+            'tip_peak_2p4_2p6_mm': summary['tip_peak_2p4_2p6_mm'],
             # None: still above 0.2 mm at the end of the run (experiment.summarize).
             'settling_time_0p2mm_s': summary['settling_time_0p2mm_s'],
             'duration_s': summary['duration_s'],
-            "tip_peak_last_second_mm": float(np.max(np.abs(r.tip[r.t >= duration - 1.0]))) * 1e3,
-            "spectral_radius": rhos[ks, ds],
-            "ending": ending,
-            "bounded": ending != "grows",
+            'tip_peak_last_second_mm': float(np.max(np.abs(r.tip[r.t >= duration - 1.0]))) * 1e3,
+            'spectral_radius': rhos[ks, ds],
+            'ending': ending,
+            'bounded': ending != 'grows',
         })
-    return {"peak_sensor_voltage_V": y_peak, "rows": rows}
+    return {'peak_sensor_voltage_V': y_peak, 'rows': rows}
 
 
 def format_table(result: dict) -> str:
     """Markdown: one row per stiffness factor, one column per (damping, noise)."""
     cols = list(itertools.product(DAMPING, NOISE_FRACTION))
-    head = "| stiffness \\ damping, noise | " + " | ".join(f"x{d:g}, {n * 100:g} %" for d, n in cols) + " |"
-    lines = [head, "|" + " --- |" * (len(cols) + 1)]
-    by_key = {(r["stiffness_factor"], r["damping_factor"], r["noise_fraction"]): r for r in result["rows"]}
+    head = '| stiffness \\ damping, noise | ' + ' | '.join(f'x{d:g}, {n * 100:g} %' for d, n in cols) + ' |'
+    lines = [head, '|' + ' --- |' * (len(cols) + 1)]
+    by_key = {(r['stiffness_factor'], r['damping_factor'], r['noise_fraction']): r for r in result['rows']}
     for ks in STIFFNESS:
         cells = []
         for d, n in cols:
             r = by_key[(ks, d, n)]
-            note = {"decays": "", "grows": " GROWS",
-                    "limit cycle": f" (l.c. {r['tip_peak_last_second_mm']:.3g})"}
+            note = {'decays': '', 'grows': ' GROWS',
+                    'limit cycle': f" (l.c. {r['tip_peak_last_second_mm']:.3g})"}
             cells.append(f"{r['tip_peak_2p4_2p6_mm']:.3f}{note[r['ending']]}")
-        lines.append(f"| x{ks:g} | " + " | ".join(cells) + " |")
+        lines.append(f'| x{ks:g} | ' + ' | '.join(cells) + ' |')
     lines.append('')
     lines.append('| stiffness \\ damping, noise: settling to 0.2 mm, s | '
                  + ' | '.join(f'x{d:g}, {n * 100:g} %' for d, n in cols) + ' |')
@@ -110,34 +113,34 @@ def format_table(result: dict) -> str:
         lines.append(f'| x{ks:g} | ' + ' | '.join(
             f"{r['settling_time_0p2mm_s']:.2f}" if r['settling_time_0p2mm_s'] is not None
             else f"> {r['duration_s']:g} (not settled)" for r in cells) + ' |')
-    lines.append("")
-    rho = {(r["stiffness_factor"], r["damping_factor"]): r["spectral_radius"] for r in result["rows"]}
-    lines.append("| stiffness \\ damping: spectral radius of the linearised loop | "
-                 + " | ".join(f"x{d:g}" for d in DAMPING) + " |")
-    lines.append("|" + " --- |" * (len(DAMPING) + 1))
+    lines.append('')
+    rho = {(r['stiffness_factor'], r['damping_factor']): r['spectral_radius'] for r in result['rows']}
+    lines.append('| stiffness \\ damping: spectral radius of the linearised loop | '
+                 + ' | '.join(f'x{d:g}' for d in DAMPING) + ' |')
+    lines.append('|' + ' --- |' * (len(DAMPING) + 1))
     for ks in STIFFNESS:
-        lines.append(f"| x{ks:g} | " + " | ".join(f"{rho[ks, d]:.4f}" for d in DAMPING) + " |")
-    lines.append("")
-    lines.append(f"Tip peak over 2.4-2.6 s, mm; noise as a fraction of the peak sensor voltage "
+        lines.append(f'| x{ks:g} | ' + ' | '.join(f'{rho[ks, d]:.4f}' for d in DAMPING) + ' |')
+    lines.append('')
+    lines.append(f'Tip peak over 2.4-2.6 s, mm; noise as a fraction of the peak sensor voltage '
                  f"{result['peak_sensor_voltage_V']:.3f} V; 10 s runs. No case grows: "
                  f"{all(r['bounded'] for r in result['rows'])}. Where the linearised loop is unstable "
-                 "(rho >= 1) the run ends in a bounded limit cycle (l.c., tip peak of the last "
-                 "second in mm) instead of settling.")
-    return "\n".join(lines)
+                 '(rho >= 1) the run ends in a bounded limit cycle (l.c., tip peak of the last '
+                 'second in mm) instead of settling.')
+    return '\n'.join(lines)
 
 
 def main(argv=None) -> int:
     """``smart-beam robustness``: print the table (``--json`` for the rows)."""
-    ap = argparse.ArgumentParser(prog="smart-beam robustness", description=__doc__)
-    ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
-    ap.add_argument("--controller", help="controller YAML (default: config/controller.yaml)")
-    ap.add_argument("--beam", help="beam model YAML (default: config/beam.yaml)")
+    ap = argparse.ArgumentParser(prog='smart-beam robustness', description=__doc__)
+    ap.add_argument('--json', action='store_true', help='print one JSON object')
+    ap.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
+    ap.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
+    ap.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
     args = ap.parse_args(argv)
     try:
         result = robustness_table(seed=args.seed, controller_path=args.controller, beam_path=args.beam)
     except ConfigError as exc:
-        print(f"smart-beam robustness: error: {exc}", file=sys.stderr)
+        print(f'smart-beam robustness: error: {exc}', file=sys.stderr)
         return 2
     print(json.dumps(result) if args.json else format_table(result))
     return 0

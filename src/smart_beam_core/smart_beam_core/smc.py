@@ -1,4 +1,5 @@
-"""Sliding mode controller on the balanced reduced model (section 4, Proposition 2).
+"""
+Sliding mode controller on the balanced reduced model (section 4, Proposition 2).
 
 The reduced model ``dx_r/dt = A_r x_r + B_r u`` is put in regular form by ``z = T_r x_r``
 (eq. 59), the sliding surface is ``s = z2 + G z1`` (eq. 67), and the control is
@@ -22,7 +23,7 @@ def regular_form_transform(B_r: np.ndarray) -> np.ndarray:
     r = B_r.shape[0]
     b = B_r.ravel()
     if b[-1] == 0:
-        raise ValueError("B12 = 0: the last balanced state does not see the input; no regular form")
+        raise ValueError('B12 = 0: the last balanced state does not see the input; no regular form')
     Tr = np.eye(r)
     Tr[:-1, -1] = -b[:-1] / b[-1]
     return Tr
@@ -30,7 +31,8 @@ def regular_form_transform(B_r: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SlidingModeDesign:
-    """A sliding mode design: surface, equivalent control and the checks of Proposition 2.
+    """
+    A sliding mode design: surface, equivalent control and the checks of Proposition 2.
 
     Attributes
     ----------
@@ -54,6 +56,7 @@ class SlidingModeDesign:
         Eigenvalues of A_r11 - A_r12 G (condition i).
     RC, RO : float
         Condition (72): smallest |real part| of A + BH (the structural zero excluded) and of A.
+
     """
 
     G: np.ndarray
@@ -98,7 +101,8 @@ def design_smc(
     G: np.ndarray | None = None,
     sliding_poles: np.ndarray | None = None,
 ) -> SlidingModeDesign:
-    """Design the SMC of Proposition 2 on a balanced truncation of ``(A, B)``.
+    """
+    Design the SMC of Proposition 2 on a balanced truncation of ``(A, B)``.
 
     Parameters
     ----------
@@ -110,6 +114,7 @@ def design_smc(
         Sliding-surface row (r - 1 entries).
     sliding_poles : array_like, optional
         Poles (1/s) of ``A_r11 - A_r12 G`` to place when G is not given.
+
     """
     Ar, Br = reduced.A, reduced.B
     r = Ar.shape[0]
@@ -118,11 +123,11 @@ def design_smc(
     A11, A12 = Ahat[:-1, :-1], Ahat[:-1, -1:]
     if G is None:
         if sliding_poles is None:
-            raise ValueError("give G or sliding_poles")
+            raise ValueError('give G or sliding_poles')
         G = np.asarray(control.place(A11, A12, np.asarray(sliding_poles, dtype=float))).ravel()
     G = np.asarray(G, dtype=float).ravel()
     if G.shape != (r - 1,):
-        raise ValueError(f"G: {r - 1} entries required, got {G.size}")
+        raise ValueError(f'G: {r - 1} entries required, got {G.size}')
     S_r = np.concatenate([G, [1.0]]) @ Tr
     B12 = float(S_r @ Br.ravel())
     u0_row = -(S_r @ Ar) / B12
@@ -140,19 +145,20 @@ class SwitchingLaw:
     """The switching function: ``sgn(s)`` or its smooth stand-in ``(2/pi) atan(gain s)``."""
 
     def __init__(self, kind: str, atan_gain: float = 10.0):
-        if kind not in ("sign", "atan"):
-            raise ValueError(f"switching: {kind!r}; allowed: sign, atan")
+        if kind not in ('sign', 'atan'):
+            raise ValueError(f'switching: {kind!r}; allowed: sign, atan')
         self.kind = kind
         self.atan_gain = float(atan_gain)
 
     def __call__(self, s: float) -> float:
-        if self.kind == "sign":
+        if self.kind == 'sign':
             return float(np.sign(s))
         return 2.0 / math.pi * math.atan(self.atan_gain * s)
 
 
 class SlidingModeLaw:
-    """``u = sat(u0(x_r) - k sgn(B12) sw(s))``, evaluated once per control period.
+    """
+    ``u = sat(u0(x_r) - k sgn(B12) sw(s))``, evaluated once per control period.
 
     Parameters
     ----------
@@ -162,6 +168,7 @@ class SlidingModeLaw:
     voltage_limit : float
         Actuator saturation, V.
     switching : SwitchingLaw
+
     """
 
     def __init__(self, design: SlidingModeDesign, gain_k: float, voltage_limit: float,

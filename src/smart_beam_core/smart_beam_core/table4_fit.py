@@ -1,4 +1,5 @@
-"""The sliding surface G refitted on this model to Table 4's closed-loop eigenvalues.
+"""
+The sliding surface G refitted on this model to Table 4's closed-loop eigenvalues.
 
 The printed G = [4.5552, -2.5701] was fitted on another numerical realisation of the balanced
 model. Here G is fitted on this project's own reduced model by least squares on the eigenvalues
@@ -32,7 +33,8 @@ def half_unit_of_last_digit(value: float, digits: int = PRINTED_DIGITS) -> float
 
 @dataclass(frozen=True)
 class Table4Fit:
-    """The fit and the figures it is judged by.
+    """
+    The fit and the figures it is judged by.
 
     Attributes
     ----------
@@ -49,6 +51,7 @@ class Table4Fit:
         Against the paper's 3.3486.
     conditions : dict
         Proposition 2's conditions (i)-(iii) at G.
+
     """
 
     G: np.ndarray
@@ -95,7 +98,8 @@ def _printed_parts():
 
 
 def fit_g_to_table4(model: BeamModel, reduced_order: int = 3, G_start=paper.PAPER_G) -> Table4Fit:
-    """Least-squares G on ``model``'s balanced truncation to Table 4's A + BH column.
+    """
+    Least-squares G on ``model``'s balanced truncation to Table 4's A + BH column.
 
     Parameters
     ----------
@@ -105,6 +109,7 @@ def fit_g_to_table4(model: BeamModel, reduced_order: int = 3, G_start=paper.PAPE
         Balanced states of the SMC's model (the paper: 3, so G has 2 entries).
     G_start : array_like
         Where the fit starts (the printed G).
+
     """
     reduced = reduce_model(model, reduced_order)
     parts = _printed_parts()
@@ -148,7 +153,7 @@ def format_fit(fit: Table4Fit) -> str:
         '  residuals in half units of the last printed digit (|r| <= 1: rounds to the printed '
         'value)',
         f'  G = [{g}]   (printed [{g0}])',
-        f'  R^C = {fit.RC:.8g}  rel. error {fit.RC_relative_error:+.2e} against the paper\'s '
+        f"  R^C = {fit.RC:.8g}  rel. error {fit.RC_relative_error:+.2e} against the paper's "
         f'{paper.PAPER_RC}   (printed G: {fit.RC_start:.8g}, {fit.RC_start_relative_error:+.2e})',
         f'  max |residual| {np.max(np.abs(fit.residuals)):.3g}, rms '
         f'{np.sqrt(np.mean(fit.residuals ** 2)):.3g}   (printed G: max '
