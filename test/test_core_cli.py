@@ -6,10 +6,9 @@ import re
 import subprocess
 import sys
 
+from conftest import CONFIG_DIR
 import numpy as np
 import pytest
-
-from conftest import CONFIG_DIR
 from smart_beam_core import paper
 
 

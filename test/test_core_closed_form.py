@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
-import scipy.linalg
 from scipy.integrate import solve_ivp
-
+import scipy.linalg
 from smart_beam_core.discretize import zoh
 from smart_beam_core.model import assemble_cantilever
 from smart_beam_core.plant import BeamPlant

@@ -6,9 +6,8 @@ import sys
 
 import numpy as np
 import pytest
-
-from smart_beam_core.compare import (BAR, LAWS, NOMINAL, RECORD_KEYS, all_cases, compare,
-                                     limit_available, settling_time, with_actuator_gain)
+from smart_beam_core.compare import (all_cases, BAR, compare, LAWS, limit_available, NOMINAL,
+                                     RECORD_KEYS, settling_time, with_actuator_gain)
 from smart_beam_core.plant import BeamPlant
 
 LIMIT_MISSING = ('smart_beam_core.limit (issue 7 item 3, built on another branch) is not in '
@@ -169,8 +168,8 @@ def test_compare_calls_the_limit_once_per_plant_as_its_contract_says(monkeypatch
     The plumbing to :mod:`smart_beam_core.limit`, with a stand-in of its documented
     signature that records its calls (the real LP is tested on its own branch).
     """
-    import types
     from dataclasses import dataclass
+    import types
 
     calls = []
 

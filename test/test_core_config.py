@@ -5,14 +5,13 @@ import dataclasses
 import subprocess
 import sys
 
-import pytest
-import yaml
-
-from smart_beam_core.config import (ConfigError, ControllerConfig, controller_config_from_dict,
-                                    load_controller_config, load_model_config, model_config_from_dict)
-from smart_beam_core.controller import design_controller
-
 from conftest import CONFIG_DIR
+import pytest
+from smart_beam_core.config import (ConfigError, controller_config_from_dict, ControllerConfig,
+                                    load_controller_config, load_model_config,
+                                    model_config_from_dict)
+from smart_beam_core.controller import design_controller
+import yaml
 
 BEAM = yaml.safe_load((CONFIG_DIR / 'beam.yaml').read_text())
 CTRL = yaml.safe_load((CONFIG_DIR / 'controller.yaml').read_text())

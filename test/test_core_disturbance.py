@@ -5,11 +5,10 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import quad
-
 from smart_beam_core.config import ConfigError
 from smart_beam_core.discretize import zoh
-from smart_beam_core.disturbance import (TIP_FORCE_LIMIT_N, TIP_IMPULSE_LIMIT_NS,
-                                         DisturbanceSchedule, load_disturbance_schedule)
+from smart_beam_core.disturbance import (DisturbanceSchedule, load_disturbance_schedule,
+                                         TIP_FORCE_LIMIT_N, TIP_IMPULSE_LIMIT_NS)
 from smart_beam_core.experiment import simulate, write_csv
 from smart_beam_core.model import section_properties
 from smart_beam_core.plant import BeamPlant

@@ -6,10 +6,9 @@ import sys
 
 import numpy as np
 import pytest
-
 from smart_beam_core.excitation import Excitation
 from smart_beam_core.experiment import simulate, write_csv
-from smart_beam_core.identify import IdentifyError, identify, read_record
+from smart_beam_core.identify import identify, IdentifyError, read_record
 from smart_beam_core.model import build_beam_model
 from smart_beam_core.plant import BeamPlant
 

@@ -3,23 +3,21 @@
 import copy
 import math
 
+from conftest import CONFIG_DIR
 import control
 import numpy as np
 import pytest
 import scipy.signal
-import yaml
-
-from smart_beam_core.config import LAWS, ConfigError, ControllerConfig, controller_config_from_dict
+from smart_beam_core.config import ConfigError, controller_config_from_dict, ControllerConfig, LAWS
 from smart_beam_core.control_law import ControlLaw, DelayedLaw, NotLinearisable
-from smart_beam_core.controller import SmcController, build_controller, design_controller
+from smart_beam_core.controller import build_controller, design_controller, SmcController
 from smart_beam_core.discretize import zoh
 from smart_beam_core.experiment import simulate
 from smart_beam_core.laws import modal_residues, natural_frequencies
 from smart_beam_core.linear_loop import closed_loop_matrix, spectral_radius
 from smart_beam_core.model import build_beam_model
 from smart_beam_core.plant import BeamPlant
-
-from conftest import CONFIG_DIR
+import yaml
 
 CTRL = yaml.safe_load((CONFIG_DIR / 'controller.yaml').read_text())
 T = 0.0025

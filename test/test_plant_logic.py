@@ -3,8 +3,7 @@ import math
 
 import numpy as np
 import pytest
-
-from smart_beam.plant_logic import SETTLE_S, PlantLoop, StartHandshake, missing_peer
+from smart_beam.plant_logic import missing_peer, PlantLoop, SETTLE_S, StartHandshake
 from smart_beam.watchdog import CommandWatchdog
 
 PERIOD = 0.0025

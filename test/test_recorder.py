@@ -3,8 +3,7 @@ import json
 import struct
 
 import pytest
-
-from smart_beam.recorder import Segment, read_csv, write_figures
+from smart_beam.recorder import read_csv, Segment, write_figures
 
 STEP = 0.0005
 TOPICS = [('/smart_beam/tip_displacement', 'geometry_msgs/msg/PointStamped'),

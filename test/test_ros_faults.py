@@ -17,9 +17,8 @@ import time
 
 import numpy as np
 import pytest
-
-from ros_harness import (NS, Probe, domain_id, node_logs, offline_simulation,  # noqa: F401
-                         probe, realtime_bar, requires_ros, status_where, supervisor, values)
+from ros_harness import (domain_id, node_logs, NS, offline_simulation, Probe, probe,  # noqa: F401
+                         realtime_bar, requires_ros, status_where, supervisor, values)
 
 pytestmark = requires_ros
 
@@ -126,12 +125,11 @@ def test_the_watchdog_applies_0_v_after_8_control_periods_without_a_valid_comman
     """
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64
-
     from smart_beam.interfaces import clock_qos, data_qos
     from smart_beam_core.config import default_config_path, load_model_config
     from smart_beam_core.model import build_beam_model
     from smart_beam_core.plant import BeamPlant
+    from std_msgs.msg import Float64
     ctrl = Probe(domain_id, name='controller')  # the name the plant waits for
     try:
         command = ctrl.publisher('actuator_voltage', Float64)
@@ -443,8 +441,8 @@ initial_tip_displacement: 0.015
 
 
 def _broken_controller(tmp_path):
-    import yaml
     from smart_beam_core.config import default_config_path
+    import yaml
     data = yaml.safe_load(open(default_config_path('controller.yaml')).read())
     data['period'] = 0.0
     path = tmp_path / 'controller_bad.yaml'
@@ -522,7 +520,6 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
         supervisor, probe, tmp_path):
     from geometry_msgs.msg import PointStamped
     from rosbags.highlevel import AnyReader
-
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     logger = supervisor.start('logger', {'output_dir': str(out), 'flush_period': 0.5})
@@ -607,9 +604,8 @@ def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_i
     the run), then dies (os._exit): every node exits, and the bag reads as a whole, as many
     messages as the CSV has rows.
     """
-    from rosbags.highlevel import AnyReader
-
     from ros_harness import process_alive
+    from rosbags.highlevel import AnyReader
     from smart_beam.recorder import bag_is_closed, read_csv
     out = tmp_path / 'log'
     script = (

@@ -8,9 +8,8 @@ import json
 
 import numpy as np
 import pytest
+from ros_harness import domain_id, REPO, requires_ros  # noqa: F401  (fixture)
 import yaml
-
-from ros_harness import REPO, domain_id, requires_ros  # noqa: F401  (fixture)
 
 pytestmark = requires_ros
 

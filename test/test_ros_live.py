@@ -7,8 +7,7 @@ import threading
 import time
 
 import pytest
-
-from ros_harness import REPO, domain_id, realtime_bar, requires_ros  # noqa: F401
+from ros_harness import domain_id, realtime_bar, REPO, requires_ros  # noqa: F401
 
 pytestmark = requires_ros
 
@@ -94,7 +93,7 @@ class FoxgloveClient(threading.Thread):
 def test_decimator_and_relay_pass_a_fixed_fraction_with_the_tip_stamp():
     from geometry_msgs.msg import PointStamped
     from rclpy.serialization import serialize_message
-    from smart_beam.live import Decimator, LiveRelay, cdr_header_stamp_ns
+    from smart_beam.live import cdr_header_stamp_ns, Decimator, LiveRelay
     d = Decimator(10)
     assert [i for i in range(35) if d.admit()] == [0, 10, 20, 30]
     with pytest.raises(ValueError, match='every'):
@@ -130,9 +129,8 @@ def test_live_view_serves_the_topics_of_a_run_and_the_bag_has_the_same(capsys, d
     from geometry_msgs.msg import PointStamped
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
-    from std_msgs.msg import Float64
-
     from smart_beam.bringup import main
+    from std_msgs.msg import Float64
     port = free_port()
     client = FoxgloveClient(port, deadline_s=150.0)
     client.start()

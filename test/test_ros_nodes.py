@@ -16,11 +16,9 @@ import time
 
 import numpy as np
 import pytest
+from ros_harness import (domain_id, latest_status, node_logs, NS, offline_simulation,  # noqa: F401
+                         probe, realtime_bar, requires_ros, status_where, supervisor, values)
 import yaml
-
-from ros_harness import (NS, domain_id, latest_status, node_logs,  # noqa: F401
-                         offline_simulation, probe, realtime_bar, requires_ros, status_where,
-                         supervisor, values)
 
 pytestmark = requires_ros
 
@@ -65,9 +63,8 @@ def test_a_realtime_controller_answers_the_first_sample_of_a_restarted_run(super
     it, and the restarted run's first command came one period late).
     """
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64
-
     from smart_beam.interfaces import time_from_seconds
+    from std_msgs.msg import Float64
     supervisor.start('controller', {'mode': 'realtime', 'feedback': 'observer'})
     diag = probe.diagnostics()
     y = probe.publisher('sensor_voltage', Float64)
@@ -101,6 +98,7 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
     from std_msgs.msg import Float64, Float64MultiArray
+
     # A long watchdog window: this test is about clamping, and a stall of the test process
     # > 20 ms between its commands would otherwise put 0 V in the statuses it reads.
     supervisor.start('plant', dict(ALONE, publish_state=True, watchdog_periods=400.0))
@@ -147,7 +145,6 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
 def test_lockstep_run_matches_the_offline_simulation_and_the_bag_is_complete(
         capsys, domain_id, tmp_path):
     from rosbags.highlevel import AnyReader
-
     from smart_beam.recorder import read_csv
     out = tmp_path / 'run'
     code, summary = _bringup(capsys, '--mode', 'lockstep', '--duration', '2.5',
@@ -205,7 +202,6 @@ def test_realtime_run_with_observer_feedback_suppresses_the_vibration(capsys, do
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_logger_closes_csv_and_bag_cleanly_on_a_signal_mid_run(supervisor, probe, tmp_path, signum):
     from rosbags.highlevel import AnyReader
-
     from smart_beam.recorder import CSV_HEADER, read_csv
     out = tmp_path / 'log'
     logger = supervisor.start('logger', {'output_dir': str(out), 'drain_timeout': 1.0})
@@ -261,11 +257,10 @@ class RunningLoop:
 
     def __init__(self, tmp_path: pathlib.Path) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from std_msgs.msg import Float64MultiArray
-
         from ros_harness import PARAMS_FILE, Probe
         from smart_beam.interfaces import diagnostics_qos
-        from smart_beam.supervisor import Supervisor, allocate_domain_id
+        from smart_beam.supervisor import allocate_domain_id, Supervisor
+        from std_msgs.msg import Float64MultiArray
         self.lease = allocate_domain_id(lo=20, hi=101)
         self.sup = Supervisor(self.lease.domain_id, tmp_path / 'logs', str(PARAMS_FILE),
                               cwd=str(tmp_path))
@@ -326,7 +321,6 @@ def test_every_parameter_description_states_its_unit(loop):
     says its unit (or bool, integer; files, choices for strings), see states_its_unit.
     """
     from rcl_interfaces.msg import ParameterType
-
     from ros_harness import describe_parameters, node_parameters, states_its_unit
     kinds = {ParameterType.PARAMETER_BOOL: 'bool', ParameterType.PARAMETER_INTEGER: 'integer',
              ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string'}

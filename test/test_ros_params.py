@@ -11,11 +11,9 @@ import math
 
 import numpy as np
 import pytest
+from ros_harness import (describe_parameters, domain_id, get_parameters, node_logs,  # noqa: F401
+                         offline_simulation_of_plant, PARAMS_FILE, probe, REPO, requires_ros)
 import yaml
-
-from ros_harness import (PARAMS_FILE, REPO, describe_parameters, domain_id,  # noqa: F401
-                         get_parameters, node_logs, offline_simulation_of_plant, probe,
-                         requires_ros)
 
 pytestmark = requires_ros
 
@@ -191,7 +189,7 @@ def test_every_range_and_choice_is_declared_where_ros_tools_read_it(domain_id, p
     checks (closed; an open end is declared closed and said so), read-only as specified,
     the choices in the description.
     """
-    from smart_beam.params import FLOAT_MAX, INT64_MAX, Choices, Range
+    from smart_beam.params import Choices, FLOAT_MAX, INT64_MAX, Range
     sup = _readme_supervisor(domain_id, tmp_path)
     with sup:
         for node in _modules():

@@ -5,8 +5,7 @@ import os
 import pathlib
 
 import pytest
-
-from ros_harness import ROS_AVAILABLE, requires_ros
+from ros_harness import requires_ros, ROS_AVAILABLE
 
 pytestmark = requires_ros  # without ROS: an error under make test (CI), else a skip
 if ROS_AVAILABLE:

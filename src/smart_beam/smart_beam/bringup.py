@@ -26,7 +26,7 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from .supervisor import NETWORKS, Supervisor, allocate_domain_id
+from .supervisor import allocate_domain_id, NETWORKS, Supervisor
 
 SUMMARY_KEYS = ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V',
                 'saturation_fraction')

@@ -36,9 +36,9 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, CONTROLLER_NODE, CONTROLLER_SAMPLE_DEPTH,
-                         NAMESPACE, SENSOR_VOLTAGE, SLIDING_VARIABLE, STATE, ControllerStatus,
-                         clock_qos, data_qos)
+from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, clock_qos, CONTROLLER_NODE,
+                         CONTROLLER_SAMPLE_DEPTH, ControllerStatus, data_qos, NAMESPACE,
+                         SENSOR_VOLTAGE, SLIDING_VARIABLE, STATE)
 from .meters import LatencyHistogram, RateMeter
 from .node_config import CONTROLLER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation

@@ -39,7 +39,7 @@ from typing import Dict, List, Tuple
 
 from .interfaces import (ACTUATOR_VOLTAGE, NAMESPACE, SENSOR_VOLTAGE, SLIDING_VARIABLE,
                          TIP_DISPLACEMENT)
-from .node_config import LIVE_PARAMS as PARAMS, known_parameter_names
+from .node_config import known_parameter_names, LIVE_PARAMS as PARAMS
 from .recorder import MSG_DEFINITIONS
 
 LIVE_NODE = 'live'
@@ -184,9 +184,9 @@ def layout_json(window_s: float = 5.0) -> str:
 
 def make_node(context=None, cli_args=None):
     """Build the ROS node (imports rclpy here: the relay above needs no ROS)."""
+    from geometry_msgs.msg import PointStamped
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from geometry_msgs.msg import PointStamped
     from std_msgs.msg import Float64
 
     from . import diagnostics as diag
@@ -206,7 +206,6 @@ def make_node(context=None, cli_args=None):
             super().__init__(LIVE_NODE, namespace=NAMESPACE, context=context,
                              cli_args=cli_args)
             import foxglove
-
             from smart_beam_core.config import load_controller_config
 
             p = declare_all(self, PARAMS, known_parameter_names())

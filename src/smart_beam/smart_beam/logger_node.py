@@ -44,14 +44,14 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, LOGGER_DEPTH, LOGGER_NODE, NAMESPACE, SENSOR_VOLTAGE,
-                         SLIDING_VARIABLE, TIP_DISPLACEMENT, LoggerStatus, data_qos,
-                         seconds_from_stamp)
+from .interfaces import (ACTUATOR_VOLTAGE, data_qos, LOGGER_DEPTH, LOGGER_NODE, LoggerStatus,
+                         NAMESPACE, seconds_from_stamp, SENSOR_VOLTAGE, SLIDING_VARIABLE,
+                         TIP_DISPLACEMENT)
 from .meters import RateMeter
-from .node_config import LOGGER_PARAMS as PARAMS, load_node_config
+from .node_config import load_node_config, LOGGER_PARAMS as PARAMS
 from .params import install_runtime_validation
-from .recorder import Segment, preserve_interrupted_run, wall_time, write_figures
-from .runner import StartupError, run_node
+from .recorder import preserve_interrupted_run, Segment, wall_time, write_figures
+from .runner import run_node, StartupError
 
 # Draining stops after this much wall time without a message.
 DRAIN_IDLE_S = 0.3

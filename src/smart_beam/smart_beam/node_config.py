@@ -11,8 +11,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Dict, List, Optional, Sequence
 
-from .params import (ROS_PARAMETERS, ParamSpec, declare_all, existing_file_or_empty, in_range,
-                     non_negative, one_of, positive, resolve_config_path)
+from .params import (declare_all, existing_file_or_empty, in_range, non_negative, one_of, ParamSpec,
+                     positive, resolve_config_path, ROS_PARAMETERS)
 
 
 def beam_config_spec(use: str = '') -> ParamSpec:

@@ -33,8 +33,8 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
 from geometry_msgs.msg import PointStamped
+import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -42,13 +42,13 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, CONTROLLER_NODE, LOGGER_NODE,
-                         NAMESPACE, PLANT_COMMAND_DEPTH, PLANT_NODE, PLANT_PUBLISH_DEPTH,
-                         SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT, PlantStatus, clock_qos,
-                         data_qos, time_from_seconds)
-from .node_config import PLANT_PARAMS as PARAMS, load_node_config
-from .params import ParameterError, install_runtime_validation
-from .plant_logic import PlantLoop, StartHandshake, missing_peer
+from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, clock_qos, CONTROLLER_NODE, data_qos,
+                         LOGGER_NODE, NAMESPACE, PLANT_COMMAND_DEPTH, PLANT_NODE,
+                         PLANT_PUBLISH_DEPTH, PlantStatus, SENSOR_VOLTAGE, STATE, time_from_seconds,
+                         TIP_DISPLACEMENT)
+from .node_config import load_node_config, PLANT_PARAMS as PARAMS
+from .params import install_runtime_validation, ParameterError
+from .plant_logic import missing_peer, PlantLoop, StartHandshake
 from .runner import run_node
 
 #: Wall time between the start handshake's checks of the graph, s.

@@ -27,8 +27,8 @@ import shutil
 import time
 from typing import Dict, List, Optional, Sequence, Tuple
 
-import yaml
 from mcap.writer import CompressionType, Writer as McapWriter
+import yaml
 
 from .interfaces import ACTUATOR_VOLTAGE, SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT
 

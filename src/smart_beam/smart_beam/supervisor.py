@@ -25,7 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import IO, Dict, List, Optional, Sequence
+from typing import Dict, IO, List, Optional, Sequence
 
 import yaml
 

@@ -26,8 +26,8 @@ import tempfile
 import time
 from typing import Dict, List
 
-from smart_beam.interfaces import PLANT_PUBLISH_DEPTH as PUBLISH_DEPTH, data_qos
-from smart_beam.supervisor import FASTDDS_PROFILE, allocate_domain_id, ros_env
+from smart_beam.interfaces import data_qos, PLANT_PUBLISH_DEPTH as PUBLISH_DEPTH
+from smart_beam.supervisor import allocate_domain_id, FASTDDS_PROFILE, ros_env
 
 MODULE = 'smart_beam_bench.bench_dead_reader'
 TOPIC = '/smart_beam_bench/dead_reader'

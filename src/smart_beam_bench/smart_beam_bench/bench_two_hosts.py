@@ -29,7 +29,7 @@ import sys
 import time
 from typing import Optional
 
-from .bench_ros import CONTROL_PERIOD_S, _cpu_seconds, run_suite
+from .bench_ros import _cpu_seconds, CONTROL_PERIOD_S, run_suite
 
 
 def run_link_suite(domain_id: int, out: pathlib.Path, duration: float, pair,
@@ -42,7 +42,7 @@ def run_link_suite(domain_id: int, out: pathlib.Path, duration: float, pair,
     :func:`smart_beam_bench.bench_ros.run_suite`.
     """
     from smart_beam.bringup import default_params_file
-    from smart_beam.supervisor import Supervisor, ros_env
+    from smart_beam.supervisor import ros_env, Supervisor
     from smart_beam.two_hosts import DiagnosticsTap
 
     res: dict = {'mode': 'realtime', 'duration_s': duration, 'network': 'lan'}
@@ -118,7 +118,7 @@ def table(pairs) -> str:
 def main(argv=None) -> int:
     """Entry point of ``python -m smart_beam_bench.bench_two_hosts``."""
     from smart_beam.supervisor import allocate_domain_id
-    from smart_beam.two_hosts import NetnsPair, netns_unavailable
+    from smart_beam.two_hosts import netns_unavailable, NetnsPair
     ap = argparse.ArgumentParser(prog='python -m smart_beam_bench.bench_two_hosts',
                                  description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -30,8 +30,8 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from smart_beam.interfaces import (CONTROLLER_NODE, LOGGER_NODE, PLANT_NODE, ControllerStatus as C,
-                                   LoggerStatus, PlantStatus as P)
+from smart_beam.interfaces import (CONTROLLER_NODE, ControllerStatus as C, LOGGER_NODE,
+                                   LoggerStatus, PLANT_NODE, PlantStatus as P)
 
 NODES = (PLANT_NODE, CONTROLLER_NODE, LOGGER_NODE)
 # Keys of the plant's status kept with every sample.
@@ -123,7 +123,6 @@ def log_analysis(directory: pathlib.Path, every_s: float = 60.0) -> dict:
     the drift accumulated by then, so a slow walk shows as a trend.
     """
     import numpy as np
-
     from smart_beam.recorder import read_csv, sim_wall_drift
     tip = read_csv(directory / 'log.csv').get('tip_displacement')
     if not tip or len(tip['t']) < 2:
@@ -153,9 +152,10 @@ def log_analysis(directory: pathlib.Path, every_s: float = 60.0) -> dict:
 def run_soak(domain_id: int, out: pathlib.Path, duration_s: float, sample_period_s: float,
              warmup_s: float) -> dict:
     """Run the three nodes in real time for ``duration_s`` of sim time; return the measures."""
-    from .bench_ros import DiagWatch
     from smart_beam.bringup import default_params_file
     from smart_beam.supervisor import Supervisor, use_ros_env_in_this_process
+
+    from .bench_ros import DiagWatch
 
     # The probe joins the nodes' graph: it needs their transport and discovery range.
     use_ros_env_in_this_process()

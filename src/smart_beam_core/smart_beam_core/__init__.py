@@ -9,8 +9,8 @@ Typical use (also from a notebook)::
     result.summary()
 """
 
-from .config import (ConfigError, ControllerConfig, ModelConfig, default_config_path,
-                     load_controller_config, load_model_config)
+from .config import (ConfigError, ControllerConfig, default_config_path, load_controller_config,
+                     load_model_config, ModelConfig)
 from .controller import build_controller, design_controller
 from .experiment import simulate, summarize
 from .model import build_beam_model

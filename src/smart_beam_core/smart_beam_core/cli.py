@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
+import sys
 
-from .config import (LAWS, ConfigError, default_config_path, load_controller_config,
+from .config import (ConfigError, default_config_path, LAWS, load_controller_config,
                      load_model_config)
 
 

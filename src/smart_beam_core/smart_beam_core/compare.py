@@ -18,21 +18,21 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from dataclasses import dataclass
 import json
 import math
 import multiprocessing
 import os
+from pathlib import Path
 import sys
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from .config import ConfigError, default_config_path, load_controller_config, load_model_config
 from .control_law import DelayedLaw, NotLinearisable
-from .discretize import zoh
 from .controller import build_controller
+from .discretize import zoh
 from .experiment import simulate, summarize
 from .linear_loop import spectral_radius
 from .model import BeamModel, build_beam_model
@@ -600,6 +600,7 @@ def heat_maps(result: dict, out_dir) -> list[Path]:
             im = ax.imshow(shown, cmap='RdYlGn_r', vmin=1.0, vmax=2.0, aspect='auto')
         elif key in LOG_FLOORS:
             from matplotlib.colors import LogNorm
+
             # Below the floor is as good as nothing: one colour, so the scale shows the rest.
             lo = LOG_FLOORS[key]
             hi = max(float(np.nanmax(values)) if np.isfinite(values).any() else 1.0, lo * 10)

@@ -9,9 +9,9 @@ the key, the value found and what is allowed, so that a CLI or a node can print 
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 

@@ -10,8 +10,8 @@ comparison (:mod:`.compare`) and the ROS controller node take any :class:`Contro
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Mapping, Protocol, runtime_checkable
 
 import numpy as np

@@ -5,8 +5,8 @@ factory of every law :func:`build_controller` (``law:`` in ``controller.yaml``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -16,8 +16,7 @@ from .control_law import (ControlLaw, ControlOutput, LinearRealisation, NotLinea
 from .model import BeamModel
 from .observer import KalmanObserver, mode_count
 from .reduction import BalancedTruncation, reduce_model
-from .smc import SlidingModeDesign, SlidingModeLaw, SwitchingLaw, design_smc
-
+from .smc import design_smc, SlidingModeDesign, SlidingModeLaw, SwitchingLaw
 
 __all__ = ['ControlLaw', 'ControlOutput', 'ControllerDesign', 'SmcController',
            'build_controller', 'design_controller']

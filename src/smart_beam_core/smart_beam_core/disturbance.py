@@ -31,9 +31,9 @@ Timing
 from __future__ import annotations
 
 import csv
+from dataclasses import dataclass
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 

@@ -39,11 +39,11 @@ from __future__ import annotations
 
 import argparse
 import csv
+from dataclasses import dataclass
 import json
 import math
-import sys
-from dataclasses import dataclass
 from pathlib import Path
+import sys
 
 import numpy as np
 from scipy import signal

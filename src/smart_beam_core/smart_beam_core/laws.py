@@ -36,7 +36,7 @@ import scipy.linalg
 import scipy.signal
 
 from .config import ConfigError, ControllerConfig
-from .control_law import (ControlOutput, LinearRealisation, limit, observer_realisation,
+from .control_law import (ControlOutput, limit, LinearRealisation, observer_realisation,
                           sensor_sample)
 from .model import BeamModel
 from .observer import KalmanObserver, mode_count

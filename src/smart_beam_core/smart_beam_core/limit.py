@@ -34,18 +34,18 @@ otherwise the lower bound is returned and ``inputs['settling_upper_bound_s']`` s
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import hashlib
 import json
 import math
 import os
+from pathlib import Path
 import sys
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.optimize import linprog
+import scipy.sparse as sp
 
 from .discretize import zoh
 from .model import BeamModel

@@ -24,8 +24,8 @@ import numpy as np
 
 from .config import ConfigError, default_config_path, load_controller_config, load_model_config
 from .controller import build_controller
-from .linear_loop import spectral_radius
 from .experiment import simulate
+from .linear_loop import spectral_radius
 from .model import build_beam_model
 from .plant import BeamPlant
 

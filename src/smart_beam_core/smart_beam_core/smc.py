@@ -9,8 +9,8 @@ The reduced model ``dx_r/dt = A_r x_r + B_r u`` is put in regular form by ``z = 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import control
 import numpy as np

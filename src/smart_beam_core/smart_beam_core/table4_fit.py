@@ -11,8 +11,8 @@ and is left out. Each printed number counts once: a complex pair's row holds two
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from scipy.optimize import least_squares
