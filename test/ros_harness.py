@@ -275,7 +275,7 @@ def node_logs(sup, diag: Optional[List] = None) -> str:
     :meth:`Probe.diagnostics`) also the newest diagnostic values of each node.
     """
     text = '\n'.join(f'--- {n} (status {p.returncode})\n{p.output()[-3000:]}'
-                      for n, p in sup.procs.items())
+                     for n, p in sup.procs.items())
     if diag:
         newest = {}
         for wall, st in diag:

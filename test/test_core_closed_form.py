@@ -136,7 +136,10 @@ def test_one_exact_step_is_the_matrix_exponential(model):
 def test_free_and_forced_response_match_a_stiff_reference_integrator(model):
     dt, n = 5e-4, 100  # 50 ms: several periods of mode 1 and thousands of the fast modes
     plant = BeamPlant(model)
-    u_of = lambda t: 50.0 * np.sign(np.sin(2 * np.pi * 20 * (np.floor(t / dt) * dt + dt / 2)))
+
+    def u_of(t):
+        return 50.0 * np.sign(np.sin(2 * np.pi * 20 * (np.floor(t / dt) * dt + dt / 2)))
+
     tips = []
     for k in range(n):
         plant.step(float(u_of(k * dt)), dt)

@@ -195,7 +195,7 @@ def test_compare_calls_the_limit_once_per_plant_as_its_contract_says(monkeypatch
     fake.physical_limit = physical_limit
     monkeypatch.setitem(sys.modules, 'smart_beam_core.limit', fake)
     cases = [c for c in all_cases() if c.name in (NOMINAL, 'k0.8_d1', 'delay_1', 'noise_1pct',
-                                                   'gain_1.2')]
+                                                  'gain_1.2')]
     result = compare(['dvf', 'modal_smc'], cases, duration=3.0, jobs=1)
     # Nominal (shared by noise and delay), x0.8 stiffness, nominal with x1.2 actuator gain.
     assert sorted(calls) == sorted([(1.0, 1.0, 0.0025, 200.0, 3.0, 0.0005),

@@ -143,7 +143,7 @@ def test_a_log_sampled_at_the_control_rate_says_modes_fold(nominal_dir, tmp_path
 
 
 def test_closed_loop_with_the_excitation_added_to_the_command(model_cfg, ctrl_cfg, model,
-                                                             tmp_path):
+                                                              tmp_path):
     run = excited_run(model_cfg, ctrl_cfg, open_loop=False, duration=50.0)
     assert 0 < np.mean(run.saturated) < 0.1  # the release saturates at first
     write_csv(tmp_path / 'closed_loop.csv', run)

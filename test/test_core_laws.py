@@ -70,7 +70,7 @@ def test_the_linear_realisation_is_the_law_near_rest(model, laws, law):
 
 @pytest.mark.parametrize('law', LAWS)
 def test_every_nominal_loop_is_stable_and_the_commands_stay_within_the_limit(model, ctrl_cfg,
-                                                                               laws, law):
+                                                                             laws, law):
     assert spectral_radius(model, laws[law]) < 1.0
     r = simulate(model, ctrl_cfg.replace(law=law), 5.0, plant_dt=5e-4, controller=laws[law])
     assert np.max(np.abs(r.u_control)) <= 200.0
@@ -119,7 +119,7 @@ def test_ppf_filter_is_its_transfer_function(model, ctrl_cfg, laws):
     # The documented analogue filter, built independently of the law's state space.
     s = control.tf('s')
     H = sign * p.gain[0] * wf ** 2 / ((s + p.leak_frequency) * (s ** 2 + 2 * p.damping[0] * wf * s
-                                                                 + wf ** 2))
+                                                                + wf ** 2))
     Hd = control.sample_system(H, T, method='bilinear', prewarp_frequency=wf)
     r = ppf.linear_realisation()
     mine = control.ss(r.A, r.B, r.C, r.D, T)

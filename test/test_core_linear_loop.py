@@ -44,7 +44,7 @@ def test_nominal_loops_are_asymptotically_stable(model, ctrl_cfg):
         assert spectral_radius(model, build_controller(model, ctrl_cfg.replace(feedback=feedback))) < 0.99
 
 
-INPUT_ONLY = dict(observer_process_noise=1e5, observer_mode_process_noise=[])
+INPUT_ONLY = {'observer_process_noise': 1e5, 'observer_mode_process_noise': []}
 
 
 def test_a_softer_plant_destabilises_the_input_only_observer_loop(model, ctrl_cfg):

@@ -80,10 +80,11 @@ def make_loop(lockstep=True, plant=None, outputs=None, **overrides):
     plant = plant if plant is not None else FakePlant()
     outputs = outputs if outputs is not None else Outputs(plant)
     clock, log, finished = Clock(), Log(), []
-    kwargs = dict(period=PERIOD, plant_step=STEP, voltage_limit=200.0, lockstep=lockstep,
-                  duration=0.0, watchdog_periods=8.0, real_time_factor=1.0, max_catch_up=0.1,
-                  max_lag=1.0, catch_up='answered', catch_up_wait=0.002,
-                  wait_for_controller=True, lockstep_timeout=5.0, publish_state=False)
+    kwargs = {'period': PERIOD, 'plant_step': STEP, 'voltage_limit': 200.0, 'lockstep': lockstep,
+              'duration': 0.0, 'watchdog_periods': 8.0, 'real_time_factor': 1.0,
+              'max_catch_up': 0.1, 'max_lag': 1.0, 'catch_up': 'answered',
+              'catch_up_wait': 0.002, 'wait_for_controller': True, 'lockstep_timeout': 5.0,
+              'publish_state': False}
     kwargs.update(overrides)
     loop = PlantLoop(plant, outputs, log, on_finished=lambda: finished.append(clock.now),
                      clock=clock, **kwargs)

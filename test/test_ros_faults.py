@@ -42,7 +42,7 @@ def _latest_stamp(tips) -> float:
 
 @realtime_bar
 def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervisor, probe,
-                                                                       tmp_path):
+                                                                        tmp_path):
     """
     SIGKILL: the plant holds 0 V with WARN and keeps publishing; a new controller
     (fresh observer) closes the loop and brings the tip below 0.3 mm within 3 s.
@@ -175,7 +175,7 @@ def test_the_watchdog_applies_0_v_after_8_control_periods_without_a_valid_comman
 
 @realtime_bar
 def test_plant_restart_resets_the_controller_and_starts_a_new_log_segment(supervisor, probe,
-                                                                         tmp_path):
+                                                                          tmp_path):
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     logger = supervisor.start('logger', {'output_dir': str(out)})
@@ -190,10 +190,10 @@ def test_plant_restart_resets_the_controller_and_starts_a_new_log_segment(superv
     t_restart = time.monotonic()
     supervisor.start('plant', name='plant_2')
     reset = status_where(probe, diag, 'controller', lambda v: int(v['restarts']) >= 1, 60.0,
-                          after=t_restart)
+                         after=t_restart)
     assert reset is not None, node_logs(supervisor)
     segment = status_where(probe, diag, 'logger', lambda v: int(v['segment']) == 1 and
-                            float(v['last_tip_stamp_s']) > 3.6, 60.0, after=t_restart)
+                           float(v['last_tip_stamp_s']) > 3.6, 60.0, after=t_restart)
     assert segment is not None, node_logs(supervisor)
     logger.send_signal(signal.SIGINT)
     assert logger.wait(60.0) == 0, node_logs(supervisor)
@@ -256,8 +256,8 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
     assert cmd.wait_for_all_acked(rclpy_duration(30.0))
     t_end = time.monotonic()
     st = status_where(probe, diag, 'plant',
-                       lambda v: int(v['commands']) + int(v['commands_rejected']) >= sent,
-                       30.0, after=t_end)
+                      lambda v: int(v['commands']) + int(v['commands_rejected']) >= sent,
+                      30.0, after=t_end)
     assert st is not None, (sent, rejected, clamped, values(diag[-1][1]))
     v = values(st)
     assert int(v['commands_rejected']) == rejected
@@ -451,7 +451,7 @@ def _broken_controller(tmp_path):
 
 
 def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(supervisor, probe,
-                                                                            tmp_path):
+                                                                             tmp_path):
     """
     Each case: the node exits 2 before t = 0 with exactly one error line naming it.
 
@@ -527,7 +527,7 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
     diag = probe.diagnostics()
     tips = probe.subscribe('tip_displacement', PointStamped)
     busy = status_where(probe, diag, 'logger', lambda v: int(v['flushes']) >= 4 and
-                         int(v['tip_samples']) > 2000, 60.0)
+                        int(v['tip_samples']) > 2000, 60.0)
     assert busy is not None, node_logs(supervisor)
     logger.kill()
     t_kill_sim = _latest_stamp(tips)  # what the plant had published when the logger died
@@ -542,7 +542,7 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
     # The next logger on the same directory moves the cut run aside and repairs its bag.
     logger2 = supervisor.start('logger', {'output_dir': str(out)}, name='logger_2')
     again = status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > 200, 60.0,
-                          after=time.monotonic())
+                         after=time.monotonic())
     assert again is not None, node_logs(supervisor)
     logger2.send_signal(signal.SIGINT)
     assert logger2.wait(60.0) == 0, node_logs(supervisor)
@@ -641,7 +641,7 @@ def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_i
 
 
 def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(supervisor, probe,
-                                                                             tmp_path):
+                                                                              tmp_path):
     """
     Lockstep is deterministic across a restart: the controller must see the restart
     (/clock going back) before it answers the first sample of the new run, so that the

@@ -38,7 +38,7 @@ def _offline(cfg_path, feedback):
 
 @pytest.mark.parametrize('name', list(LAWS))
 def test_a_lockstep_run_of_every_law_is_its_offline_simulation(capsys, domain_id, tmp_path,
-                                                                name):
+                                                               name):
     from smart_beam.bringup import main
     from smart_beam.recorder import read_csv
     law, feedback = LAWS[name]

@@ -115,8 +115,8 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
             cmd.publish(Float64(data=v))
         probe.spin_for(0.01)
     st = status_where(probe, diag, 'plant',
-                       lambda v: int(v['commands_clamped']) >= 100 and
-                       int(v['commands_rejected']) >= 150, 20.0)
+                      lambda v: int(v['commands_clamped']) >= 100 and
+                      int(v['commands_rejected']) >= 150, 20.0)
     assert st is not None, node_logs(supervisor)
     seen = [values(s) for _, s in diag if s.name == 'smart_beam/plant']
     assert all(abs(float(v['applied_voltage_V'])) <= 200.0 for v in seen)

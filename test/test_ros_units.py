@@ -66,7 +66,7 @@ def test_bag_is_readable_by_rosbags_with_matching_counts(tmp_path):
 def test_sim_wall_drift_ignores_receive_delays_and_sees_a_real_drift():
     wall = [i * 0.001 for i in range(3000)]
     delays = [0.05 if i % 97 == 0 else 0.0003 for i in range(3000)]  # stalls of 50 ms
-    sim = [w for w in wall]
+    sim = list(wall)
     drift, elapsed = recorder.sim_wall_drift(sim, [w + d for w, d in zip(wall, delays)])
     assert abs(drift) < 1e-6 and elapsed == pytest.approx(2.5, abs=0.06)
     drift, _ = recorder.sim_wall_drift([0.99 * w for w in wall], wall)

@@ -504,7 +504,6 @@ class ControllerConfig:
                 f'[reduced_order = {self.reduced_order}, model order = {n_states}]'
             )
 
-
     def check_observer_modes(self, n_modes: int) -> None:
         """Check ``observer.mode_process_noise`` against the filter model's ``n_modes`` modes."""
         n = len(self.observer.mode_process_noise)
@@ -572,17 +571,17 @@ def _law_section(data: Mapping[str, Any], name: str, where: str):
             leak_frequency=_real(value, 'leak_frequency', w, lo=0, lo_open=True, unit='rad/s',
                                  default=d.leak_frequency),
         )
-    band = dict(
-        quality_factor=_real(value, 'quality_factor', w, lo=0.1, hi=20.0,
-                             default=d.quality_factor),
-        frequency_ratio=_real(value, 'frequency_ratio', w, lo=0.5, hi=2.0,
-                              default=d.frequency_ratio),
-        boundary_layer=_real(value, 'boundary_layer', w, lo=0, lo_open=True, unit='V',
-                             default=d.boundary_layer),
-    )
+    band = {
+        'quality_factor': _real(value, 'quality_factor', w, lo=0.1, hi=20.0,
+                                default=d.quality_factor),
+        'frequency_ratio': _real(value, 'frequency_ratio', w, lo=0.5, hi=2.0,
+                                 default=d.frequency_ratio),
+        'boundary_layer': _real(value, 'boundary_layer', w, lo=0, lo_open=True, unit='V',
+                                default=d.boundary_layer),
+    }
     if cls is ModalSmcConfig:
         return ModalSmcConfig(**band, gain_k=_real(value, 'gain_k', w, lo=0, lo_open=True,
-                                                    unit='V', default=d.gain_k))
+                                                   unit='V', default=d.gain_k))
     return SuperTwistingConfig(
         **band,
         proportional_gain=_real(value, 'proportional_gain', w, lo=0, unit='V',
