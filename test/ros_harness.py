@@ -261,7 +261,8 @@ def probe(domain_id):
 
 def offline_simulation(duration: float, feedback: str = 'observer'):
     """The core's offline run of the default configuration at the plant's 0.5 ms step."""
-    from smart_beam_core.config import default_config_path, load_controller_config, load_model_config
+    from smart_beam_core.config import (default_config_path, load_controller_config,
+                                        load_model_config)
     from smart_beam_core.experiment import simulate
     from smart_beam_core.model import build_beam_model
     model = build_beam_model(load_model_config(default_config_path('beam.yaml')))

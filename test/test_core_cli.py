@@ -76,18 +76,21 @@ def test_design_text_shows_paper_values_beside_the_model():
 def test_simulate_json_and_files(tmp_path):
     out = json.loads(run_cli('simulate', '--json', '--feedback', 'state', '--switching', 'atan',
                              '--out', str(tmp_path)))
-    for key in ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V', 'saturation_fraction'):
+    for key in ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V',
+                'saturation_fraction'):
         assert key in out
     assert out['tip_peak_2p4_2p6_mm'] <= 0.25
     names = {p.name for p in tmp_path.iterdir()}
-    assert {'closed_loop.csv', 'open_loop.csv', 'tip.png', 'voltage.png', 'sliding_variable.png', 'bode.png'} <= names
+    assert {'closed_loop.csv', 'open_loop.csv', 'tip.png', 'voltage.png', 'sliding_variable.png',
+            'bode.png'} <= names
     with open(tmp_path / 'closed_loop.csv') as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 10001 and float(rows[0]['tip_displacement_m']) == pytest.approx(0.015)
 
 
 def test_simulate_open_loop(tmp_path):
-    out = json.loads(run_cli('simulate', '--json', '--open-loop', '--no-figures', '--out', str(tmp_path)))
+    out = json.loads(run_cli('simulate', '--json', '--open-loop', '--no-figures', '--out',
+                             str(tmp_path)))
     assert 3.3 <= out['tip_peak_2p4_2p6_mm'] <= 3.7 and out['saturation_fraction'] == 0.0
 
 
@@ -99,9 +102,11 @@ def test_bad_option_is_a_usage_error():
 
 def test_robustness_takes_a_controller_file_and_names_a_bad_one(tmp_path):
     bad = tmp_path / 'controller_bad.yaml'
-    text = (CONFIG_DIR / 'controller.yaml').read_text().replace('mode_process_noise: [', 'mode_process_noise: [-1.0, ')
+    text = (CONFIG_DIR / 'controller.yaml').read_text().replace('mode_process_noise: [',
+                                                                'mode_process_noise: [-1.0, ')
     bad.write_text(text)
-    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', 'robustness', '--controller', str(bad)],
+    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', 'robustness', '--controller',
+                           str(bad)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and 'Traceback' not in proc.stderr
     lines = proc.stderr.strip().splitlines()

@@ -13,7 +13,8 @@ from smart_beam_core.smc import design_smc
 BETA_L = np.array([1.875104069, 4.694091133, 7.854757438])  # roots of cos(bL) cosh(bL) = -1
 
 
-def uniform_cantilever_frequencies(n_el, L=0.276, EI=193.06e9 * 0.033 * 1e-3**3 / 12, rhoA=8030 * 0.033e-3):
+def uniform_cantilever_frequencies(n_el, L=0.276, EI=193.06e9 * 0.033 * 1e-3**3 / 12,
+                                   rhoA=8030 * 0.033e-3):
     M, K = assemble_cantilever(L / n_el, [EI] * n_el, [rhoA] * n_el)
     w = np.sqrt(scipy.linalg.eigh(K, M, eigvals_only=True))
     exact = BETA_L**2 * np.sqrt(EI / (rhoA * L**4))

@@ -15,7 +15,8 @@ def runs(model, ctrl_cfg):
         'state_atan': (ctrl_cfg.replace(feedback='state', switching='atan'), False),
         'observer_atan': (ctrl_cfg.replace(feedback='observer', switching='atan'), False),
     }
-    return {k: simulate(model, cfg, 5.0, open_loop=ol, plant_dt=5e-4) for k, (cfg, ol) in cases.items()}
+    return {k: simulate(model, cfg, 5.0, open_loop=ol, plant_dt=5e-4) for k, (cfg,
+                                                                              ol) in cases.items()}
 
 
 # The README's table of this experiment as printed: tip peak over 2.4-2.6 s (mm), settling
@@ -136,7 +137,8 @@ def test_stiffer_plant_with_noise_now_settles(model, ctrl_cfg):
 def build_beam_model_scaled(model, stiffness_scale, damping_scale=1.0):
     from smart_beam_core.model import build_beam_model
 
-    return build_beam_model(model.config, stiffness_scale=stiffness_scale, damping_scale=damping_scale)
+    return build_beam_model(model.config, stiffness_scale=stiffness_scale,
+                            damping_scale=damping_scale)
 
 
 def test_the_papers_first_set_at_a_1e_5_s_hold_settles_nearly_as_at_2p5_ms(model, ctrl_cfg, runs):

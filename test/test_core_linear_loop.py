@@ -1,4 +1,4 @@
-"""The linearised sampled loop: it is the nonlinear loop near rest, and the nominal one is stable."""
+"""The linearised sampled loop: the nonlinear loop near rest; the nominal one is stable."""
 
 import numpy as np
 import pytest
@@ -41,7 +41,8 @@ def test_linearised_loop_with_a_mismatched_plant(model, ctrl_cfg):
 
 def test_nominal_loops_are_asymptotically_stable(model, ctrl_cfg):
     for feedback in ('observer', 'state'):
-        assert spectral_radius(model, build_controller(model, ctrl_cfg.replace(feedback=feedback))) < 0.99
+        assert spectral_radius(model, build_controller(model,
+                                                       ctrl_cfg.replace(feedback=feedback))) < 0.99
 
 
 INPUT_ONLY = {'observer_process_noise': 1e5, 'observer_mode_process_noise': []}
@@ -78,4 +79,5 @@ def test_default_observer_loop_is_stable_between_the_grid_points(model, ctrl_cfg
     ctl = build_controller(model, ctrl_cfg)
     for k in np.linspace(0.9, 1.1, 9):
         for d in (0.5, 1.0):
-            assert spectral_radius(build_beam_model(model.config, stiffness_scale=k, damping_scale=d), ctl) < 0.995
+            assert spectral_radius(build_beam_model(model.config, stiffness_scale=k,
+                                                    damping_scale=d), ctl) < 0.995

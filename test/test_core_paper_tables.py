@@ -80,4 +80,5 @@ def test_rc_moves_with_g_as_the_tolerance_assumes(model):
 def test_g_just_inside_the_stable_region(model):
     # PAPER_NOTES: below G1 of about 4.50 the ~1148 rad/s pair goes unstable.
     reduced = reduce_model(model, 3)
-    assert not design_smc(model.A, model.B, reduced, G=np.array([4.45, paper.PAPER_G[1]])).stable_except_zero
+    assert not design_smc(model.A, model.B, reduced,
+                          G=np.array([4.45, paper.PAPER_G[1]])).stable_except_zero

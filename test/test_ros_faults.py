@@ -71,7 +71,8 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     # during which the plant's writers grow costly: see fastdds_loopback_udp.xml).
     sensor_topic = f'{NS}/sensor_voltage'
     assert probe.spin_until(lambda: probe.node.count_subscribers(sensor_topic) == 1, 10.0), \
-        f'{probe.node.count_subscribers(sensor_topic)} subscribers of {sensor_topic} 10 s after the kill'
+        (f'{probe.node.count_subscribers(sensor_topic)} subscribers of {sensor_topic} '
+         '10 s after the kill')
     n = int(values(status_where(probe, diag, 'logger', lambda v: True, 10.0))['tip_samples'])
     assert status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > n + 1000,
                         30.0), 'the plant keeps publishing'
@@ -108,7 +109,8 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     assert np.allclose(np.diff(t), 0.0005, atol=1e-9), 'every sample logged'
     before = z[(t >= t_spawn - 0.5) & (t <= t_spawn)]
     after = z[(t >= t_closed + 2.5) & (t <= t_closed + 3.0)]
-    assert np.max(np.abs(before)) > 0.6e-3, 'the beam must still vibrate for the test to mean anything'
+    assert np.max(np.abs(before)) > 0.6e-3, \
+        'the beam must still vibrate for the test to mean anything'
     assert after.size >= 1000
     assert np.max(np.abs(after)) < 0.3e-3, (np.max(np.abs(before)), np.max(np.abs(after)))
 

@@ -2,9 +2,10 @@
 Integration tests of the ROS 2 node suite: real processes over real DDS.
 
 Faults (controller killed, plant restarted, garbage, bad parameters, a killed logger) are
-in test_ros_faults.py. Each test leases its own ROS domain, starts the nodes it needs as subprocesses, and
-observes them through a probe node in its own rclpy context (see ros_harness.py). Waits
-are "until n messages arrive, within a generous timeout": this VM stalls for tens of ms.
+in test_ros_faults.py. Each test leases its own ROS domain, starts the nodes it needs as
+subprocesses, and observes them through a probe node in its own rclpy context (see
+ros_harness.py). Waits are "until n messages arrive, within a generous timeout": this VM
+stalls for tens of ms.
 """
 import json
 import math

@@ -35,7 +35,8 @@ def test_only_prefixed_executables_are_on_the_venv_path():
         assert not (BIN / exe).exists(), f'{BIN / exe}: a generic name on PATH'
 
 
-@pytest.mark.skipif(shutil.which('colcon', path=str(BIN)) is None and shutil.which('colcon') is None,
+@pytest.mark.skipif(shutil.which('colcon',
+                                 path=str(BIN)) is None and shutil.which('colcon') is None,
                     reason='colcon not installed')
 def test_colcon_build_installs_the_packages_and_the_executables_run(tmp_path):
     colcon = shutil.which('colcon', path=str(BIN)) or shutil.which('colcon')
@@ -60,10 +61,12 @@ def test_colcon_build_installs_the_packages_and_the_executables_run(tmp_path):
     assert (share / 'config' / 'smart_beam.yaml').is_file()
     assert (share / 'launch' / 'smart_beam.launch.yaml').is_file()
     assert (install / 'smart_beam_bench' / 'share' / 'smart_beam_bench' / 'package.xml').is_file()
-    assert list(install.glob('smart_beam/lib/python*/site-packages/smart_beam/fastdds_loopback_udp.xml'))
+    assert list(install.glob(
+        'smart_beam/lib/python*/site-packages/smart_beam/fastdds_loopback_udp.xml'))
     # What `ros2 run smart_beam plant` executes: it starts and refuses a bad parameter.
     run = subprocess.run([str(install / 'smart_beam' / 'lib' / 'smart_beam' / 'plant'),
                           '--ros-args', '-p', 'mode:=fast'],
-                         env=dict(env, ROS_DOMAIN_ID='0', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'),
+                         env=dict(env, ROS_DOMAIN_ID='0',
+                                  ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'),
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and "'mode'" in run.stderr, run.stderr

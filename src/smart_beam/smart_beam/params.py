@@ -54,7 +54,8 @@ class ParamSpec:
 
 
 def _type_name(value: Any) -> str:
-    return {bool: 'bool', int: 'integer', float: 'double', str: 'string'}.get(type(value), type(value).__name__)
+    return {bool: 'bool', int: 'integer', float: 'double', str: 'string'}.get(type(value),
+                                                                              type(value).__name__)
 
 
 def coerce(spec: ParamSpec, value: Any) -> Any:

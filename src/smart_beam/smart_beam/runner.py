@@ -99,7 +99,8 @@ def run_node(make_node: Callable[[rclpy.context.Context], object], name: str,
         executor = make_executor(context)
         executor.add_node(node)
         try:
-            while stop['signal'] is None and context.ok() and not getattr(node, 'wants_exit', False):
+            while (stop['signal'] is None and context.ok()
+                   and not getattr(node, 'wants_exit', False)):
                 executor.spin_once(timeout_sec=spin_timeout_s)
             if hasattr(node, 'drain'):
                 node.drain(executor)

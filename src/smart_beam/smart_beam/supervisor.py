@@ -343,7 +343,7 @@ class NodeProcess:
         return self.popen.wait()
 
     def stop(self, timeout: float = 10.0, signum: int = signal.SIGINT) -> int:
-        """Ask the node to stop (SIGINT), SIGKILL it after ``timeout`` s, wait; return the status."""
+        """Ask the node to stop (``signum``), SIGKILL it after ``timeout`` s; return the status."""
         self.send_signal(signum)
         code = self.wait(timeout)
         if code is None:

@@ -3,7 +3,8 @@ smart_beam_core: the ROS-free model, reduction, sliding mode control and experim
 
 Typical use (also from a notebook)::
 
-    from smart_beam_core import load_model_config, load_controller_config, build_beam_model, simulate
+    from smart_beam_core import (build_beam_model, load_controller_config, load_model_config,
+                                 simulate)
     model = build_beam_model(load_model_config("config/beam.yaml"))
     result = simulate(model, load_controller_config("config/controller.yaml"), duration=5.0)
     result.summary()

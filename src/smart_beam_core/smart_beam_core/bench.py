@@ -38,10 +38,12 @@ def _lsoda_closed_loop(model, cfg, duration: float, rtol: float, atol: float):
     return tips
 
 
-def run_benchmark(duration: float = 5.0, repeats: int = 3, rtol: float = 1e-8, atol: float = 1e-12) -> dict:
+def run_benchmark(duration: float = 5.0, repeats: int = 3, rtol: float = 1e-8,
+                  atol: float = 1e-12) -> dict:
     """Time both loops; the exact one best of ``repeats``, the baseline once (it is slow)."""
     model = build_beam_model(load_model_config(default_config_path('beam.yaml')))
-    cfg = load_controller_config(default_config_path('controller.yaml')).replace(feedback='observer')
+    cfg = load_controller_config(default_config_path('controller.yaml')).replace(
+        feedback='observer')
     best = float('inf')
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -77,10 +79,12 @@ def run_benchmark(duration: float = 5.0, repeats: int = 3, rtol: float = 1e-8, a
 def format_benchmark(r: dict) -> str:
     """A markdown table of :func:`run_benchmark`'s result."""
     return '\n'.join([
-        f"| {r['beam_time_s']:g} s beam time, {r['control_period_s'] * 1e3:g} ms hold, observer SMC | value |",
+        f"| {r['beam_time_s']:g} s beam time, {r['control_period_s'] * 1e3:g} ms hold, "
+        'observer SMC | value |',
         '| --- | --- |',
         f"| exact discretisation loop, wall | {r['exact_wall_s']:.3f} s |",
-        f"| solve_ivp LSODA restarted per hold (rtol {r['lsoda_tolerances']['rtol']:g}, atol {r['lsoda_tolerances']['atol']:g}), wall | {r['lsoda_wall_s']:.2f} s |",
+        f"| solve_ivp LSODA restarted per hold (rtol {r['lsoda_tolerances']['rtol']:g}, "
+        f"atol {r['lsoda_tolerances']['atol']:g}), wall | {r['lsoda_wall_s']:.2f} s |",
         f"| speed-up over LSODA | {r['speedup']:.0f} x |",
         f"| real-time factor of the exact loop | {r['real_time_factor']:.0f} x |",
         f"| one 24-state plant step | {r['us_per_plant_step']:.2f} us |",

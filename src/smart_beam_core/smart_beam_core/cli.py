@@ -79,12 +79,14 @@ def cmd_simulate(args) -> int:
                                     args.excitation_length, args.seed, args.excitation_start)
         except ValueError as exc:
             raise ConfigError(f'--excitation: {exc}') from None
-    plant_dt = 0.0005 if abs(round(ctrl_cfg.period / 0.0005) * 0.0005 - ctrl_cfg.period) < 1e-12 else ctrl_cfg.period
+    plant_dt = (0.0005 if abs(round(ctrl_cfg.period / 0.0005) * 0.0005 - ctrl_cfg.period) < 1e-12
+                else ctrl_cfg.period)
     n_steps = args.duration / plant_dt
     show = n_steps > 2e5 and not args.quiet
 
     def progress(frac):
-        print(f'\r  simulating {args.duration:g} s: {frac * 100:3.0f} %', end='', file=sys.stderr, flush=True)
+        print(f'\r  simulating {args.duration:g} s: {frac * 100:3.0f} %', end='', file=sys.stderr,
+              flush=True)
 
     result = simulate(model, ctrl_cfg, args.duration, open_loop=args.open_loop, plant_dt=plant_dt,
                       progress=progress if show else None, disturbance=schedule,
@@ -121,7 +123,8 @@ def cmd_simulate(args) -> int:
                 if ctrl_cfg.law == 'smc' else f'law {ctrl_cfg.law}, sensor voltage only')
         print(f'release from {model_cfg.initial_tip_displacement * 1e3:g} mm, {mode}, '
               f'{ctrl_cfg.period * 1e3:g} ms hold, {args.duration:g} s')
-        for key in ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V', 'saturation_fraction'):
+        for key in ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V',
+                    'saturation_fraction'):
             v = summary[key]
             if key == 'settling_time_0p2mm_s':
                 text = format_settling(v, summary['duration_s'])
@@ -184,7 +187,8 @@ def cmd_registered(name: str, argv) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog='smart-beam', description='Piezoelectric smart beam with sliding mode control.')
+    ap = argparse.ArgumentParser(prog='smart-beam',
+                                 description='Piezoelectric smart beam with sliding mode control.')
     sub = ap.add_subparsers(dest='command', required=True)
 
     def files(p):
@@ -202,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--feedback', choices=('state', 'observer'))
     s.add_argument('--switching', choices=('sign', 'atan'))
     s.add_argument('--period', type=_positive_seconds, help='control period, s')
-    s.add_argument('--duration', type=_positive_seconds, default=5.0, help='beam time, s (default 5)')
+    s.add_argument('--duration', type=_positive_seconds, default=5.0,
+                   help='beam time, s (default 5)')
     s.add_argument('--open-loop', action='store_true', help='no control (0 V)')
     s.add_argument('--out', default='out/simulate', help='output directory (default out/simulate)')
     s.add_argument('--no-figures', action='store_true', help='CSV only')
@@ -227,7 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser('compare', help='every control law on mismatched plants, against the limit',
                    add_help=False)
     sub.add_parser('identify', help='resonances of a logged run with an excitation', add_help=False)
-    sub.add_parser('run', help='the closed-loop experiment over ROS 2 (plant, controller, logger)', add_help=False)
+    sub.add_parser('run', help='the closed-loop experiment over ROS 2 (plant, controller, logger)',
+                   add_help=False)
     return ap
 
 

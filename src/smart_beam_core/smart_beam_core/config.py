@@ -65,7 +65,8 @@ def _real(
     if key not in data:
         if default is not None:
             return float(default)
-        raise ConfigError(f'{path}: missing (a number{_range_text(lo, hi, lo_open, hi_open, unit)} is required)')
+        raise ConfigError(f'{path}: missing (a number'
+                          f'{_range_text(lo, hi, lo_open, hi_open, unit)} is required)')
     value = _number(data[key], path)
     bad = not math.isfinite(value)
     if lo is not None:
@@ -74,7 +75,8 @@ def _real(
         bad |= value >= hi if hi_open else value > hi
     if bad:
         raise ConfigError(
-            f'{path}: {data[key]!r} is out of range; allowed{_range_text(lo, hi, lo_open, hi_open, unit)}'
+            f'{path}: {data[key]!r} is out of range; '
+            f'allowed{_range_text(lo, hi, lo_open, hi_open, unit)}'
         )
     return value
 
@@ -90,7 +92,8 @@ def _range_text(lo, hi, lo_open, hi_open, unit) -> str:
     return f' finite{u}'
 
 
-def _integer(data, key, where, *, lo: int, hi: int | None = None, default: int | None = None) -> int:
+def _integer(data, key, where, *, lo: int, hi: int | None = None,
+             default: int | None = None) -> int:
     path = f'{where}{key}'
     if key not in data:
         if default is not None:
@@ -489,7 +492,8 @@ class ControllerConfig:
                 sub = {k[len(prefix):]: changes.pop(k) for k in keys}
                 base = changes.get(section, getattr(self, section))
                 changes[section] = dataclasses.replace(base, **sub)
-        return controller_config_from_dict(_controller_to_dict(dataclasses.replace(self, **changes)))
+        return controller_config_from_dict(
+            _controller_to_dict(dataclasses.replace(self, **changes)))
 
     def check_model_order(self, n_states: int) -> None:
         """Check the reduced and observer orders against the full model's ``n_states``."""
@@ -527,7 +531,8 @@ def _positive_list(data, key, where, *, length: int, unit: str, default) -> tupl
     """Read a list of ``length`` finite numbers > 0 (``default`` when missing)."""
     if key not in data:
         if len(default) != length:
-            raise ConfigError(f'{where}{key}: missing; {length} entries (one per mode) are required')
+            raise ConfigError(
+                f'{where}{key}: missing; {length} entries (one per mode) are required')
         return tuple(default)
     numbers = _vector(data, key, where, length=length)
     if numbers is None:
@@ -610,7 +615,8 @@ def _mode_variances(data: Mapping[str, Any], key: str, where: str, order: int) -
     numbers = _vector(data, key, where)
     bad = [v for v in numbers if v < 0]
     if bad:
-        raise ConfigError(f'{path}: {list(value)!r} has the negative entry {bad[0]!r}; allowed >= 0 V^2')
+        raise ConfigError(
+            f'{path}: {list(value)!r} has the negative entry {bad[0]!r}; allowed >= 0 V^2')
     if len(numbers) > order:
         raise ConfigError(f'{path}: {len(numbers)} entries; allowed at most one per mode of the '
                           f'{order}-state filter model ({where}order = {order})')
@@ -654,7 +660,8 @@ def controller_config_from_dict(data: Mapping[str, Any], where: str = '') -> Con
         G=G,
         sliding_poles=poles,
         switching=_choice(data, 'switching', where, ('sign', 'atan')),
-        atan_gain=_real(data, 'atan_gain', where, lo=0, lo_open=True, unit='1/(unit of s)', default=10.0),
+        atan_gain=_real(data, 'atan_gain', where, lo=0, lo_open=True, unit='1/(unit of s)',
+                        default=10.0),
         gain_k=_real(data, 'gain_k', where, lo=0, unit='V'),
         voltage_limit=_real(data, 'voltage_limit', where, lo=0, lo_open=True, unit='V'),
         period=_real(data, 'period', where, lo=0, hi=1.0, lo_open=True, unit='s'),

@@ -103,7 +103,8 @@ class SmcController:
         if self.observer is not None:
             self.observer.reset()
 
-    def update(self, sensor_voltage: float | None = None, state: np.ndarray | None = None) -> ControlOutput:
+    def update(self, sensor_voltage: float | None = None,
+               state: np.ndarray | None = None) -> ControlOutput:
         """
         Compute the voltage to hold over the next period.
 
@@ -122,7 +123,8 @@ class SmcController:
         """
         if self.observer is not None:
             if sensor_voltage is None or not math.isfinite(sensor_voltage):
-                raise ValueError(f'sensor_voltage: {sensor_voltage!r} V; a finite value is required')
+                raise ValueError(
+                    f'sensor_voltage: {sensor_voltage!r} V; a finite value is required')
             x_r = self.observer.correct(float(sensor_voltage))[: self._r]
         else:
             if state is None:

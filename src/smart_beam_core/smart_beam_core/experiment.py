@@ -19,7 +19,8 @@ from .excitation import Excitation
 from .model import BeamModel
 from .plant import BeamPlant
 
-CSV_COLUMNS = ('t_s', 'tip_displacement_m', 'sensor_voltage_V', 'actuator_voltage_V', 'sliding_variable')
+CSV_COLUMNS = ('t_s', 'tip_displacement_m', 'sensor_voltage_V', 'actuator_voltage_V',
+               'sliding_variable')
 
 
 @dataclass
@@ -148,7 +149,8 @@ def simulate(
         if controller is None:
             u, s, saturated = 0.0, math.nan, False
         else:
-            out = controller.update(state=plant.x) if state_feedback else controller.update(sensor_voltage=yk)
+            out = (controller.update(state=plant.x) if state_feedback
+                   else controller.update(sensor_voltage=yk))
             u, s, saturated = out.voltage, out.sliding_variable, out.saturated
         if excitation is not None:
             u += excitation.sample(k)

@@ -110,7 +110,8 @@ def identified_response(model, f, H, coherence, resonances_hz, model_resonances_
     return _save(fig, path)
 
 
-def time_series(t, series: dict, ylabel: str, title: str, path: str | Path, scale: float = 1.0) -> Path:
+def time_series(t, series: dict, ylabel: str, title: str, path: str | Path,
+                scale: float = 1.0) -> Path:
     """One plot of several time series (``{label: values}``) against t in s."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 4))

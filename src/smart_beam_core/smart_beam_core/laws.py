@@ -283,9 +283,10 @@ class ModalSmc(_ModeOneRate):
     ``s`` (V) is the sensor voltage through the band-pass of :func:`bandpass_realisation`
     centred on the design model's first mode: the mode-1 part of the strain rate, with little
     phase error when the plant's first frequency differs from the model's (at most 9 degrees
-    for Q = 0.7 over stiffness x0.8-x1.2, i.e. frequency x0.89-x1.10). Outside the layer the command is +-k, bang-bang on the
-    sign of the mode-1 rate (the fastest decay of one mode with a bounded input); inside it the
-    law is a linear damper of gain ``k / phi``. The sliding variable is s.
+    for Q = 0.7 over stiffness x0.8-x1.2, i.e. frequency x0.89-x1.10). Outside the layer the
+    command is +-k, bang-bang on the sign of the mode-1 rate (the fastest decay of one mode
+    with a bounded input); inside it the law is a linear damper of gain ``k / phi``. The
+    sliding variable is s.
     """
 
     name = 'modal_smc'

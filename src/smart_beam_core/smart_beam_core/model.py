@@ -205,7 +205,11 @@ class BeamModel:
 
 @dataclass(frozen=True)
 class ModalRealization:
-    """``A, B, C`` in scaled modal coordinates xi; ``x = to_physical @ xi``, ``xi = from_physical @ x``."""
+    """
+    Return ``A, B, C`` in scaled modal coordinates xi.
+
+    ``x = to_physical @ xi``, ``xi = from_physical @ x``.
+    """
 
     A: np.ndarray
     B: np.ndarray

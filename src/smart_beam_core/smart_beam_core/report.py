@@ -66,18 +66,23 @@ def format_report(model: BeamModel, design: ControllerDesign) -> str:
     ol = paper.match_eigenvalues(model.eigenvalues(), paper.TABLE4_OPEN_LOOP)
     cl = paper.match_eigenvalues(design.smc.closed_loop_eigenvalues, paper.TABLE4_CLOSED_LOOP)
     G = design.smc.G
-    lines.append(f"Table 4  eigenvalues of A and of A + BH (G = [{', '.join(f'{g:.5g}' for g in G)}]), 1/s")
-    lines.append(f"  {'A (model)':>24} {'paper':>20} {'rel':>8}   {'A+BH (model)':>24} {'paper':>20} {'rel':>8}")
+    lines.append('Table 4  eigenvalues of A and of A + BH '
+                 f"(G = [{', '.join(f'{g:.5g}' for g in G)}]), 1/s")
+    lines.append(f"  {'A (model)':>24} {'paper':>20} {'rel':>8}   "
+                 f"{'A+BH (model)':>24} {'paper':>20} {'rel':>8}")
 
     def c(z):
         return f'{z.real:.5g}{z.imag:+.5g}i'
 
     for a, pa, b, pb in zip(ol, paper.TABLE4_OPEN_LOOP, cl, paper.TABLE4_CLOSED_LOOP):
-        lines.append(f'  {c(a):>24} {c(pa):>20} {_rel(a, pa):8.1e}   {c(b):>24} {c(pb):>20} {_rel(b, pb):8.1e}')
+        lines.append(f'  {c(a):>24} {c(pa):>20} {_rel(a, pa):8.1e}   '
+                     f'{c(b):>24} {c(pb):>20} {_rel(b, pb):8.1e}')
     smc = design.smc
     lines.append('')
-    lines.append(f'  R^C = {smc.RC:.5g} (paper {paper.PAPER_RC}),  R^O = {smc.RO:.5g} (paper {paper.PAPER_RO})')
-    lines.append(f'  B_r = {np.array2string(design.reduced.B.ravel(), precision=5)}, B12 = {smc.B12:.5g}')
+    lines.append(f'  R^C = {smc.RC:.5g} (paper {paper.PAPER_RC}),  '
+                 f'R^O = {smc.RO:.5g} (paper {paper.PAPER_RO})')
+    lines.append(f'  B_r = {np.array2string(design.reduced.B.ravel(), precision=5)}, '
+                 f'B12 = {smc.B12:.5g}')
     lines.append(
         '  conditions: (i) sliding motion Hurwitz: '
         f'{smc.sliding_motion_hurwitz}; (ii) n-1 stable + one zero: {smc.stable_except_zero}; '

@@ -45,7 +45,8 @@ def classify_ending(t: np.ndarray, tip: np.ndarray, rho: float) -> str:
     return 'grows' if all(b > 1.1 * a for a, b in zip(rms, rms[1:])) else 'limit cycle'
 
 
-def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None, beam_path=None) -> dict:
+def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None,
+                     beam_path=None) -> dict:
     """
     Run the grid; returns the peak sensor voltage used for the noise and one row per case.
 
@@ -63,7 +64,8 @@ def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None
     cfg = load_controller_config(controller_path or default_config_path('controller.yaml')).replace(
         feedback='observer')
     nominal = build_beam_model(model_cfg)
-    y_peak = float(np.max(np.abs(simulate(nominal, cfg, 5.0, open_loop=True, plant_dt=5e-4).sensor_voltage)))
+    y_peak = float(np.max(np.abs(simulate(nominal, cfg, 5.0, open_loop=True,
+                                          plant_dt=5e-4).sensor_voltage)))
     rows = []
     controller = build_controller(nominal, cfg)
     rhos = {}
@@ -93,9 +95,11 @@ def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None
 def format_table(result: dict) -> str:
     """Markdown: one row per stiffness factor, one column per (damping, noise)."""
     cols = list(itertools.product(DAMPING, NOISE_FRACTION))
-    head = '| stiffness \\ damping, noise | ' + ' | '.join(f'x{d:g}, {n * 100:g} %' for d, n in cols) + ' |'
+    head = ('| stiffness \\ damping, noise | '
+            + ' | '.join(f'x{d:g}, {n * 100:g} %' for d, n in cols) + ' |')
     lines = [head, '|' + ' --- |' * (len(cols) + 1)]
-    by_key = {(r['stiffness_factor'], r['damping_factor'], r['noise_fraction']): r for r in result['rows']}
+    by_key = {(r['stiffness_factor'], r['damping_factor'], r['noise_fraction']): r
+              for r in result['rows']}
     for ks in STIFFNESS:
         cells = []
         for d, n in cols:
@@ -114,7 +118,8 @@ def format_table(result: dict) -> str:
             f"{r['settling_time_0p2mm_s']:.2f}" if r['settling_time_0p2mm_s'] is not None
             else f"> {r['duration_s']:g} (not settled)" for r in cells) + ' |')
     lines.append('')
-    rho = {(r['stiffness_factor'], r['damping_factor']): r['spectral_radius'] for r in result['rows']}
+    rho = {(r['stiffness_factor'], r['damping_factor']): r['spectral_radius']
+           for r in result['rows']}
     lines.append('| stiffness \\ damping: spectral radius of the linearised loop | '
                  + ' | '.join(f'x{d:g}' for d in DAMPING) + ' |')
     lines.append('|' + ' --- |' * (len(DAMPING) + 1))
@@ -123,7 +128,8 @@ def format_table(result: dict) -> str:
     lines.append('')
     lines.append(f'Tip peak over 2.4-2.6 s, mm; noise as a fraction of the peak sensor voltage '
                  f"{result['peak_sensor_voltage_V']:.3f} V; 10 s runs. No case grows: "
-                 f"{all(r['bounded'] for r in result['rows'])}. Where the linearised loop is unstable "
+                 f"{all(r['bounded'] for r in result['rows'])}. "
+                 'Where the linearised loop is unstable '
                  '(rho >= 1) the run ends in a bounded limit cycle (l.c., tip peak of the last '
                  'second in mm) instead of settling.')
     return '\n'.join(lines)
@@ -138,7 +144,8 @@ def main(argv=None) -> int:
     ap.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
     args = ap.parse_args(argv)
     try:
-        result = robustness_table(seed=args.seed, controller_path=args.controller, beam_path=args.beam)
+        result = robustness_table(seed=args.seed, controller_path=args.controller,
+                                  beam_path=args.beam)
     except ConfigError as exc:
         print(f'smart-beam robustness: error: {exc}', file=sys.stderr)
         return 2
