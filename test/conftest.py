@@ -49,7 +49,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
         return [r for r in stats.get(key, []) if getattr(r, 'nodeid', None)]
 
     def reason(report):
-        """The skip reason, or the first line of what failed."""
+        """Return the skip reason, or the first line of what failed."""
         longrepr = report.longrepr
         if isinstance(longrepr, tuple):
             return longrepr[2]

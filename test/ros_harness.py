@@ -145,7 +145,7 @@ class Probe:
 
 
 def parameter_value(value):
-    """An rcl_interfaces ParameterValue as a Python value (None when not set)."""
+    """Return an rcl_interfaces ParameterValue as a Python value (None when not set)."""
     from rcl_interfaces.msg import ParameterType as T
     return {T.PARAMETER_BOOL: lambda v: v.bool_value,
             T.PARAMETER_INTEGER: lambda v: v.integer_value,
@@ -193,7 +193,7 @@ def states_its_unit(kind: str, description: str, accepts=None) -> bool:
 
 
 def process_alive(pid: int) -> bool:
-    """True while ``pid`` runs (a zombie, exited but not yet reaped, counts as gone)."""
+    """Return True while ``pid`` runs (a zombie, exited but not yet reaped, counts as gone)."""
     try:
         with open(f'/proc/{pid}/stat') as f:
             return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
@@ -235,7 +235,7 @@ def status_where(probe: Probe, store: List, node: str, predicate: Callable[[Dict
 
 @pytest.fixture
 def domain_id(ros_required):
-    """A ROS domain leased for one test (flock-based, shared with smart-beam run)."""
+    """Yield a ROS domain leased for one test (flock-based, shared with smart-beam run)."""
     from smart_beam.supervisor import allocate_domain_id
     lease = allocate_domain_id(lo=20, hi=101)
     yield lease.domain_id
@@ -244,7 +244,7 @@ def domain_id(ros_required):
 
 @pytest.fixture
 def supervisor(domain_id, tmp_path):
-    """A :class:`Supervisor` on the test's domain; every node is stopped at the end."""
+    """Yield a :class:`Supervisor` on the test's domain; every node is stopped at the end."""
     from smart_beam.supervisor import Supervisor
     sup = Supervisor(domain_id, tmp_path / 'logs', str(PARAMS_FILE), cwd=str(tmp_path))
     yield sup
@@ -253,14 +253,14 @@ def supervisor(domain_id, tmp_path):
 
 @pytest.fixture
 def probe(domain_id):
-    """A :class:`Probe` on the test's domain."""
+    """Yield a :class:`Probe` on the test's domain."""
     p = Probe(domain_id)
     yield p
     p.close()
 
 
 def offline_simulation(duration: float, feedback: str = 'observer'):
-    """The core's offline run of the default configuration at the plant's 0.5 ms step."""
+    """Return the core's offline run of the default configuration at the plant's 0.5 ms step."""
     from smart_beam_core.config import (default_config_path, load_controller_config,
                                         load_model_config)
     from smart_beam_core.experiment import simulate

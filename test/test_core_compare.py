@@ -100,7 +100,7 @@ def test_the_metrics_are_those_of_the_run(model, ctrl_cfg, small):
 
 @pytest.fixture(scope='module')
 def modal_smc_full():
-    """The robust SMC on every case, 10 s (the bar's runs)."""
+    """Return the robust SMC on every case, 10 s (the bar's runs)."""
     return compare(['modal_smc'], duration=10.0, jobs=2)
 
 

@@ -112,7 +112,7 @@ def test_a_softer_beam_is_identified_as_softer(model_cfg, ctrl_cfg, model, tmp_p
 
 
 def write_logger_csv(path, result, sensor_every_step=True):
-    """The long format of smart_beam.recorder: stamp_s,wall_s,topic,value."""
+    """Return the long format of smart_beam.recorder: stamp_s,wall_s,topic,value."""
     with open(path, 'w') as f:
         f.write('stamp_s,wall_s,topic,value\n')
         step = 1 if sensor_every_step else 5

@@ -30,7 +30,7 @@ def laws(model, ctrl_cfg):
 
 @pytest.fixture(scope='module')
 def open_loop_sensor(model, ctrl_cfg):
-    """The sensor voltage of the open-loop release, one sample per control period (1 s)."""
+    """Return the sensor voltage of the open-loop release, one sample per control period (1 s)."""
     return simulate(model, ctrl_cfg, 1.0, open_loop=True).sensor_voltage[:-1]
 
 

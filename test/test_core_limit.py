@@ -46,7 +46,7 @@ def dense_matrix(pulse, n_samples):
 
 @pytest.fixture(scope='module')
 def small(model):
-    """The beam released from 1 mm over 0.3 s: short enough for the full dense LPs."""
+    """Return the beam released from 1 mm over 0.3 s: short enough for the full dense LPs."""
     m = dataclasses.replace(model, x0=model.x0 / 15.0)
     n = 601
     free, pulse = plant_responses(m, n)

@@ -59,7 +59,7 @@ def test_a_softer_plant_destabilises_the_input_only_observer_loop(model, ctrl_cf
 
 @pytest.fixture(scope='module')
 def issue_grid(model):
-    """The robustness table's plants: stiffness x0.9 ... x1.1, damping x0.5, x1, x2."""
+    """Return the robustness table's plants: stiffness x0.9 ... x1.1, damping x0.5, x1, x2."""
     from smart_beam_core.robustness import DAMPING, STIFFNESS
 
     return {(k, d): build_beam_model(model.config, stiffness_scale=k, damping_scale=d)

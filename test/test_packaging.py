@@ -49,7 +49,7 @@ def _exec_depends(package: str) -> set:
 
 
 def _setup_constant(package: str, name: str):
-    """The literal value of a module-level constant of a package's setup.py."""
+    """Return the literal value of a module-level constant of a package's setup.py."""
     tree = ast.parse((REPO / 'src' / package / 'setup.py').read_text())
     for node in tree.body:
         if isinstance(node, ast.Assign) and any(getattr(t, 'id', None) == name

@@ -278,7 +278,7 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
 
 
 def type_name(msg_type) -> str:
-    """The ROS name of a message class, as the graph reports it: std_msgs/msg/String."""
+    """Return the ROS name of a message class, as the graph reports it: std_msgs/msg/String."""
     return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
 
 

@@ -34,7 +34,7 @@ def _p_args(values):
 
 
 def _readme_supervisor(domain_id, tmp_path):
-    """A supervisor whose nodes run from the repository, as the README's commands do."""
+    """Return a supervisor whose nodes run from the repository, as the README's commands do."""
     from smart_beam.supervisor import Supervisor
     return Supervisor(domain_id, tmp_path / 'logs', cwd=str(REPO))
 

@@ -23,7 +23,7 @@ pytestmark = requires_ros
 
 @pytest.fixture
 def hosts(request):
-    """A fresh pair of namespaces ('a', 'b'), removed after the test, also on failure."""
+    """Return a fresh pair of namespaces ('a', 'b'), removed after the test, also on failure."""
     from smart_beam.two_hosts import NetnsPair, netns_unavailable
     why = netns_unavailable()
     if why:

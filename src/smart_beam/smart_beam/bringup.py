@@ -71,7 +71,7 @@ NODES = ('plant', 'controller', 'logger')
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The options of ``smart-beam run``."""
+    """Return the options of ``smart-beam run``."""
     ap = argparse.ArgumentParser(
         prog='smart-beam run',
         description='Run the 15 mm release over ROS 2: plant, controller and logger as '
@@ -133,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _controller_file(path: Optional[str]):
-    """The controller configuration ``path`` (default file if None) is loaded and checked."""
+    """Load and check the controller configuration ``path`` (default file if None)."""
     from smart_beam_core.config import default_config_path, load_controller_config
     return load_controller_config(path or default_config_path('controller.yaml'))
 
@@ -175,7 +175,7 @@ def node_parameters(node: str, assignments: List[str]) -> Dict[str, object]:
 
 
 def selected_nodes(text: str, open_loop: bool) -> List[str]:
-    """The nodes of ``--nodes``, in start order (logger, controller, plant)."""
+    """Return the nodes of ``--nodes``, in start order (logger, controller, plant)."""
     names = [n.strip() for n in text.split(',') if n.strip()]
     unknown = [n for n in names if n not in NODES]
     if unknown or not names:

@@ -162,7 +162,7 @@ LAYOUT_PLOTS = [
 
 def layout_json(window_s: float = 5.0) -> str:
     """
-    The Foxglove layout of ``config/foxglove_layout.json``: one plot per signal, stacked.
+    Return the Foxglove layout of ``config/foxglove_layout.json``: one plot per signal, stacked.
 
     Built with :mod:`foxglove.layouts`; every plot follows the latest ``window_s`` seconds
     of log time (sim time, live and in the logger's bag alike).

@@ -125,7 +125,7 @@ class AnsweredCatchUp:
         self.held = 0      # backlog periods advanced on the last command
 
     def in_backlog(self) -> bool:
-        """True while a backlog found earlier is being worked off."""
+        """Return True while a backlog found earlier is being worked off."""
         return self.found > 0
 
     def end(self) -> None:

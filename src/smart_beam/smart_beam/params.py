@@ -84,7 +84,7 @@ def validate(spec: ParamSpec, value: Any) -> Any:
 
 def descriptor_of(spec: ParamSpec) -> ParameterDescriptor:
     """
-    The ROS descriptor of ``spec``: description, read-only flag, declared range.
+    Return the ROS descriptor of ``spec``: description, read-only flag, declared range.
 
     A numeric parameter with a :class:`Range` check declares it (``floating_point_range``
     or ``integer_range``, step 0: continuous), which ``ros2 param describe`` and
@@ -229,19 +229,19 @@ class Range:
         return f'must be in {self.interval()}'
 
     def interval(self) -> str:
-        """The interval in mathematical notation, e.g. ``[0.01, 1]`` or ``(0, inf)``."""
+        """Return the interval in mathematical notation, e.g. ``[0.01, 1]`` or ``(0, inf)``."""
         hi = 'inf' if math.isinf(self.hi) else f'{self.hi:g}'
         return (f"{'(' if self.lo_open else '['}{self.lo:g}, {hi}"
                 f"{')' if self.hi_open or math.isinf(self.hi) else ']'}")
 
     def declared(self, integer: bool) -> Tuple[float, float]:
-        """The closed range declared to ROS: ``(from_value, to_value)``."""
+        """Return the closed range declared to ROS: ``(from_value, to_value)``."""
         if integer:
             return (int(self.lo), INT64_MAX if math.isinf(self.hi) else int(self.hi))
         return (float(self.lo), FLOAT_MAX if math.isinf(self.hi) else float(self.hi))
 
     def constraint(self, integer: bool = False) -> str:
-        """The allowed values in words, for the descriptor's ``additional_constraints``."""
+        """Return the allowed values in words, for the descriptor's ``additional_constraints``."""
         text = f'allowed {self.interval()}'
         notes = []
         if self.lo_open or self.hi_open:
@@ -263,7 +263,7 @@ class Choices:
         return None if value in self.choices else f'must be one of {list(self.choices)}'
 
     def constraint(self, integer: bool = False) -> str:
-        """The choices in words, for the descriptor's ``additional_constraints``."""
+        """Return the choices in words, for the descriptor's ``additional_constraints``."""
         return 'one of ' + ' | '.join(repr(c) if c == '' else c for c in self.choices)
 
 

@@ -325,7 +325,7 @@ def sim_wall_drift(t_sim, t_wall, window_s: float = 0.5, real_time_factor: float
 
 
 def bag_is_closed(directory) -> bool:
-    """True when the bag in ``directory`` was closed by its writer (its metadata says so)."""
+    """Return True when the bag in ``directory`` was closed by its writer (its metadata says so)."""
     try:
         meta = yaml.safe_load((pathlib.Path(directory) / 'metadata.yaml').read_text())
         return meta['rosbag2_bagfile_information']['custom_data']['closed'] == 'true'
@@ -334,7 +334,7 @@ def bag_is_closed(directory) -> bool:
 
 
 def _bag_files(directory: pathlib.Path) -> List[pathlib.Path]:
-    """The ``<name>_<k>.mcap`` files of a bag directory, in the order they were written."""
+    """Return the ``<name>_<k>.mcap`` files of a bag directory, in the order they were written."""
     def index(p: pathlib.Path) -> int:
         suffix = p.stem.rsplit('_', 1)[-1]
         return int(suffix) if suffix.isdigit() else -1
@@ -514,7 +514,7 @@ def write_summary(path: pathlib.Path, summary: dict) -> None:
 
 
 def _segment_dirs(directory: pathlib.Path):
-    """The run in ``directory``: itself, then ``segment_1``, ``segment_2``, ..."""
+    """Return the run in ``directory``: itself, then ``segment_1``, ``segment_2``, ..."""
     extra = [d for d in directory.glob('segment_*') if d.name[8:].isdigit()]
     return [directory] + sorted(extra, key=lambda d: int(d.name[8:]))
 

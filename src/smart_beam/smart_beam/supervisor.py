@@ -319,7 +319,7 @@ class NodeProcess:
         return self.popen.poll()
 
     def running(self) -> bool:
-        """True while the process runs."""
+        """Return True while the process runs."""
         return self.popen.poll() is None
 
     def wait(self, timeout: Optional[float] = None) -> Optional[int]:

@@ -108,15 +108,15 @@ class NetnsPair:
             time.sleep(0.05)
 
     def prefix(self, host: str) -> List[str]:
-        """The command prefix that runs a program on ``host`` (``'a'`` or ``'b'``)."""
+        """Return the command prefix that runs a program on ``host`` (``'a'`` or ``'b'``)."""
         return ['ip', 'netns', 'exec', self.names[host]]
 
     def peer_of(self, host: str) -> str:
-        """The address of the other host, as seen from ``host``."""
+        """Return the address of the other host, as seen from ``host``."""
         return self.addresses['b' if host == 'a' else 'a']
 
     def pids(self, host: str) -> List[int]:
-        """Processes running in ``host``'s namespace."""
+        """Return the processes running in ``host``'s namespace."""
         proc = subprocess.run(['ip', 'netns', 'pids', self.names[host]], capture_output=True,
                               text=True, timeout=30)
         return [int(p) for p in proc.stdout.split()] if proc.returncode == 0 else []
@@ -186,7 +186,7 @@ class DiagnosticsTap:
     def where(self, node: str, predicate: Callable[[Dict[str, str]], bool], timeout: float,
               after: float = 0.0) -> Optional[dict]:
         """
-        The first status of ``node`` received after ``after`` (monotonic s) whose values
+        Return the first status of ``node`` received after ``after`` (monotonic s) whose values
         satisfy ``predicate``, waiting up to ``timeout`` s; None if none came.
         """
         name = f'smart_beam/{node}'
@@ -204,7 +204,7 @@ class DiagnosticsTap:
             time.sleep(0.05)
 
     def latest(self, node: str) -> Optional[dict]:
-        """The newest status of ``node``, or None."""
+        """Return the newest status of ``node``, or None."""
         with self._lock:
             for st in reversed(self.statuses):
                 if st['name'] == f'smart_beam/{node}':

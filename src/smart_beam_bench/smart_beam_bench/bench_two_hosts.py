@@ -35,7 +35,7 @@ from .bench_ros import _cpu_seconds, CONTROL_PERIOD_S, run_suite
 def run_link_suite(domain_id: int, out: pathlib.Path, duration: float, pair,
                    bare: bool = True) -> dict:
     """
-    The real-time closed loop across ``pair``: plant and logger on a, controller on b.
+    Return the real-time closed loop across ``pair``: plant and logger on a, controller on b.
 
     Returns the plant's and controller's last diagnostic values, the logger's summary,
     the CPU per node and (``bare``) the bare loop's statistics, like
@@ -100,7 +100,7 @@ def _row(label: str, run: dict) -> str:
 
 
 def table(pairs) -> str:
-    """The runs as markdown, one row each; ``pairs`` is a list of (loopback, link) runs."""
+    """Return the runs as markdown, one row each; ``pairs`` is a list of (loopback, link) runs."""
     lines = [f"Real-time closed loop, observer feedback, {pairs[0][1]['duration_s']:.0f} s each, "
              'loopback and link runs interleaved on one ROS domain; latency: sensor sample '
              'published to the command that answers it (plant).', '',

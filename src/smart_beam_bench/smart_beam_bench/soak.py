@@ -49,7 +49,7 @@ def _float(value, default=math.nan) -> float:
 
 
 def _small_mm(value: float) -> str:
-    """A tip amplitude in mm; below a nanometre the beam is at rest (values reach 1e-300)."""
+    """Return a tip amplitude in mm; below a nanometre the beam is at rest (values reach 1e-300)."""
     return '< 1e-6' if value < 1e-6 else f'{value:.3g}'
 
 

@@ -77,7 +77,7 @@ def run_benchmark(duration: float = 5.0, repeats: int = 3, rtol: float = 1e-8,
 
 
 def format_benchmark(r: dict) -> str:
-    """A markdown table of :func:`run_benchmark`'s result."""
+    """Return a markdown table of :func:`run_benchmark`'s result."""
     return '\n'.join([
         f"| {r['beam_time_s']:g} s beam time, {r['control_period_s'] * 1e3:g} ms hold, "
         'observer SMC | value |',

@@ -77,13 +77,13 @@ class Case:
 
     @property
     def on_grid(self) -> bool:
-        """A point of the stiffness x damping grid (nominal noise, delay and gain)."""
+        """Return a point of the stiffness x damping grid (nominal noise, delay and gain)."""
         return (self.noise_fraction == 0 and self.extra_delay_periods == 0
                 and self.actuator_gain_scale == 1.0)
 
     @property
     def plant_key(self) -> tuple[float, float, float]:
-        """What the physical limit depends on: the plant's three scale factors."""
+        """Return what the physical limit depends on: the plant's three scale factors."""
         return (self.stiffness_scale, self.damping_scale, self.actuator_gain_scale)
 
 
@@ -96,7 +96,7 @@ NOMINAL = grid_case_name(1.0, 1.0)
 
 
 def all_cases() -> list[Case]:
-    """The 15 grid points, then noise, delay and the two actuator gains."""
+    """Return the 15 grid points, then noise, delay and the two actuator gains."""
     cases = [Case(grid_case_name(k, d), k, d) for k in STIFFNESS for d in DAMPING]
     return cases + [Case('noise_1pct', noise_fraction=0.01),
                     Case('delay_1', extra_delay_periods=1),
@@ -105,7 +105,7 @@ def all_cases() -> list[Case]:
 
 
 def with_actuator_gain(model: BeamModel, scale: float) -> BeamModel:
-    """The same beam with its actuator ``scale`` times as strong (B and h scaled)."""
+    """Return the same beam with its actuator ``scale`` times as strong (B and h scaled)."""
     if scale == 1.0:
         return model
     return dataclasses.replace(model, B=model.B * scale, h=model.h * scale)
@@ -150,7 +150,7 @@ def _plant_model(stiffness: float, damping: float) -> BeamModel:
 
 
 def _limit_task(plant_key: tuple[float, float, float]):
-    """The physical limit of one plant (JSON of :class:`~.limit.PhysicalLimit`), or None."""
+    """Return the physical limit of one plant (JSON of :class:`~.limit.PhysicalLimit`), or None."""
     try:
         from .limit import physical_limit
     except ImportError:
@@ -203,7 +203,7 @@ class PeriodStepper:
 
     def run(self, controller, duration: float, noise_std: float = 0.0, seed: int | None = None):
         """
-        The release under ``controller``: ``(t, tip, t_control, u_control)``.
+        Return the release under ``controller``: ``(t, tip, t_control, u_control)``.
 
         The sensor noise is drawn as ``BeamPlant`` draws it (one normal per plant sample, the
         controller seeing those of the control instants), so a seed gives the same noise.
@@ -234,7 +234,7 @@ class PeriodStepper:
 
 def settling_time(t: np.ndarray, tip: np.ndarray, band: float = 2e-4) -> float | None:
     """
-    The last sample time with ``|tip| >= band`` (0 if none); None if the run ends there.
+    Return the last sample time with ``|tip| >= band`` (0 if none); None if the run ends there.
 
     As :func:`~.experiment.summarize` counts it, except that a run whose last sample is still
     outside the band has not settled (None), and a NaN counts as outside.

@@ -235,7 +235,7 @@ class ModelConfig:
         return self.beam.length / self.elements
 
     def patch_elements(self) -> range:
-        """Indices (0 = at the clamp) of the elements the patch covers."""
+        """Return the indices (0 = at the clamp) of the elements the patch covers."""
         first = round(self.piezo.position / self.element_length)
         count = round(self.piezo.length / self.element_length)
         return range(first, first + count)
@@ -691,7 +691,7 @@ def load_controller_config(path: str | os.PathLike) -> ControllerConfig:
 
 def default_config_dir() -> Path:
     """
-    The directory holding ``beam.yaml`` and ``controller.yaml``.
+    Return the directory holding ``beam.yaml`` and ``controller.yaml``.
 
     ``$SMART_BEAM_CONFIG_DIR`` if set; else the workspace's ``config/`` found above this
     package (source tree, editable or symlink install); else the installed share directory.

@@ -71,7 +71,7 @@ class LinearRealisation:
 
     @property
     def order(self) -> int:
-        """Number of controller states m."""
+        """Return the number of controller states m."""
         return self.A.shape[0]
 
 
@@ -110,10 +110,10 @@ class ControlLaw(Protocol):
 
     def update(self, sensor_voltage: float | None = None,
                state: np.ndarray | None = None) -> ControlOutput:
-        """The voltage to hold over the next period, from this instant's sample."""
+        """Return the voltage to hold over the next period, from this instant's sample."""
 
     def linear_realisation(self) -> LinearRealisation:
-        """The law near rest (raises :class:`NotLinearisable` if it has none)."""
+        """Return the law near rest (raises :class:`NotLinearisable` if it has none)."""
 
 
 def limit(u: float, voltage_limit: float) -> tuple[float, bool]:
@@ -123,7 +123,7 @@ def limit(u: float, voltage_limit: float) -> tuple[float, bool]:
 
 
 def sensor_sample(sensor_voltage: float | None) -> float:
-    """The sample as a float; ValueError (law untouched) if it is missing or not finite."""
+    """Return the sample as a float; ValueError (law untouched) if it is missing or not finite."""
     if sensor_voltage is None or not math.isfinite(sensor_voltage):
         raise ValueError(f'sensor_voltage: {sensor_voltage!r} V; a finite value is required')
     return float(sensor_voltage)
@@ -131,7 +131,7 @@ def sensor_sample(sensor_voltage: float | None) -> float:
 
 def observer_realisation(observer, k_post: np.ndarray) -> LinearRealisation:
     """
-    A Kalman observer with ``u = k_post @ x_post``: its realisation on the prior estimate.
+    Return a Kalman observer with ``u = k_post @ x_post``: its realisation on the prior estimate.
 
     ``x_post = (I - L c) x_prior + L y``, ``u = k_post x_post``,
     ``x_prior[k+1] = Phi x_post + Gamma u``.
@@ -180,7 +180,7 @@ class DelayedLaw:
         self._line = [ControlOutput(0.0, math.nan, False)] * self.periods
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The law's command of ``periods`` periods ago."""
+        """Return the law's command of ``periods`` periods ago."""
         out = self.law.update(sensor_voltage=sensor_voltage, state=state)
         if not self.periods:
             return out
@@ -188,7 +188,7 @@ class DelayedLaw:
         return self._line.pop(0)
 
     def linear_realisation(self) -> LinearRealisation:
-        """The law's realisation followed by a delay line of ``periods`` states."""
+        """Return the law's realisation followed by a delay line of ``periods`` states."""
         r = self.law.linear_realisation()
         d = self.periods
         if not d:

@@ -59,7 +59,7 @@ def design_controller(model: BeamModel, cfg: ControllerConfig) -> ControllerDesi
 
 
 def _leading(bt: BalancedTruncation, r: int) -> BalancedTruncation:
-    """The first ``r`` states of a balanced truncation: the r-state truncation itself."""
+    """Return the first ``r`` states of a balanced truncation: the r-state truncation itself."""
     return BalancedTruncation(bt.A[:r, :r], bt.B[:r], bt.C[:, :r], bt.T[:r], bt.Ti[:, :r], bt.hsv)
 
 
@@ -140,7 +140,7 @@ class SmcController:
 
     def linear_realisation(self) -> LinearRealisation:
         """
-        The SMC near rest: ``u = K_r x_r`` with the atan switching's slope at s = 0.
+        Return the SMC near rest: ``u = K_r x_r`` with the atan switching's slope at s = 0.
 
         Raises
         ------

@@ -150,7 +150,7 @@ class DisturbanceSchedule:
         return self.events[-1].t_s if self.events else 0.0
 
     def force_at(self, t_s: float) -> float:
-        """The tip force in effect at time ``t_s`` (N), by the rule of :meth:`player`."""
+        """Return the tip force in effect at time ``t_s`` (N), by the rule of :meth:`player`."""
         force = 0.0
         for e in self.events:
             if e.t_s > t_s + TIME_TOLERANCE_S:
@@ -159,7 +159,7 @@ class DisturbanceSchedule:
         return force
 
     def player(self) -> 'DisturbancePlayer':
-        """A cursor that applies the rows to a plant as its time passes them."""
+        """Return a cursor that applies the rows to a plant as its time passes them."""
         return DisturbancePlayer(self)
 
 

@@ -104,7 +104,7 @@ class Excitation:
 
     @property
     def lines_hz(self) -> np.ndarray | None:
-        """The multisine's frequencies, Hz (None for the chirp)."""
+        """Return the multisine's frequencies, Hz (None for the chirp)."""
         if self._table is None:
             return None
         n = self._table.size
@@ -112,7 +112,7 @@ class Excitation:
         return lines[(lines >= self.band_hz[0]) & (lines <= self.band_hz[1])]
 
     def sample(self, k: int) -> float:
-        """The voltage held from control instant ``k`` (time ``k * period_s``) on, V."""
+        """Return the voltage held from control instant ``k`` (time ``k * period_s``) on, V."""
         j = k - self._start_k
         if j < 0:
             return 0.0
@@ -125,11 +125,15 @@ class Excitation:
         return self.amplitude_V * math.sin(phase)
 
     def sample_at(self, t_s: float) -> float:
-        """The voltage held at time ``t_s`` (s): that of the control instant at or before it."""
+        """
+        Return the voltage held at time ``t_s`` (s).
+
+        That is the voltage of the control instant at or before ``t_s``.
+        """
         return self.sample(math.floor(t_s / self.period_s + 1e-9))
 
     def samples(self, n: int) -> np.ndarray:
-        """The first ``n`` samples, V."""
+        """Return the first ``n`` samples, V."""
         return np.array([self.sample(k) for k in range(n)])
 
 

@@ -65,7 +65,7 @@ class SimulationResult:
     tip_force: np.ndarray | None = None
 
     def summary(self) -> dict:
-        """The experiment's figures of merit, see :func:`summarize`."""
+        """Return the experiment's figures of merit, see :func:`summarize`."""
         return summarize(self.t, self.tip, self.t_control, self.u_control,
                          voltage_limit=self.voltage_limit, saturated=self.saturated)
 
@@ -184,7 +184,7 @@ SETTLE_HOLD_S = 0.1
 
 
 def format_settling(value: float | None, duration_s: float | None) -> str:
-    """A settling time for the terminal: ``'2.385 s'``, or ``'> 5 s (not settled)'``."""
+    """Return a settling time for the terminal: ``'2.385 s'``, or ``'> 5 s (not settled)'``."""
     if value is not None:
         return f'{value:.3f} s'
     return f'> {duration_s:g} s (not settled)' if duration_s else 'n/a (no samples)'

@@ -57,7 +57,7 @@ def bode_full_vs_reduced(model, reduced, path: str | Path, extra=()) -> Path:
 def identified_response(model, f, H, coherence, resonances_hz, model_resonances_hz, fs: float,
                         path: str | Path) -> Path:
     """
-    The measured frequency response (H1 estimate) over the model's Bode plot (Fig. 2), in Hz.
+    Return the measured frequency response (H1 estimate) over the model's Bode plot (Fig. 2), in Hz.
 
     The model is drawn twice: its continuous response (Fig. 2) and that of its zero-order
     hold discretisation at the sample rate ``fs``, which is what an estimate from samples

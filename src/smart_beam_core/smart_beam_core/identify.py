@@ -247,7 +247,7 @@ def frequency_response(u, y, fs: float, segment_s: float = 20.0):
 
 def _excited_band(f, excited, fs: float) -> np.ndarray:
     """
-    Indices of the widest contiguous run of excited bins (the lowest of equal ones).
+    Return the indices of the widest contiguous run of excited bins (the lowest of equal ones).
 
     A voltage held at a slower rate than the sensor's repeats its band as images above the
     hold's Nyquist frequency (400 Hz hold, 2 kHz sensor: 205-395 Hz for a 5-195 Hz input,

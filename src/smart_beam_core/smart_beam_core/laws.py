@@ -123,13 +123,13 @@ class DirectRateFeedback:
         """Nothing to forget (the law has no state)."""
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         u, saturated = limit(-self.gain * y, self.voltage_limit)
         return ControlOutput(u, math.nan, saturated)
 
     def linear_realisation(self) -> LinearRealisation:
-        """A static gain."""
+        """Return a static gain."""
         return LinearRealisation(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)),
                                  np.array([[-self.gain]]), sensor_only=True)
 
@@ -191,7 +191,7 @@ class PositivePositionFeedback:
         self._filter.x = np.zeros_like(self._filter.x)
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         u, saturated = limit(self._filter.output(y), self.voltage_limit)
         self._filter.advance(y)
@@ -200,13 +200,17 @@ class PositivePositionFeedback:
         return ControlOutput(u, math.nan, saturated, signals)
 
     def linear_realisation(self) -> LinearRealisation:
-        """The filter itself (the law is linear until the limit)."""
+        """Return the filter itself (the law is linear until the limit)."""
         f = self._filter
         return LinearRealisation(f.A, f.b[:, None], f.c[None, :], np.array([[f.d]]), True)
 
 
 def _kalman(model: BeamModel, cfg: ControllerConfig):
-    """The ``observer`` section's Kalman filter and its model, as the observer SMC builds them."""
+    """
+    Return the ``observer`` section's Kalman filter and its model.
+
+    Both are built as the observer SMC builds them.
+    """
     cfg.check_model_order(model.n_states)
     bt = reduce_model(model, cfg.observer.order)
     cfg.check_observer_modes(mode_count(bt.A))
@@ -246,7 +250,7 @@ class LqgController:
         self.observer.reset()
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         x = self.observer.correct(y)
         u, saturated = limit(-float(self.gain @ x), self.voltage_limit)
@@ -302,7 +306,7 @@ class ModalSmc(_ModeOneRate):
         self._filter.x = np.zeros_like(self._filter.x)
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         s = self._filter.output(y)
         sw = min(max(s / self.boundary_layer, -1.0), 1.0)
@@ -311,7 +315,7 @@ class ModalSmc(_ModeOneRate):
         return ControlOutput(u, s, saturated)
 
     def linear_realisation(self) -> LinearRealisation:
-        """The band-pass times ``-sign k / phi`` (valid for ``|s| < phi``)."""
+        """Return the band-pass times ``-sign k / phi`` (valid for ``|s| < phi``)."""
         f = self._filter
         g = -self.sign * self.gain_k / self.boundary_layer
         return LinearRealisation(f.A, f.b[:, None], g * f.c[None, :], np.array([[g * f.d]]), True)
@@ -344,7 +348,7 @@ class SuperTwisting(_ModeOneRate):
         self.integral = 0.0
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         s = self._filter.output(y)
         sigma = s / self.boundary_layer
@@ -376,7 +380,7 @@ LAW_CLASSES = {'dvf': DirectRateFeedback, 'ppf': PositivePositionFeedback, 'lqg'
 
 
 def build_law(model: BeamModel, cfg: ControllerConfig):
-    """The law ``cfg.law`` (not ``smc``: see :func:`~.controller.build_controller`)."""
+    """Return the law ``cfg.law`` (not ``smc``: see :func:`~.controller.build_controller`)."""
     try:
         cls = LAW_CLASSES[cfg.law]
     except KeyError:

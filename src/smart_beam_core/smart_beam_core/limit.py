@@ -86,7 +86,7 @@ class PhysicalLimit:
     inputs: dict
 
     def to_json(self) -> dict:
-        """The figures and the inputs, JSON-ready."""
+        """Return the figures and the inputs, JSON-ready."""
         return {
             'min_tip_peak_2p4_2p6_mm': self.min_tip_peak_2p4_2p6_mm,
             'min_settling_time_0p2mm_s': self.min_settling_time_0p2mm_s,
@@ -299,7 +299,7 @@ class LimitProblem:
 
     def _settle_lp(self, j: int, end: int, band_mm: float, tail_rows=None):
         """
-        Inputs keeping |tip_i| <= band for j < i <= end (then 0 V, tail rows on the free tail).
+        Find inputs keeping |tip_i| <= band for j < i <= end (then 0 V, tail rows on the free tail).
 
         Returns ``(status, inputs in V)``: status 0 solved, 2 infeasible, other: undecided
         (inputs None unless solved).
@@ -340,7 +340,7 @@ class LimitProblem:
 
     def relaxed_feasible(self, j: int, band_mm: float, window_samples: int) -> bool:
         """
-        False proves that no input keeps |tip| <= band at every sample after j.
+        Return False to prove that no input keeps |tip| <= band at every sample after j.
 
         An LP the solvers leave undecided counts as feasible: it proves nothing.
         """
@@ -415,7 +415,7 @@ def physical_limit(model: BeamModel, *, period=0.0025, voltage_limit=200.0, dura
                    plant_step=0.0005, window=(2.4, 2.6), band=2e-4,
                    actuator_gain_scale=1.0, settle_window=0.1, cache_dir=None) -> PhysicalLimit:
     """
-    The physical limit of the plant ``model`` released from ``model.x0``.
+    Return the physical limit of the plant ``model`` released from ``model.x0``.
 
     Parameters
     ----------
@@ -560,7 +560,7 @@ def _number(text: str) -> float:
 
 
 def format_limit(result: PhysicalLimit) -> str:
-    """The limit as a few lines of text."""
+    """Return the limit as a few lines of text."""
     i = result.inputs
     scale = ', '.join(f'{name} x{"?" if i[key] is None else f"{i[key]:g}"}' for name, key in (
         ('stiffness', 'stiffness_scale'), ('damping', 'damping_scale'),

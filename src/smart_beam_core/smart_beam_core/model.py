@@ -138,7 +138,7 @@ class BeamModel:
 
     @property
     def n_states(self) -> int:
-        """Number of states (4 per element)."""
+        """Return the number of states (4 per element)."""
         return self.A.shape[0]
 
     @property
@@ -168,7 +168,11 @@ class BeamModel:
 
     @cached_property
     def tip_stiffness(self) -> float:
-        """Static stiffness at the tip, N/m: the tip force per metre of tip deflection."""
+        """
+        Return the static stiffness at the tip, N/m.
+
+        That is the tip force per metre of tip deflection.
+        """
         q = np.linalg.solve(self.K, self.tip_load)
         return float(1.0 / q[self.tip_dof])
 
@@ -179,7 +183,9 @@ class BeamModel:
 
     def modal_realization(self) -> 'ModalRealization':
         """
-        The same system in scaled modal coordinates, where its gramians can be solved accurately.
+        Return the same system in scaled modal coordinates.
+
+        Its gramians can be solved accurately in these coordinates.
 
         With mass-normalised modes ``Phi`` (``Phi^T M Phi = I``, ``Phi^T K Phi = W^2``) and
         ``xi = [W eta; d eta/dt]``, ``q = Phi eta``, Rayleigh damping keeps every mode apart and

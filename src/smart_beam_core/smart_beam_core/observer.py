@@ -62,7 +62,7 @@ def mode_projectors(A: np.ndarray) -> list[tuple[float, np.ndarray]]:
 
 
 def mode_count(A: np.ndarray) -> int:
-    """Number of modes of ``A`` as :func:`mode_projectors` counts them."""
+    """Return the number of modes of ``A`` as :func:`mode_projectors` counts them."""
     return len(mode_projectors(A))
 
 
@@ -135,7 +135,7 @@ class KalmanObserver:
 
     @property
     def order(self) -> int:
-        """Number of estimated balanced states."""
+        """Return the number of estimated balanced states."""
         return self._c.size
 
     def reset(self) -> None:

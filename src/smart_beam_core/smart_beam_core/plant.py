@@ -67,7 +67,7 @@ class BeamPlant:
 
     @property
     def tip_force(self) -> float:
-        """The tip force held over the following steps, N (0 after :meth:`reset`)."""
+        """Return the tip force held over the following steps, N (0 after :meth:`reset`)."""
         return self._tip_force
 
     @tip_force.setter
@@ -113,7 +113,7 @@ class BeamPlant:
 
     @property
     def x(self) -> np.ndarray:
-        """A copy of the state ``[q; dq/dt]`` (m, rad, m/s, rad/s)."""
+        """Return a copy of the state ``[q; dq/dt]`` (m, rad, m/s, rad/s)."""
         return self._x.copy()
 
     @property

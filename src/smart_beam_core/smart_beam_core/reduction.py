@@ -17,7 +17,7 @@ import scipy.linalg
 
 def gramians(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
-    Controllability and observability gramians of a stable system (eqs. 48-50).
+    Return the controllability and observability gramians of a stable system (eqs. 48-50).
 
     Returns ``Wc, Wo`` solving ``A Wc + Wc A^T = -B B^T`` and ``A^T Wo + Wo A = -C^T C``
     (the paper's W_C^2 and W_O^2), symmetrised against round-off.
@@ -28,7 +28,11 @@ def gramians(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, n
 
 
 def _psd_factor(W: np.ndarray) -> np.ndarray:
-    """A factor L with W = L L^T; tiny negative eigenvalues from round-off are cut to zero."""
+    """
+    Return a factor L with W = L L^T.
+
+    Tiny negative eigenvalues from round-off are cut to zero.
+    """
     lam, V = np.linalg.eigh(W)
     return V * np.sqrt(np.clip(lam, 0.0, None))
 
@@ -60,7 +64,7 @@ class BalancedTruncation:
 
     @property
     def order(self) -> int:
-        """Number of kept states r."""
+        """Return the number of kept states r."""
         return self.A.shape[0]
 
 

@@ -40,7 +40,7 @@ def design_report(model: BeamModel, design: ControllerDesign) -> dict:
 
 
 def format_report(model: BeamModel, design: ControllerDesign) -> str:
-    """The report as text tables, each value beside the paper's printed one."""
+    """Return the report as text tables, each value beside the paper's printed one."""
     lines = []
     f = model.natural_frequencies_hz()
     lines.append('Table 2  natural frequencies, Hz')

@@ -144,7 +144,7 @@ def fit_g_to_table4(model: BeamModel, reduced_order: int = 3, G_start=paper.PAPE
 
 
 def format_fit(fit: Table4Fit) -> str:
-    """The fit as text: G, R^C beside the paper's, the residuals before and after."""
+    """Return the fit as text: G, R^C beside the paper's, the residuals before and after."""
     g = ', '.join(f'{v:.8g}' for v in fit.G)
     g0 = ', '.join(f'{v:.5g}' for v in fit.G_start)
     lines = [
