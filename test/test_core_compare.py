@@ -212,7 +212,7 @@ def test_compare_calls_the_limit_once_per_plant_as_its_contract_says(monkeypatch
 @pytest.mark.parametrize('law,noise,delay', [('smc', 0.0, 0), ('smc_state', 0.0, 1),
                                              ('modal_smc', 0.025, 0), ('lqg', 0.025, 1)])
 def test_the_period_stepper_is_simulate(model, ctrl_cfg, law, noise, delay):
-    """compare steps the plant a period at a time: the same run as simulate() to round-off."""
+    """``compare`` steps the plant a period at a time: the same run as simulate() to round-off."""
     from smart_beam_core.compare import PeriodStepper
     from smart_beam_core.control_law import DelayedLaw
     from smart_beam_core.controller import build_controller

@@ -54,7 +54,11 @@ def small(model):
 
 
 def dense_min_peak(free, H, rows, v):
-    """min t s.t. |free_i + H_i u| <= t over rows, |u| <= v: every row, every input, no states."""
+    """
+    Return min t s.t. |free_i + H_i u| <= t over rows, |u| <= v.
+
+    Every row, every input, no states.
+    """
     Hr, fr = H[rows], free[rows]
     K = H.shape[1]
     one = np.ones((rows.size, 1))

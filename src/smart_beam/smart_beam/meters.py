@@ -54,7 +54,7 @@ class LatencyHistogram:
             self.max_s = seconds
 
     def percentile(self, q: float) -> float:
-        """Return the ``q``-th percentile (0-100) in seconds (upper bin edge), NaN if empty."""
+        """Return the ``q``-th percentile, q in 0-100, in seconds (upper bin edge); NaN if empty."""
         if self.count == 0:
             return math.nan
         rank = q / 100.0 * self.count

@@ -89,6 +89,8 @@ def missing_peer(subscriber_nodes: Callable[[str], Iterable[str]],
         writers our reader has matched.
     wait_for_logger, wait_for_controller : bool
         Which peers the run needs.
+    logger_node, controller_node : str
+        Names of those peers' nodes in the ROS graph.
 
     """
     if wait_for_logger and logger_node not in subscriber_nodes(topics['tip']):

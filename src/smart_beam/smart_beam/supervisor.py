@@ -232,6 +232,12 @@ def node_command(node: str, params_file=None,
         Parameters that win over the files: written to ``override_file`` (passed as the
         last ``--params-file``, in a node section, so it also wins over node sections of
         the files) when given, else passed as ``-p name:=value``.
+    namespace : str
+        Namespace the node is remapped to (``__ns``).
+    use_sim_time : bool
+        The node's ``use_sim_time`` parameter (passed with the overrides).
+    override_file : path-like, optional
+        File the overrides are written to; None: ``-p`` arguments.
 
     """
     overrides = dict(overrides or {})
@@ -343,7 +349,7 @@ class NodeProcess:
         return self.popen.wait()
 
     def stop(self, timeout: float = 10.0, signum: int = signal.SIGINT) -> int:
-        """Ask the node to stop (``signum``), SIGKILL it after ``timeout`` s; return the status."""
+        """Stop the node: send ``signum``, SIGKILL it after ``timeout`` s; return the status."""
         self.send_signal(signum)
         code = self.wait(timeout)
         if code is None:

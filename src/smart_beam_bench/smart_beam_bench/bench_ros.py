@@ -477,7 +477,7 @@ def _realtime_rows(rt: dict) -> list:
 
 def table(rt: Optional[dict], ls: dict, ls_coarse: Optional[dict] = None,
           pp: Optional[dict] = None) -> str:
-    """Format the results as a markdown table (``rt`` None: the lock-step rows only)."""
+    """Format the results as a markdown table; with ``rt`` None, the lock-step rows only."""
     rows = _realtime_rows(rt) if rt is not None else []
     rows.append(_lockstep_row(ls, 'lock-step throughput (plant step 0.5 ms, 5 tip samples per '
                                   'period)'))

@@ -713,5 +713,5 @@ def default_config_dir() -> Path:
 
 
 def default_config_path(name: str) -> Path:
-    """Path of a default config file, e.g. ``default_config_path('beam.yaml')``."""
+    """Return the path of the default config file ``name``, e.g. ``'beam.yaml'``."""
     return default_config_dir() / name

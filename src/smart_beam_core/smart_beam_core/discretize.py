@@ -21,7 +21,9 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     Parameters
     ----------
     A : ndarray, (n, n)
+        State matrix.
     B : ndarray, (n, m)
+        Input matrix.
     dt : float
         Step, s (> 0).
 

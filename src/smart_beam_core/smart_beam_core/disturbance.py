@@ -113,6 +113,7 @@ class DisturbanceSchedule:
         Parameters
         ----------
         rows : iterable of sequence
+            The rows, each ``(t_s, tip_force_N[, tip_impulse_Ns])``.
         where : str
             Prefix of error messages (the file's name).
 

@@ -94,6 +94,7 @@ def simulate(
     model : BeamModel
         The design model (and the plant's, unless ``plant`` is given).
     cfg : ControllerConfig
+        The controller configuration (``controller.yaml``).
     duration : float
         Simulated time, s.
     open_loop : bool

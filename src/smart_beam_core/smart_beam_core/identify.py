@@ -284,6 +284,8 @@ def fit_modes(f, H, fs: float, initial, weight=None, n_residual: int = RESIDUAL_
         Starting natural frequency (Hz) and damping ratio of each mode.
     weight : ndarray, optional
         Weight of each frequency on the relative error (default 1).
+    n_residual : int
+        Number of residual terms ``c_k`` (the modes outside the band).
 
     Returns
     -------

@@ -244,6 +244,7 @@ def build_beam_model(
     Parameters
     ----------
     cfg : ModelConfig
+        The model configuration (``beam.yaml``).
     stiffness_scale : float
         Factor on K, for model-mismatch studies (the plant differs from the design model).
     damping_scale : float
