@@ -155,6 +155,8 @@ def parameter_value(value):
 
 def node_parameters(probe: Probe, node: str, names: Optional[List[str]] = None) -> Dict:
     """
+    Return the parameters in force in the running node ``node``.
+
     Parameters in force in the running node ``node`` (its parameter services): a dict of
     name to value, of ``names`` or of every parameter it lists.
     """
@@ -218,6 +220,8 @@ def values(status) -> Dict[str, str]:
 def status_where(probe: Probe, store: List, node: str, predicate: Callable[[Dict[str, str]], bool],
                  timeout: float, after: float = 0.0):
     """
+    Spin until a status of ``node`` satisfies ``predicate``; return it, or None.
+
     Spin until a status of ``node`` received after ``after`` (monotonic s) satisfies
     ``predicate(values)``; return it, or None after ``timeout`` wall seconds.
     """
@@ -272,6 +276,8 @@ def offline_simulation(duration: float, feedback: str = 'observer'):
 
 def node_logs(sup, diag: Optional[List] = None) -> str:
     """
+    Return all node logs of a supervisor, for assertion messages.
+
     All node logs of a supervisor, for assertion messages; with ``diag`` (a store of
     :meth:`Probe.diagnostics`) also the newest diagnostic values of each node.
     """
@@ -324,6 +330,8 @@ def describe_parameters(probe: Probe, node: str, names: List[str], namespace: st
 def offline_simulation_of_plant(duration: float, feedback: str = 'observer',
                                 stiffness_scale: float = 1.0, damping_scale: float = 1.0):
     """
+    Return the offline run with a mismatched plant.
+
     :func:`offline_simulation` with a mismatched plant (the controller keeps the nominal
     design), as the plant node builds it from ``stiffness_scale`` and ``damping_scale``.
     """

@@ -165,6 +165,8 @@ def test_cli_names_a_bad_law_in_one_line():
 
 def test_compare_calls_the_limit_once_per_plant_as_its_contract_says(monkeypatch, model):
     """
+    Check the calls of compare to the physical limit.
+
     The plumbing to :mod:`smart_beam_core.limit`, with a stand-in of its documented
     signature that records its calls (the real LP is tested on its own branch).
     """

@@ -143,6 +143,8 @@ def build_beam_model_scaled(model, stiffness_scale, damping_scale=1.0):
 
 def test_the_papers_first_set_at_a_1e_5_s_hold_settles_nearly_as_at_2p5_ms(model, ctrl_cfg, runs):
     """
+    Check the paper's first set (a 1e-5 s hold) against the 2.5 ms one.
+
     The paper's first set (a 1e-5 s hold) "required about 2.5 second" and the 2.5 ms set
     is "nearly the same". So it is here in settling time (to 0.2 mm: 2.57 s against 2.43 s),
     not in the peak over 2.4-2.6 s (0.77 against 0.23 mm): that window lies at the very end
@@ -157,6 +159,8 @@ def test_the_papers_first_set_at_a_1e_5_s_hold_settles_nearly_as_at_2p5_ms(model
 
 def test_a_run_that_never_settles_says_so():
     """
+    Check that a run that never settles has no settling time.
+
     Still above 0.2 mm at the end (the open loop): not settled (None), not the run's
     length; and a run whose last samples are a zero crossing of a vibrating tip is not
     settled either (|tip| < 0.2 mm for fewer than SETTLE_HOLD_S before the end).

@@ -142,6 +142,8 @@ def test_the_launch_file_starts_the_three_nodes_with_their_parameters_only():
 @pytest.mark.slow
 def test_plain_pip_install_into_a_fresh_venv_runs_design_and_a_ros_run(tmp_path):
     """
+    Check a plain pip install into a fresh venv.
+
     ``pip install src/smart_beam_core src/smart_beam`` (pinned by requirements.txt), then
     the CLI from the venv, outside the repository, with no ROS or smart_beam environment.
     """

@@ -226,6 +226,8 @@ def test_lockstep_open_loop_runs_without_commands_to_its_duration():
 
 def test_lockstep_loop_with_the_core_controller_is_the_offline_simulation(model, ctrl_cfg):
     """
+    Check the plant's lock-step logic against the offline simulation.
+
     The plant's logic, answered by the core's controller sample by sample, makes the same
     run as :func:`smart_beam_core.experiment.simulate` (the ROS lock-step test checks the
     messages on top of this).
@@ -235,6 +237,7 @@ def test_lockstep_loop_with_the_core_controller_is_the_offline_simulation(model,
     from smart_beam_core.plant import BeamPlant
 
     class Recorder:
+
         def __init__(self):
             self.tips, self.samples = [], []
 

@@ -44,6 +44,8 @@ def _latest_stamp(tips) -> float:
 def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervisor, probe,
                                                                         tmp_path):
     """
+    Check a controller killed mid-run, then restarted.
+
     SIGKILL: the plant holds 0 V with WARN and keeps publishing; a new controller
     (fresh observer) closes the loop and brings the tip below 0.3 mm within 3 s.
 
@@ -118,6 +120,8 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
 def test_the_watchdog_applies_0_v_after_8_control_periods_without_a_valid_command(
         supervisor, domain_id):
     """
+    Check when the watchdog applies 0 V.
+
     Lockstep, a probe as the controller: it answers the first sample with 200 V and every
     later one with NaN (rejected, yet an answer: the run goes on). The plant holds the last
     valid command, 200 V, for 8 control periods of sim time (watchdog_periods), then applies
@@ -292,6 +296,8 @@ def rclpy_duration(seconds: float):
 def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
         supervisor, probe, catch_up):
     """
+    Check that the backlog of a stalled plant is caught up.
+
     SIGSTOP the plant for 0.3 s (a VM stall, 120 control periods): with ``answered`` the
     controller answers every period of the backlog, with ``held`` the backlog runs on the
     last command; either way sim time catches up with wall time.
@@ -339,6 +345,8 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
 @realtime_bar
 def test_a_backlog_beyond_max_lag_is_given_up_as_a_slip(supervisor, probe):
     """
+    Check that a backlog beyond max_lag is given up as a slip.
+
     SIGSTOP the plant for 0.5 s with max_lag 0.2 s: the backlog (0.5 s) is given up and
     counted as one slip of about that much, with a WARN in the log; sim time then goes on
     one period behind the clock less the slip, instead of catching up.
@@ -570,6 +578,8 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
 
 def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
     """
+    Check the plant's noise and mismatch parameters.
+
     stiffness_scale 1.21 raises the first mode by sqrt(1.21) = 1.1; sensor_noise_std
     adds white noise of that standard deviation to the published sensor voltage.
     """
@@ -599,6 +609,8 @@ def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
 
 def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_id, tmp_path):
     """
+    Check that the nodes stop when their supervisor dies without its clean-up.
+
     A supervisor (smart-beam run, a test) killed without running its clean-up must not
     leave its nodes behind: they get SIGINT from the kernel, and the logger closes its files.
 
@@ -645,6 +657,8 @@ def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_i
 def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(supervisor, probe,
                                                                               tmp_path):
     """
+    Check a lock-step run after a plant restart against the offline simulation.
+
     Lockstep is deterministic across a restart: the controller must see the restart
     (/clock going back) before it answers the first sample of the new run, so that the
     new segment equals the offline simulation as a first run does.
@@ -673,6 +687,8 @@ def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(su
 
 def test_the_control_loop_nodes_run_at_a_higher_priority_than_the_logger(supervisor):
     """
+    Check the priorities of the nodes under a CPU hog.
+
     Plant and controller at nice -10 (best effort), the logger at 0: with a CPU hog
     beside a 3 s realtime run, 0.36-0.42 mm at 2.4-2.6 s against 0.46-1.93 mm without.
     """

@@ -58,6 +58,8 @@ def test_controller_answers_a_sensor_sample(supervisor, probe):
 
 def test_a_realtime_controller_answers_the_first_sample_of_a_restarted_run(supervisor, probe):
     """
+    Check that the controller answers the first sample of a restarted run.
+
     The plant publishes each sample before its /clock. At a restart the new run's t = 0
     sample therefore arrives before the /clock that shows the restart, and the controller
     must answer it after its reset, as it answered t = 0 of the first run (it used to drop
@@ -252,6 +254,8 @@ LOOP_RTF = 0.1
 
 class RunningLoop:
     """
+    A realtime closed loop with a probe, shared by the tests below.
+
     A realtime closed loop (logger, controller, plant) on a domain of its own, watched by
     a probe from before the plant's start; shared by the tests below (one start-up).
     """
@@ -318,6 +322,8 @@ def test_overrides_win_over_the_parameter_file_and_every_node_runs_on_sim_time(l
 
 def test_every_parameter_description_states_its_unit(loop):
     """
+    Check that every parameter's description states its unit.
+
     What `ros2 param describe` shows: each of the nodes' own parameters (not rclpy's)
     says its unit (or bool, integer; files, choices for strings), see states_its_unit.
     """
@@ -380,6 +386,8 @@ def test_every_node_publishes_diagnostics_at_1_hz_with_the_documented_keys(loop)
 
 def test_state_is_published_only_with_publish_state(loop):
     """
+    Check that the state is published only with publish_state.
+
     publish_state is false here (observer feedback): no writer on state, no message;
     with it true the plant publishes the 24 states (test_plant_clamps_... above).
     """
@@ -390,6 +398,8 @@ def test_state_is_published_only_with_publish_state(loop):
 
 def test_the_transport_profile_is_in_force_udp_on_loopback_and_no_shared_memory(loop):
     """
+    Check that the transport profile is in force.
+
     supervisor.ros_env gives every node fastdds_loopback_udp.xml: the node processes
     hold UDP sockets on 127.0.0.1 only and no Fast DDS shared-memory segment (which
     rmw_fastrtps's LOCALHOST default maps from /dev/shm: fastrtps_*).

@@ -43,6 +43,8 @@ def _readme_supervisor(domain_id, tmp_path):
 
 def test_the_parameter_file_has_one_shared_section_that_agrees_with_the_code():
     """
+    Check the sections and values of the parameter file.
+
     Only a /** section: rcl applies -p like a /** entry, after the file, so -p wins;
     a node section (/**/plant:) would win over -p. Its values are the code's defaults.
     """
@@ -99,6 +101,8 @@ OVERRIDES = {
 def test_every_parameter_given_with_p_after_the_parameter_file_takes_effect(
         domain_id, probe, tmp_path):
     """
+    Check that ``-p`` wins over the parameter file.
+
     `ros2 param get` of every parameter after `--params-file config/smart_beam.yaml
     -p name:=value ...`: the -p value, not the file's (the file's node sections used to win).
     """
@@ -133,6 +137,8 @@ def test_an_integer_given_with_p_for_a_double_parameter_takes_effect(domain_id, 
 def test_the_readme_commands_run_literally_stop_the_plant_at_its_duration(domain_id, probe,
                                                                           tmp_path):
     """
+    Check the README's three commands.
+
     The README's three commands, with -p duration and -p output_dir: the plant runs
     its 1.5 s and exits by itself; the logger logs to the given directory.
     """
@@ -185,6 +191,8 @@ def test_descriptors_unit_tests_without_dds():
 def test_every_range_and_choice_is_declared_where_ros_tools_read_it(domain_id, probe,
                                                                     tmp_path):
     """
+    Check the ranges and choices that ``ros2 param describe`` shows.
+
     `ros2 param describe` of every parameter: the declared range equals the one the node
     checks (closed; an open end is declared closed and said so), read-only as specified,
     the choices in the description.
@@ -232,6 +240,8 @@ def test_every_range_and_choice_is_declared_where_ros_tools_read_it(domain_id, p
 def test_a_value_outside_the_declared_range_stops_the_node_with_one_line(domain_id,
                                                                          tmp_path):
     """
+    Check that a value outside its declared range stops the node with one line.
+
     rclpy itself refuses an override outside the declared range, with a traceback;
     the node checks first, so the error is still one line naming the parameter.
     """
@@ -281,6 +291,8 @@ def test_bad_bringup_parameters_are_refused_with_one_line(capsys, args, message)
 def test_a_lockstep_run_with_a_mismatched_plant_through_the_bringup_equals_the_offline_one(
         capsys, domain_id, tmp_path):
     """
+    Check a lock-step run of a mismatched plant through the bringup.
+
     `smart-beam run --plant-param stiffness_scale:=0.9 --params-file F` (F: damping x2 in
     a /**/plant section) runs the plant the offline simulation of the same mismatch runs.
     """

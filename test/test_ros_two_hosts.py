@@ -72,6 +72,8 @@ def _bringup(pair, host, *args):
 def test_a_realtime_run_with_the_controller_on_another_host_closes_the_loop(
         hosts, domain_id, tmp_path):
     """
+    Check a realtime run with the controller on another host.
+
     `smart-beam run --nodes controller` on b, `--nodes plant,logger` on a: 3 s real
     time, at most 0.3 mm over 2.4-2.6 s (offline 0.159 mm), no gaps.
     """
@@ -106,6 +108,8 @@ def test_a_realtime_run_with_the_controller_on_another_host_closes_the_loop(
 def test_a_controller_killed_on_the_other_host_trips_the_watchdog_and_a_new_one_recloses(
         hosts, domain_id, tmp_path):
     """
+    Check a controller killed on the other host.
+
     SIGKILL of the controller on b: the plant on a applies 0 V with WARN; a new
     controller on b closes the loop again and brings the tip below 0.3 mm within 3 s.
     """

@@ -113,6 +113,8 @@ def test_latency_histogram_percentiles():
 
 def test_override_file_wins_over_the_node_section(tmp_path):
     """
+    Check where the override file goes on the command line.
+
     The override file is a node section of its own, after the base file (rcl: the later
     file wins). That the node then runs with the override: test_ros_nodes.py.
     """
@@ -200,6 +202,8 @@ def test_the_next_logger_moves_a_killed_run_aside_and_reports_it(tmp_path):
 
 def test_bag_split_by_message_time_reads_as_one_bag_and_recovers_after_a_kill(tmp_path):
     """
+    Check a bag split by message time, and its recovery after a kill.
+
     3.2 s of 2 kHz samples split every 1 s: four files, one bag for rosbags; the kill
     cuts the fourth file, recovery keeps every message flushed before it.
     """

@@ -272,6 +272,8 @@ NODE_NICE = {'plant': -10, 'controller': -10, 'logger': 0, 'live': 15}
 
 def _child_setup(parent_pid: int, nice: int = 0):
     """
+    Return a ``preexec_fn`` that ties the child to its parent and sets its nice value.
+
     Return a ``preexec_fn`` that has the child get SIGINT when its parent dies (Linux),
     and sets its nice value (best effort).
 

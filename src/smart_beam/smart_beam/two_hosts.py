@@ -186,6 +186,8 @@ class DiagnosticsTap:
     def where(self, node: str, predicate: Callable[[Dict[str, str]], bool], timeout: float,
               after: float = 0.0) -> Optional[dict]:
         """
+        Return the first status of ``node`` after ``after`` that satisfies ``predicate``.
+
         Return the first status of ``node`` received after ``after`` (monotonic s) whose values
         satisfy ``predicate``, waiting up to ``timeout`` s; None if none came.
         """

@@ -1,4 +1,6 @@
 """
+The paper's controller and :func:`build_controller`, the factory of every law.
+
 The paper's controller (state source, observer or full state, plus the SMC law) and the
 factory of every law :func:`build_controller` (``law:`` in ``controller.yaml``).
 """
