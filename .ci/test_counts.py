@@ -1,4 +1,5 @@
-"""Print the reruns and skips of a test run from the counts file conftest.py wrote.
+"""
+Print the reruns and skips of a test run from the counts file conftest.py wrote.
 
 Usage: ``python .ci/test_counts.py COUNTS.json``. Always exits 0: the exit status of CI is
 that of ``make test``; this only reports.

@@ -12,7 +12,8 @@ import pytest
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 FLAKE8_CONFIG = REPO / 'test' / 'flake8.ini'
-PATHS = [str(REPO / 'src'), str(REPO / 'test')]
+# .ci is named by its file: ament_flake8 skips folders whose name starts with a dot.
+PATHS = [str(REPO / 'src'), str(REPO / 'test'), str(REPO / '.ci' / 'test_counts.py')]
 
 
 @pytest.fixture
