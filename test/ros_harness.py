@@ -1,4 +1,5 @@
-"""Helpers of the ROS integration tests (test_ros_*.py): domains, nodes, a probe node.
+"""
+Helpers of the ROS integration tests (test_ros_*.py): domains, nodes, a probe node.
 
 No launch_testing: nodes are subprocesses started by :class:`smart_beam.supervisor.Supervisor`
 on a ROS domain leased for the test; the test observes and injects through a
@@ -69,7 +70,8 @@ realtime_bar = pytest.mark.flaky(reruns=1, reruns_delay=2, rerun_except=ROS_MISS
 
 
 class Probe:
-    """A test-side rclpy node on ``domain_id``, in its own context.
+    """
+    A test-side rclpy node on ``domain_id``, in its own context.
 
     Parameters
     ----------
@@ -77,13 +79,13 @@ class Probe:
         ROS domain of the nodes under test.
     name : str
         Node name (not one of plant, controller, logger: the plant waits for those).
+
     """
 
     def __init__(self, domain_id: int, name: str = 'probe') -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
-
         from smart_beam.supervisor import use_ros_env_in_this_process
         use_ros_env_in_this_process()  # the nodes' transport: see supervisor.ros_env
         self.context = rclpy.context.Context()
@@ -142,7 +144,7 @@ class Probe:
 
 
 def parameter_value(value):
-    """An rcl_interfaces ParameterValue as a Python value (None when not set)."""
+    """Return an rcl_interfaces ParameterValue as a Python value (None when not set)."""
     from rcl_interfaces.msg import ParameterType as T
     return {T.PARAMETER_BOOL: lambda v: v.bool_value,
             T.PARAMETER_INTEGER: lambda v: v.integer_value,
@@ -151,8 +153,12 @@ def parameter_value(value):
 
 
 def node_parameters(probe: Probe, node: str, names: Optional[List[str]] = None) -> Dict:
-    """Parameters in force in the running node ``node`` (its parameter services): a dict of
-    name to value, of ``names`` or of every parameter it lists."""
+    """
+    Return the parameters in force in the running node ``node``.
+
+    Parameters in force in the running node ``node`` (its parameter services): a dict of
+    name to value, of ``names`` or of every parameter it lists.
+    """
     from rcl_interfaces.srv import GetParameters, ListParameters
     base = f'{NS}/{node}'
     if names is None:
@@ -168,7 +174,8 @@ UNIT_FIELD = re.compile(r', (s|m|V|V\^2|Hz|1/s|dimensionless|integer|bool)(?=$|[
 
 
 def states_its_unit(kind: str, description: str, accepts=None) -> bool:
-    """Whether a parameter's description says what its value is.
+    """
+    Whether a parameter's description says what its value is.
 
     Numbers and booleans carry their unit (or ``integer``, ``bool``) as a comma-separated
     field: ``'plant integration step, s; ...'``; a ``V`` elsewhere in the text (``'applies
@@ -187,7 +194,7 @@ def states_its_unit(kind: str, description: str, accepts=None) -> bool:
 
 
 def process_alive(pid: int) -> bool:
-    """True while ``pid`` runs (a zombie, exited but not yet reaped, counts as gone)."""
+    """Return True while ``pid`` runs (a zombie, exited but not yet reaped, counts as gone)."""
     try:
         with open(f'/proc/{pid}/stat') as f:
             return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
@@ -211,8 +218,12 @@ def values(status) -> Dict[str, str]:
 
 def status_where(probe: Probe, store: List, node: str, predicate: Callable[[Dict[str, str]], bool],
                  timeout: float, after: float = 0.0):
-    """Spin until a status of ``node`` received after ``after`` (monotonic s) satisfies
-    ``predicate(values)``; return it, or None after ``timeout`` wall seconds."""
+    """
+    Spin until a status of ``node`` satisfies ``predicate``; return it, or None.
+
+    Spin until a status of ``node`` received after ``after`` (monotonic s) satisfies
+    ``predicate(values)``; return it, or None after ``timeout`` wall seconds.
+    """
     found = []
 
     def check():
@@ -227,7 +238,7 @@ def status_where(probe: Probe, store: List, node: str, predicate: Callable[[Dict
 
 @pytest.fixture
 def domain_id(ros_required):
-    """A ROS domain leased for one test (flock-based, shared with smart-beam run)."""
+    """Yield a ROS domain leased for one test (flock-based, shared with smart-beam run)."""
     from smart_beam.supervisor import allocate_domain_id
     lease = allocate_domain_id(lo=20, hi=101)
     yield lease.domain_id
@@ -236,7 +247,7 @@ def domain_id(ros_required):
 
 @pytest.fixture
 def supervisor(domain_id, tmp_path):
-    """A :class:`Supervisor` on the test's domain; every node is stopped at the end."""
+    """Yield a :class:`Supervisor` on the test's domain; every node is stopped at the end."""
     from smart_beam.supervisor import Supervisor
     sup = Supervisor(domain_id, tmp_path / 'logs', str(PARAMS_FILE), cwd=str(tmp_path))
     yield sup
@@ -245,7 +256,7 @@ def supervisor(domain_id, tmp_path):
 
 @pytest.fixture
 def probe(domain_id):
-    """A :class:`Probe` on the test's domain."""
+    """Yield a :class:`Probe` on the test's domain."""
     p = Probe(domain_id)
     yield p
     p.close()
@@ -253,12 +264,14 @@ def probe(domain_id):
 
 def offline_simulation(duration: float, feedback: str = 'observer', disturbance=None,
                        open_loop: bool = False, initial_tip_displacement=None):
-    """The core's offline run of the default configuration at the plant's 0.5 ms step.
+    """
+    Return the core's offline run of the default configuration at the plant's 0.5 ms step.
 
     ``disturbance`` (a DisturbanceSchedule), ``open_loop`` and ``initial_tip_displacement``
     (m; default: the beam file's) as the plant node's parameters would give them.
     """
-    from smart_beam_core.config import default_config_path, load_controller_config, load_model_config
+    from smart_beam_core.config import (default_config_path, load_controller_config,
+                                        load_model_config)
     from smart_beam_core.experiment import simulate
     from smart_beam_core.model import build_beam_model
     model_cfg = load_model_config(default_config_path('beam.yaml'))
@@ -271,10 +284,14 @@ def offline_simulation(duration: float, feedback: str = 'observer', disturbance=
 
 
 def node_logs(sup, diag: Optional[List] = None) -> str:
-    """All node logs of a supervisor, for assertion messages; with ``diag`` (a store of
-    :meth:`Probe.diagnostics`) also the newest diagnostic values of each node."""
+    """
+    Return all node logs of a supervisor, for assertion messages.
+
+    All node logs of a supervisor, for assertion messages; with ``diag`` (a store of
+    :meth:`Probe.diagnostics`) also the newest diagnostic values of each node.
+    """
     text = '\n'.join(f'--- {n} (status {p.returncode})\n{p.output()[-3000:]}'
-                      for n, p in sup.procs.items())
+                     for n, p in sup.procs.items())
     if diag:
         newest = {}
         for wall, st in diag:
@@ -321,8 +338,12 @@ def describe_parameters(probe: Probe, node: str, names: List[str], namespace: st
 
 def offline_simulation_of_plant(duration: float, feedback: str = 'observer',
                                 stiffness_scale: float = 1.0, damping_scale: float = 1.0):
-    """:func:`offline_simulation` with a mismatched plant (the controller keeps the nominal
-    design), as the plant node builds it from ``stiffness_scale`` and ``damping_scale``."""
+    """
+    Return :func:`offline_simulation` with a mismatched plant.
+
+    :func:`offline_simulation` with a mismatched plant (the controller keeps the nominal
+    design), as the plant node builds it from ``stiffness_scale`` and ``damping_scale``.
+    """
     from smart_beam_core.config import (default_config_path, load_controller_config,
                                         load_model_config)
     from smart_beam_core.experiment import simulate

@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
-import scipy.linalg
 from scipy.integrate import solve_ivp
-
+import scipy.linalg
 from smart_beam_core.discretize import zoh
 from smart_beam_core.model import assemble_cantilever
 from smart_beam_core.plant import BeamPlant
@@ -14,7 +13,8 @@ from smart_beam_core.smc import design_smc
 BETA_L = np.array([1.875104069, 4.694091133, 7.854757438])  # roots of cos(bL) cosh(bL) = -1
 
 
-def uniform_cantilever_frequencies(n_el, L=0.276, EI=193.06e9 * 0.033 * 1e-3**3 / 12, rhoA=8030 * 0.033e-3):
+def uniform_cantilever_frequencies(n_el, L=0.276, EI=193.06e9 * 0.033 * 1e-3**3 / 12,
+                                   rhoA=8030 * 0.033e-3):
     M, K = assemble_cantilever(L / n_el, [EI] * n_el, [rhoA] * n_el)
     w = np.sqrt(scipy.linalg.eigh(K, M, eigvals_only=True))
     exact = BETA_L**2 * np.sqrt(EI / (rhoA * L**4))
@@ -137,7 +137,10 @@ def test_one_exact_step_is_the_matrix_exponential(model):
 def test_free_and_forced_response_match_a_stiff_reference_integrator(model):
     dt, n = 5e-4, 100  # 50 ms: several periods of mode 1 and thousands of the fast modes
     plant = BeamPlant(model)
-    u_of = lambda t: 50.0 * np.sign(np.sin(2 * np.pi * 20 * (np.floor(t / dt) * dt + dt / 2)))
+
+    def u_of(t):
+        return 50.0 * np.sign(np.sin(2 * np.pi * 20 * (np.floor(t / dt) * dt + dt / 2)))
+
     tips = []
     for k in range(n):
         plant.step(float(u_of(k * dt)), dt)
@@ -147,7 +150,7 @@ def test_free_and_forced_response_match_a_stiff_reference_integrator(model):
     ref = []
     for k in range(n):
         u = float(u_of(k * dt))
-        sol = solve_ivp(lambda t, x: model.A @ x + b * u, (k * dt, (k + 1) * dt), x, method="Radau",
+        sol = solve_ivp(lambda t, x: model.A @ x + b * u, (k * dt, (k + 1) * dt), x, method='Radau',
                         jac=model.A, rtol=1e-10, atol=1e-14)
         x = sol.y[:, -1]
         ref.append(model.tip_row @ x)
@@ -157,7 +160,7 @@ def test_free_and_forced_response_match_a_stiff_reference_integrator(model):
 def test_plant_rejects_non_finite_voltage_and_keeps_its_state(model):
     plant = BeamPlant(model)
     x = plant.x
-    for bad in (float("nan"), float("inf"), -float("inf")):
-        with pytest.raises(ValueError, match="not finite"):
+    for bad in (float('nan'), float('inf'), -float('inf')):
+        with pytest.raises(ValueError, match='not finite'):
             plant.step(bad, 5e-4)
     assert np.array_equal(plant.x, x) and plant.t == 0.0

@@ -6,9 +6,8 @@ import sys
 
 import numpy as np
 import pytest
-
-from smart_beam_core.compare import (BAR, LAWS, NOMINAL, RECORD_KEYS, all_cases, compare,
-                                     limit_available, settling_time, with_actuator_gain)
+from smart_beam_core.compare import (all_cases, BAR, compare, LAWS, limit_available, NOMINAL,
+                                     RECORD_KEYS, settling_time, with_actuator_gain)
 from smart_beam_core.plant import BeamPlant
 
 LIMIT_MISSING = ('smart_beam_core.limit (issue 7 item 3, built on another branch) is not in '
@@ -101,7 +100,7 @@ def test_the_metrics_are_those_of_the_run(model, ctrl_cfg, small):
 
 @pytest.fixture(scope='module')
 def modal_smc_full():
-    """The robust SMC on every case, 10 s (the bar's runs)."""
+    """Return the robust SMC on every case, 10 s (the bar's runs)."""
     return compare(['modal_smc'], duration=10.0, jobs=2)
 
 
@@ -165,10 +164,14 @@ def test_cli_names_a_bad_law_in_one_line():
 
 
 def test_compare_calls_the_limit_once_per_plant_as_its_contract_says(monkeypatch, model):
-    """The plumbing to :mod:`smart_beam_core.limit`, with a stand-in of its documented
-    signature that records its calls (the real LP is tested on its own branch)."""
-    import types
+    """
+    Check the calls of compare to the physical limit.
+
+    The plumbing to :mod:`smart_beam_core.limit`, with a stand-in of its documented
+    signature that records its calls (the real LP is tested on its own branch).
+    """
     from dataclasses import dataclass
+    import types
 
     calls = []
 
@@ -194,7 +197,7 @@ def test_compare_calls_the_limit_once_per_plant_as_its_contract_says(monkeypatch
     fake.physical_limit = physical_limit
     monkeypatch.setitem(sys.modules, 'smart_beam_core.limit', fake)
     cases = [c for c in all_cases() if c.name in (NOMINAL, 'k0.8_d1', 'delay_1', 'noise_1pct',
-                                                   'gain_1.2')]
+                                                  'gain_1.2')]
     result = compare(['dvf', 'modal_smc'], cases, duration=3.0, jobs=1)
     # Nominal (shared by noise and delay), x0.8 stiffness, nominal with x1.2 actuator gain.
     assert sorted(calls) == sorted([(1.0, 1.0, 0.0025, 200.0, 3.0, 0.0005),
@@ -211,7 +214,7 @@ def test_compare_calls_the_limit_once_per_plant_as_its_contract_says(monkeypatch
 @pytest.mark.parametrize('law,noise,delay', [('smc', 0.0, 0), ('smc_state', 0.0, 1),
                                              ('modal_smc', 0.025, 0), ('lqg', 0.025, 1)])
 def test_the_period_stepper_is_simulate(model, ctrl_cfg, law, noise, delay):
-    """compare steps the plant a period at a time: the same run as simulate() to round-off."""
+    """``compare`` steps the plant a period at a time: the same run as simulate() to round-off."""
     from smart_beam_core.compare import PeriodStepper
     from smart_beam_core.control_law import DelayedLaw
     from smart_beam_core.controller import build_controller

@@ -6,10 +6,9 @@ import sys
 
 import numpy as np
 import pytest
-
 from smart_beam_core.excitation import Excitation
 from smart_beam_core.experiment import simulate, write_csv
-from smart_beam_core.identify import IdentifyError, identify, read_record
+from smart_beam_core.identify import identify, IdentifyError, read_record
 from smart_beam_core.model import build_beam_model
 from smart_beam_core.plant import BeamPlant
 
@@ -113,7 +112,7 @@ def test_a_softer_beam_is_identified_as_softer(model_cfg, ctrl_cfg, model, tmp_p
 
 
 def write_logger_csv(path, result, sensor_every_step=True):
-    """The long format of smart_beam.recorder: stamp_s,wall_s,topic,value."""
+    """Return the long format of smart_beam.recorder: stamp_s,wall_s,topic,value."""
     with open(path, 'w') as f:
         f.write('stamp_s,wall_s,topic,value\n')
         step = 1 if sensor_every_step else 5
@@ -144,7 +143,7 @@ def test_a_log_sampled_at_the_control_rate_says_modes_fold(nominal_dir, tmp_path
 
 
 def test_closed_loop_with_the_excitation_added_to_the_command(model_cfg, ctrl_cfg, model,
-                                                             tmp_path):
+                                                              tmp_path):
     run = excited_run(model_cfg, ctrl_cfg, open_loop=False, duration=50.0)
     assert 0 < np.mean(run.saturated) < 0.1  # the release saturates at first
     write_csv(tmp_path / 'closed_loop.csv', run)

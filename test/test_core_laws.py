@@ -3,23 +3,21 @@
 import copy
 import math
 
+from conftest import CONFIG_DIR
 import control
 import numpy as np
 import pytest
 import scipy.signal
-import yaml
-
-from smart_beam_core.config import LAWS, ConfigError, ControllerConfig, controller_config_from_dict
+from smart_beam_core.config import ConfigError, controller_config_from_dict, ControllerConfig, LAWS
 from smart_beam_core.control_law import ControlLaw, DelayedLaw, NotLinearisable
-from smart_beam_core.controller import SmcController, build_controller, design_controller
+from smart_beam_core.controller import build_controller, design_controller, SmcController
 from smart_beam_core.discretize import zoh
 from smart_beam_core.experiment import simulate
 from smart_beam_core.laws import modal_residues, natural_frequencies
 from smart_beam_core.linear_loop import closed_loop_matrix, spectral_radius
 from smart_beam_core.model import build_beam_model
 from smart_beam_core.plant import BeamPlant
-
-from conftest import CONFIG_DIR
+import yaml
 
 CTRL = yaml.safe_load((CONFIG_DIR / 'controller.yaml').read_text())
 T = 0.0025
@@ -32,7 +30,7 @@ def laws(model, ctrl_cfg):
 
 @pytest.fixture(scope='module')
 def open_loop_sensor(model, ctrl_cfg):
-    """The sensor voltage of the open-loop release, one sample per control period (1 s)."""
+    """Return the sensor voltage of the open-loop release, one sample per control period (1 s)."""
     return simulate(model, ctrl_cfg, 1.0, open_loop=True).sensor_voltage[:-1]
 
 
@@ -72,7 +70,7 @@ def test_the_linear_realisation_is_the_law_near_rest(model, laws, law):
 
 @pytest.mark.parametrize('law', LAWS)
 def test_every_nominal_loop_is_stable_and_the_commands_stay_within_the_limit(model, ctrl_cfg,
-                                                                               laws, law):
+                                                                             laws, law):
     assert spectral_radius(model, laws[law]) < 1.0
     r = simulate(model, ctrl_cfg.replace(law=law), 5.0, plant_dt=5e-4, controller=laws[law])
     assert np.max(np.abs(r.u_control)) <= 200.0
@@ -102,8 +100,12 @@ def test_dvf_is_one_saturated_gain_with_the_damping_sign(model, ctrl_cfg, laws):
 
 
 def test_mode_one_is_damped_by_rate_feedback_and_mode_two_is_not():
-    """The actuator (eq. 35 as printed) and the rate sensor are not collocated: b_i c_i changes
-    sign between modes 1 and 2, which is why DVF's gain is bounded (README: controllers)."""
+    """
+    Check that rate feedback damps mode 1 and not mode 2.
+
+    The actuator (eq. 35 as printed) and the rate sensor are not collocated: b_i c_i changes
+    sign between modes 1 and 2, which is why DVF's gain is bounded (README: controllers).
+    """
     from smart_beam_core.config import load_model_config
     m = build_beam_model(load_model_config(CONFIG_DIR / 'beam.yaml'))
     r = modal_residues(m)
@@ -119,7 +121,7 @@ def test_ppf_filter_is_its_transfer_function(model, ctrl_cfg, laws):
     # The documented analogue filter, built independently of the law's state space.
     s = control.tf('s')
     H = sign * p.gain[0] * wf ** 2 / ((s + p.leak_frequency) * (s ** 2 + 2 * p.damping[0] * wf * s
-                                                                 + wf ** 2))
+                                                                + wf ** 2))
     Hd = control.sample_system(H, T, method='bilinear', prewarp_frequency=wf)
     r = ppf.linear_realisation()
     mine = control.ss(r.A, r.B, r.C, r.D, T)

@@ -10,7 +10,6 @@ import sys
 import numpy as np
 import pytest
 from scipy.optimize import linprog
-
 from smart_beam_core import limit
 from smart_beam_core.experiment import simulate, summarize
 from smart_beam_core.model import build_beam_model
@@ -46,7 +45,7 @@ def dense_matrix(pulse, n_samples):
 
 @pytest.fixture(scope='module')
 def small(model):
-    """The beam released from 1 mm over 0.3 s: short enough for the full dense LPs."""
+    """Return the beam released from 1 mm over 0.3 s: short enough for the full dense LPs."""
     m = dataclasses.replace(model, x0=model.x0 / 15.0)
     n = 601
     free, pulse = plant_responses(m, n)
@@ -54,7 +53,11 @@ def small(model):
 
 
 def dense_min_peak(free, H, rows, v):
-    """min t s.t. |free_i + H_i u| <= t over rows, |u| <= v: every row, every input, no states."""
+    """
+    Return min t s.t. |free_i + H_i u| <= t over rows, |u| <= v.
+
+    Every row, every input, no states.
+    """
     Hr, fr = H[rows], free[rows]
     K = H.shape[1]
     one = np.ones((rows.size, 1))

@@ -1,8 +1,7 @@
-"""The linearised sampled loop: it is the nonlinear loop near rest, and the nominal one is stable."""
+"""The linearised sampled loop: the nonlinear loop near rest; the nominal one is stable."""
 
 import numpy as np
 import pytest
-
 from smart_beam_core.controller import build_controller
 from smart_beam_core.linear_loop import closed_loop_matrix, spectral_radius
 from smart_beam_core.model import build_beam_model
@@ -18,7 +17,7 @@ def _compare(model, plant_model, cfg, steps=400):
     plant = BeamPlant(plant_model, x0=x0)
     lin, sim = [], []
     for _ in range(steps):
-        out = (ctl.update(state=plant.x) if cfg.feedback == "state"
+        out = (ctl.update(state=plant.x) if cfg.feedback == 'state'
                else ctl.update(sensor_voltage=plant.sensor_voltage))
         plant.step(out.voltage, cfg.period)
         z = M @ z
@@ -28,7 +27,7 @@ def _compare(model, plant_model, cfg, steps=400):
 
 
 def test_linearised_loop_is_the_loop_near_rest(model, ctrl_cfg):
-    for feedback in ("observer", "state"):
+    for feedback in ('observer', 'state'):
         lin, sim, _ = _compare(model, model, ctrl_cfg.replace(feedback=feedback))
         assert np.abs(lin - sim).max() <= 1e-9 * np.abs(sim).max()
 
@@ -40,11 +39,12 @@ def test_linearised_loop_with_a_mismatched_plant(model, ctrl_cfg):
 
 
 def test_nominal_loops_are_asymptotically_stable(model, ctrl_cfg):
-    for feedback in ("observer", "state"):
-        assert spectral_radius(model, build_controller(model, ctrl_cfg.replace(feedback=feedback))) < 0.99
+    for feedback in ('observer', 'state'):
+        assert spectral_radius(model, build_controller(model,
+                                                       ctrl_cfg.replace(feedback=feedback))) < 0.99
 
 
-INPUT_ONLY = dict(observer_process_noise=1e5, observer_mode_process_noise=[])
+INPUT_ONLY = {'observer_process_noise': 1e5, 'observer_mode_process_noise': []}
 
 
 def test_a_softer_plant_destabilises_the_input_only_observer_loop(model, ctrl_cfg):
@@ -56,9 +56,9 @@ def test_a_softer_plant_destabilises_the_input_only_observer_loop(model, ctrl_cf
     assert spectral_radius(build_beam_model(model.config, stiffness_scale=1.05), ctl) > 1.0
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def issue_grid(model):
-    """The robustness table's plants: stiffness x0.9 ... x1.1, damping x0.5, x1, x2."""
+    """Return the robustness table's plants: stiffness x0.9 ... x1.1, damping x0.5, x1, x2."""
     from smart_beam_core.robustness import DAMPING, STIFFNESS
 
     return {(k, d): build_beam_model(model.config, stiffness_scale=k, damping_scale=d)
@@ -78,4 +78,5 @@ def test_default_observer_loop_is_stable_between_the_grid_points(model, ctrl_cfg
     ctl = build_controller(model, ctrl_cfg)
     for k in np.linspace(0.9, 1.1, 9):
         for d in (0.5, 1.0):
-            assert spectral_radius(build_beam_model(model.config, stiffness_scale=k, damping_scale=d), ctl) < 0.995
+            assert spectral_radius(build_beam_model(model.config, stiffness_scale=k,
+                                                    damping_scale=d), ctl) < 0.995

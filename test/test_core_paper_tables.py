@@ -2,16 +2,15 @@
 
 import numpy as np
 import pytest
-
 from smart_beam_core import paper
 from smart_beam_core.controller import design_controller
 from smart_beam_core.reduction import reduce_model
 from smart_beam_core.smc import design_smc
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def design(model, ctrl_cfg):
-    return design_controller(model, ctrl_cfg.replace(feedback="state", G=list(paper.PAPER_G)))
+    return design_controller(model, ctrl_cfg.replace(feedback='state', G=list(paper.PAPER_G)))
 
 
 def test_table2_first_three_frequencies_to_0p01_percent(model):
@@ -80,4 +79,5 @@ def test_rc_moves_with_g_as_the_tolerance_assumes(model):
 def test_g_just_inside_the_stable_region(model):
     # PAPER_NOTES: below G1 of about 4.50 the ~1148 rad/s pair goes unstable.
     reduced = reduce_model(model, 3)
-    assert not design_smc(model.A, model.B, reduced, G=np.array([4.45, paper.PAPER_G[1]])).stable_except_zero
+    assert not design_smc(model.A, model.B, reduced,
+                          G=np.array([4.45, paper.PAPER_G[1]])).stable_except_zero

@@ -6,7 +6,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from smart_beam_core import paper
 from smart_beam_core.table4_fit import fit_g_to_table4, half_unit_of_last_digit
 

@@ -38,7 +38,8 @@ PIP_OF_KEY = {
 KEY_OF_MODULE = {
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'control': 'python3-control',
     'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib', 'mcap': 'python3-mcap-pip',
-    'psutil': 'python3-psutil', 'foxglove': 'python3-foxglove-sdk-pip', 'rclpy': 'rclpy', 'rcl_interfaces': 'rcl_interfaces',
+    'psutil': 'python3-psutil', 'foxglove': 'python3-foxglove-sdk-pip', 'rclpy': 'rclpy',
+    'rcl_interfaces': 'rcl_interfaces',
     'rosgraph_msgs': 'rosgraph_msgs', 'std_msgs': 'std_msgs',
     'geometry_msgs': 'geometry_msgs', 'diagnostic_msgs': 'diagnostic_msgs',
     'std_srvs': 'std_srvs',
@@ -52,7 +53,7 @@ def _exec_depends(package: str) -> set:
 
 
 def _setup_constant(package: str, name: str):
-    """The literal value of a module-level constant of a package's setup.py."""
+    """Return the literal value of a module-level constant of a package's setup.py."""
     tree = ast.parse((REPO / 'src' / package / 'setup.py').read_text())
     for node in tree.body:
         if isinstance(node, ast.Assign) and any(getattr(t, 'id', None) == name
@@ -91,9 +92,8 @@ def test_every_third_party_import_is_a_declared_dependency(package):
 
 
 def test_the_core_finds_smart_beam_run_through_an_entry_point(capsys):
-    from smart_beam_core.cli import cmd_registered, registered_commands
-
     from smart_beam.bringup import main
+    from smart_beam_core.cli import cmd_registered, registered_commands
     run = registered_commands()['run']
     assert run.value == 'smart_beam.bringup:main' and run.load() is main
     assert cmd_registered('nosuch', []) == 2
@@ -144,8 +144,12 @@ def test_the_launch_file_starts_the_three_nodes_with_their_parameters_only():
 
 @pytest.mark.slow
 def test_plain_pip_install_into_a_fresh_venv_runs_design_and_a_ros_run(tmp_path):
-    """``pip install src/smart_beam_core src/smart_beam`` (pinned by requirements.txt), then
-    the CLI from the venv, outside the repository, with no ROS or smart_beam environment."""
+    """
+    Check a plain pip install into a fresh venv.
+
+    ``pip install src/smart_beam_core src/smart_beam`` (pinned by requirements.txt), then
+    the CLI from the venv, outside the repository, with no ROS or smart_beam environment.
+    """
     # pip builds in the source tree (build/, *.egg-info): build from a clean copy, so that
     # nothing left by an earlier build gets into the wheels and the checkout stays clean.
     source = tmp_path / 'source'

@@ -3,8 +3,7 @@ import math
 
 import numpy as np
 import pytest
-
-from smart_beam.plant_logic import SETTLE_S, PlantLoop, StartHandshake, missing_peer
+from smart_beam.plant_logic import missing_peer, PlantLoop, SETTLE_S, StartHandshake
 from smart_beam.watchdog import CommandWatchdog
 
 PERIOD = 0.0025
@@ -81,10 +80,11 @@ def make_loop(lockstep=True, plant=None, outputs=None, **overrides):
     plant = plant if plant is not None else FakePlant()
     outputs = outputs if outputs is not None else Outputs(plant)
     clock, log, finished = Clock(), Log(), []
-    kwargs = dict(period=PERIOD, plant_step=STEP, voltage_limit=200.0, lockstep=lockstep,
-                  duration=0.0, watchdog_periods=8.0, real_time_factor=1.0, max_catch_up=0.1,
-                  max_lag=1.0, catch_up='answered', catch_up_wait=0.002,
-                  wait_for_controller=True, lockstep_timeout=5.0, publish_state=False)
+    kwargs = {'period': PERIOD, 'plant_step': STEP, 'voltage_limit': 200.0, 'lockstep': lockstep,
+              'duration': 0.0, 'watchdog_periods': 8.0, 'real_time_factor': 1.0,
+              'max_catch_up': 0.1, 'max_lag': 1.0, 'catch_up': 'answered',
+              'catch_up_wait': 0.002, 'wait_for_controller': True, 'lockstep_timeout': 5.0,
+              'publish_state': False}
     kwargs.update(overrides)
     loop = PlantLoop(plant, outputs, log, on_finished=lambda: finished.append(clock.now),
                      clock=clock, **kwargs)
@@ -225,14 +225,19 @@ def test_lockstep_open_loop_runs_without_commands_to_its_duration():
 
 
 def test_lockstep_loop_with_the_core_controller_is_the_offline_simulation(model, ctrl_cfg):
-    """The plant's logic, answered by the core's controller sample by sample, makes the same
+    """
+    Check the plant's lock-step logic against the offline simulation.
+
+    The plant's logic, answered by the core's controller sample by sample, makes the same
     run as :func:`smart_beam_core.experiment.simulate` (the ROS lock-step test checks the
-    messages on top of this)."""
+    messages on top of this).
+    """
     from smart_beam_core.controller import build_controller
     from smart_beam_core.experiment import simulate
     from smart_beam_core.plant import BeamPlant
 
     class Recorder:
+
         def __init__(self):
             self.tips, self.samples = [], []
 
@@ -378,6 +383,7 @@ def test_tip_force_and_impulse_messages_are_checked_applied_counted_and_logged(m
 
 def _schedule():
     from smart_beam_core.disturbance import DisturbanceSchedule
+
     # A held force, an impulse between two plant steps (due at the next step, 0.1005 s), a
     # row with both on a control instant, the force taken off.
     return DisturbanceSchedule.from_rows([(0.02, 0.8), (0.1003, 0.8, 0.004),
@@ -385,13 +391,18 @@ def _schedule():
 
 
 def test_a_lockstep_loop_with_a_schedule_is_the_offline_simulation_with_it(model, ctrl_cfg):
-    """As the undisturbed equality test above: the schedule played by the loop before each
-    plant step is what :func:`smart_beam_core.experiment.simulate` plays."""
+    """
+    Check: a lockstep loop with a schedule is the offline simulation with it.
+
+    As the undisturbed equality test above: the schedule played by the loop before each
+    plant step is what :func:`smart_beam_core.experiment.simulate` plays.
+    """
     from smart_beam_core.controller import build_controller
     from smart_beam_core.experiment import simulate
     from smart_beam_core.plant import BeamPlant
 
     class Recorder(Outputs):
+
         def __init__(self):
             self.tips, self.samples = [], []
 
@@ -427,14 +438,19 @@ def test_a_lockstep_loop_with_a_schedule_is_the_offline_simulation_with_it(model
 
 
 def test_a_realtime_loop_plays_the_schedule_on_sim_time_however_the_ticks_fall(model):
-    """Open loop (0 V) in real time: ticks of uneven wall time advance different numbers of
-    periods, and the rows still land on the same plant steps as offline."""
+    """
+    Check: a realtime loop plays the schedule on sim time however the ticks fall.
+
+    Open loop (0 V) in real time: ticks of uneven wall time advance different numbers of
+    periods, and the rows still land on the same plant steps as offline.
+    """
     from smart_beam_core.config import default_config_path, load_controller_config
     from smart_beam_core.experiment import simulate
     from smart_beam_core.plant import BeamPlant
     cfg = load_controller_config(default_config_path('controller.yaml'))
 
     class Tips(Outputs):
+
         def __init__(self):
             self.tips = []
 
@@ -465,10 +481,9 @@ def test_a_realtime_loop_plays_the_schedule_on_sim_time_however_the_ticks_fall(m
 
 
 def test_a_dense_schedule_is_logged_row_by_row_only_up_to_a_bound(model):
+    from smart_beam.disturbance_input import SCHEDULE_LOG_ROWS
     from smart_beam_core.disturbance import DisturbanceSchedule
     from smart_beam_core.plant import BeamPlant
-
-    from smart_beam.disturbance_input import SCHEDULE_LOG_ROWS
     n = SCHEDULE_LOG_ROWS + 50
     schedule = DisturbanceSchedule.from_rows([(k * STEP, 0.001 * k) for k in range(n)])
     loop, _, _, _, log, _ = make_loop(plant=BeamPlant(model), duration=n * STEP,

@@ -1,4 +1,5 @@
-"""Fault injection on the ROS 2 node suite: what a lab rig meets, and what the suite does.
+"""
+Fault injection on the ROS 2 node suite: what a lab rig meets, and what the suite does.
 
 Controller killed and restarted, plant restarted, garbage and wrong types on the topics,
 bad parameters and config files, a logger killed with SIGKILL. Real processes over real
@@ -16,9 +17,8 @@ import time
 
 import numpy as np
 import pytest
-
-from ros_harness import (NS, Probe, domain_id, node_logs, offline_simulation,  # noqa: F401
-                         probe, realtime_bar, requires_ros, status_where, supervisor, values)
+from ros_harness import (domain_id, node_logs, NS, offline_simulation, Probe, probe,  # noqa: F401
+                         realtime_bar, requires_ros, status_where, supervisor, values)
 
 pytestmark = requires_ros
 
@@ -42,12 +42,16 @@ def _latest_stamp(tips) -> float:
 
 @realtime_bar
 def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervisor, probe,
-                                                                       tmp_path):
-    """SIGKILL: the plant holds 0 V with WARN and keeps publishing; a new controller
+                                                                        tmp_path):
+    """
+    Check a controller killed mid-run, then restarted.
+
+    SIGKILL: the plant holds 0 V with WARN and keeps publishing; a new controller
     (fresh observer) closes the loop and brings the tip below 0.3 mm within 3 s.
 
     The tip series is read from the logger's CSV afterwards, not from a probe subscription:
-    a Python probe taking 2 kHz of tips falls behind when the CI machine is loaded."""
+    a Python probe taking 2 kHz of tips falls behind when the CI machine is loaded.
+    """
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     logger = supervisor.start('logger', {'output_dir': str(out)})
@@ -69,7 +73,8 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     # during which the plant's writers grow costly: see fastdds_loopback_udp.xml).
     sensor_topic = f'{NS}/sensor_voltage'
     assert probe.spin_until(lambda: probe.node.count_subscribers(sensor_topic) == 1, 10.0), \
-        f'{probe.node.count_subscribers(sensor_topic)} subscribers of {sensor_topic} 10 s after the kill'
+        (f'{probe.node.count_subscribers(sensor_topic)} subscribers of {sensor_topic} '
+         '10 s after the kill')
     n = int(values(status_where(probe, diag, 'logger', lambda v: True, 10.0))['tip_samples'])
     assert status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > n + 1000,
                         30.0), 'the plant keeps publishing'
@@ -106,27 +111,31 @@ def test_controller_killed_mid_run_then_restarted_closes_the_loop_again(supervis
     assert np.allclose(np.diff(t), 0.0005, atol=1e-9), 'every sample logged'
     before = z[(t >= t_spawn - 0.5) & (t <= t_spawn)]
     after = z[(t >= t_closed + 2.5) & (t <= t_closed + 3.0)]
-    assert np.max(np.abs(before)) > 0.6e-3, 'the beam must still vibrate for the test to mean anything'
+    assert np.max(np.abs(before)) > 0.6e-3, \
+        'the beam must still vibrate for the test to mean anything'
     assert after.size >= 1000
     assert np.max(np.abs(after)) < 0.3e-3, (np.max(np.abs(before)), np.max(np.abs(after)))
 
 
 def test_the_watchdog_applies_0_v_after_8_control_periods_without_a_valid_command(
         supervisor, domain_id):
-    """Lockstep, a probe as the controller: it answers the first sample with 200 V and every
+    """
+    Check when the watchdog applies 0 V.
+
+    Lockstep, a probe as the controller: it answers the first sample with 200 V and every
     later one with NaN (rejected, yet an answer: the run goes on). The plant holds the last
     valid command, 200 V, for 8 control periods of sim time (watchdog_periods), then applies
     0 V. The tip series says when: it is the core plant's run with 200 V for the first j
     plant steps and 0 V after (to 1e-9), and j is 8 periods, 40 steps (41: the comparison
-    of a sim time summed in 0.5 ms steps with 20 ms)."""
+    of a sim time summed in 0.5 ms steps with 20 ms).
+    """
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64
-
     from smart_beam.interfaces import clock_qos, data_qos
     from smart_beam_core.config import default_config_path, load_model_config
     from smart_beam_core.model import build_beam_model
     from smart_beam_core.plant import BeamPlant
+    from std_msgs.msg import Float64
     ctrl = Probe(domain_id, name='controller')  # the name the plant waits for
     try:
         command = ctrl.publisher('actuator_voltage', Float64)
@@ -172,7 +181,7 @@ def test_the_watchdog_applies_0_v_after_8_control_periods_without_a_valid_comman
 
 @realtime_bar
 def test_plant_restart_resets_the_controller_and_starts_a_new_log_segment(supervisor, probe,
-                                                                         tmp_path):
+                                                                          tmp_path):
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     logger = supervisor.start('logger', {'output_dir': str(out)})
@@ -187,10 +196,10 @@ def test_plant_restart_resets_the_controller_and_starts_a_new_log_segment(superv
     t_restart = time.monotonic()
     supervisor.start('plant', name='plant_2')
     reset = status_where(probe, diag, 'controller', lambda v: int(v['restarts']) >= 1, 60.0,
-                          after=t_restart)
+                         after=t_restart)
     assert reset is not None, node_logs(supervisor)
     segment = status_where(probe, diag, 'logger', lambda v: int(v['segment']) == 1 and
-                            float(v['last_tip_stamp_s']) > 3.6, 60.0, after=t_restart)
+                           float(v['last_tip_stamp_s']) > 3.6, 60.0, after=t_restart)
     assert segment is not None, node_logs(supervisor)
     logger.send_signal(signal.SIGINT)
     assert logger.wait(60.0) == 0, node_logs(supervisor)
@@ -253,8 +262,8 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
     assert cmd.wait_for_all_acked(rclpy_duration(30.0))
     t_end = time.monotonic()
     st = status_where(probe, diag, 'plant',
-                       lambda v: int(v['commands']) + int(v['commands_rejected']) >= sent,
-                       30.0, after=t_end)
+                      lambda v: int(v['commands']) + int(v['commands_rejected']) >= sent,
+                      30.0, after=t_end)
     assert st is not None, (sent, rejected, clamped, values(diag[-1][1]))
     v = values(st)
     assert int(v['commands_rejected']) == rejected
@@ -273,7 +282,7 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
 
 
 def type_name(msg_type) -> str:
-    """The ROS name of a message class, as the graph reports it: std_msgs/msg/String."""
+    """Return the ROS name of a message class, as the graph reports it: std_msgs/msg/String."""
     return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
 
 
@@ -286,9 +295,13 @@ def rclpy_duration(seconds: float):
 @pytest.mark.parametrize('catch_up', ['answered', 'held'])
 def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
         supervisor, probe, catch_up):
-    """SIGSTOP the plant for 0.3 s (a VM stall, 120 control periods): with ``answered`` the
+    """
+    Check that the backlog of a stalled plant is caught up.
+
+    SIGSTOP the plant for 0.3 s (a VM stall, 120 control periods): with ``answered`` the
     controller answers every period of the backlog, with ``held`` the backlog runs on the
-    last command; either way sim time catches up with wall time."""
+    last command; either way sim time catches up with wall time.
+    """
     supervisor.start('controller')
     # A watchdog window of 20 periods (50 ms): longer than most stalls of a loaded
     # controller (which trip the default 20 ms), shorter than a held catch-up chunk (40
@@ -331,9 +344,13 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
 
 @realtime_bar
 def test_a_backlog_beyond_max_lag_is_given_up_as_a_slip(supervisor, probe):
-    """SIGSTOP the plant for 0.5 s with max_lag 0.2 s: the backlog (0.5 s) is given up and
+    """
+    Check that a backlog beyond max_lag is given up as a slip.
+
+    SIGSTOP the plant for 0.5 s with max_lag 0.2 s: the backlog (0.5 s) is given up and
     counted as one slip of about that much, with a WARN in the log; sim time then goes on
-    one period behind the clock less the slip, instead of catching up."""
+    one period behind the clock less the slip, instead of catching up.
+    """
     plant = supervisor.start('plant', dict(ALONE, max_lag=0.2))
     diag = probe.diagnostics()
     before = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.0, 60.0)
@@ -434,8 +451,8 @@ initial_tip_displacement: 0.015
 
 
 def _broken_controller(tmp_path):
-    import yaml
     from smart_beam_core.config import default_config_path
+    import yaml
     data = yaml.safe_load(open(default_config_path('controller.yaml')).read())
     data['period'] = 0.0
     path = tmp_path / 'controller_bad.yaml'
@@ -444,11 +461,13 @@ def _broken_controller(tmp_path):
 
 
 def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(supervisor, probe,
-                                                                            tmp_path):
-    """Each case: the node exits 2 before t = 0 with exactly one error line naming it.
+                                                                             tmp_path):
+    """
+    Each case: the node exits 2 before t = 0 with exactly one error line naming it.
 
     The plants run alone (no peers to wait for), so one that got past its checks would
-    start at once: no plant may publish /clock or a tip sample, nor log its start."""
+    start at once: no plant may publish /clock or a tip sample, nor log its start.
+    """
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64
@@ -517,7 +536,6 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
         supervisor, probe, tmp_path):
     from geometry_msgs.msg import PointStamped
     from rosbags.highlevel import AnyReader
-
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     logger = supervisor.start('logger', {'output_dir': str(out), 'flush_period': 0.5})
@@ -525,7 +543,7 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
     diag = probe.diagnostics()
     tips = probe.subscribe('tip_displacement', PointStamped)
     busy = status_where(probe, diag, 'logger', lambda v: int(v['flushes']) >= 4 and
-                         int(v['tip_samples']) > 2000, 60.0)
+                        int(v['tip_samples']) > 2000, 60.0)
     assert busy is not None, node_logs(supervisor)
     logger.kill()
     t_kill_sim = _latest_stamp(tips)  # what the plant had published when the logger died
@@ -540,7 +558,7 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
     # The next logger on the same directory moves the cut run aside and repairs its bag.
     logger2 = supervisor.start('logger', {'output_dir': str(out)}, name='logger_2')
     again = status_where(probe, diag, 'logger', lambda v: int(v['tip_samples']) > 200, 60.0,
-                          after=time.monotonic())
+                         after=time.monotonic())
     assert again is not None, node_logs(supervisor)
     logger2.send_signal(signal.SIGINT)
     assert logger2.wait(60.0) == 0, node_logs(supervisor)
@@ -565,8 +583,12 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
 # ---------------------------------------------------------------------------- 6. mismatch
 
 def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
-    """stiffness_scale 1.21 raises the first mode by sqrt(1.21) = 1.1; sensor_noise_std
-    adds white noise of that standard deviation to the published sensor voltage."""
+    """
+    Check the plant's noise and mismatch parameters.
+
+    stiffness_scale 1.21 raises the first mode by sqrt(1.21) = 1.1; sensor_noise_std
+    adds white noise of that standard deviation to the published sensor voltage.
+    """
     from geometry_msgs.msg import PointStamped
     from std_msgs.msg import Float64
     sigma = 0.05
@@ -592,15 +614,18 @@ def test_plant_noise_and_mismatch_parameters_take_effect(supervisor, probe):
 # ---------------------------------------------------------------------------- 8. supervisor
 
 def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_id, tmp_path):
-    """A supervisor (smart-beam run, a test) killed without running its clean-up must not
+    """
+    Check that the nodes stop when their supervisor dies without its clean-up.
+
+    A supervisor (smart-beam run, a test) killed without running its clean-up must not
     leave its nodes behind: they get SIGINT from the kernel, and the logger closes its files.
 
     The supervisor runs the closed loop until the logger has flushed 300 kB (about 1 s of
     the run), then dies (os._exit): every node exits, and the bag reads as a whole, as many
-    messages as the CSV has rows."""
-    from rosbags.highlevel import AnyReader
-
+    messages as the CSV has rows.
+    """
     from ros_harness import process_alive
+    from rosbags.highlevel import AnyReader
     from smart_beam.recorder import bag_is_closed, read_csv
     out = tmp_path / 'log'
     script = (
@@ -636,10 +661,14 @@ def test_nodes_stop_cleanly_when_their_supervisor_dies_without_clean_up(domain_i
 
 
 def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(supervisor, probe,
-                                                                             tmp_path):
-    """Lockstep is deterministic across a restart: the controller must see the restart
+                                                                              tmp_path):
+    """
+    Check a lock-step run after a plant restart against the offline simulation.
+
+    Lockstep is deterministic across a restart: the controller must see the restart
     (/clock going back) before it answers the first sample of the new run, so that the
-    new segment equals the offline simulation as a first run does."""
+    new segment equals the offline simulation as a first run does.
+    """
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     lock = {'mode': 'lockstep'}
@@ -663,8 +692,12 @@ def test_a_lockstep_run_after_a_plant_restart_is_the_offline_simulation_again(su
 
 
 def test_the_control_loop_nodes_run_at_a_higher_priority_than_the_logger(supervisor):
-    """Plant and controller at nice -10 (best effort), the logger at 0: with a CPU hog
-    beside a 3 s realtime run, 0.36-0.42 mm at 2.4-2.6 s against 0.46-1.93 mm without."""
+    """
+    Check the priorities of the nodes under a CPU hog.
+
+    Plant and controller at nice -10 (best effort), the logger at 0: with a CPU hog
+    beside a 3 s realtime run, 0.36-0.42 mm at 2.4-2.6 s against 0.46-1.93 mm without.
+    """
     if os.geteuid() != 0:
         pytest.skip('lowering the nice value needs root (CAP_SYS_NICE) here')
     procs = {n: supervisor.start(n) for n in ('logger', 'controller', 'plant')}

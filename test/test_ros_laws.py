@@ -1,4 +1,5 @@
-"""Every control law over ROS 2: the lock-step run equals the core's offline simulation.
+"""
+Every control law over ROS 2: the lock-step run equals the core's offline simulation.
 
 One short lock-step run per law (0.4 s of beam time, 160 commands: the saturated start and
 its first switchings), through ``smart-beam run --controller-config FILE``.
@@ -7,9 +8,8 @@ import json
 
 import numpy as np
 import pytest
+from ros_harness import domain_id, REPO, requires_ros  # noqa: F401  (fixture)
 import yaml
-
-from ros_harness import REPO, domain_id, requires_ros  # noqa: F401  (fixture)
 
 pytestmark = requires_ros
 
@@ -38,7 +38,7 @@ def _offline(cfg_path, feedback):
 
 @pytest.mark.parametrize('name', list(LAWS))
 def test_a_lockstep_run_of_every_law_is_its_offline_simulation(capsys, domain_id, tmp_path,
-                                                                name):
+                                                               name):
     from smart_beam.bringup import main
     from smart_beam.recorder import read_csv
     law, feedback = LAWS[name]

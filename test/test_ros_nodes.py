@@ -1,9 +1,11 @@
-"""Integration tests of the ROS 2 node suite: real processes over real DDS.
+"""
+Integration tests of the ROS 2 node suite: real processes over real DDS.
 
 Faults (controller killed, plant restarted, garbage, bad parameters, a killed logger) are
-in test_ros_faults.py. Each test leases its own ROS domain, starts the nodes it needs as subprocesses, and
-observes them through a probe node in its own rclpy context (see ros_harness.py). Waits
-are "until n messages arrive, within a generous timeout": this VM stalls for tens of ms.
+in test_ros_faults.py. Each test leases its own ROS domain, starts the nodes it needs as
+subprocesses, and observes them through a probe node in its own rclpy context (see
+ros_harness.py). Waits are "until n messages arrive, within a generous timeout": this VM
+stalls for tens of ms.
 """
 import json
 import math
@@ -15,11 +17,9 @@ import time
 
 import numpy as np
 import pytest
+from ros_harness import (domain_id, latest_status, node_logs, NS, offline_simulation,  # noqa: F401
+                         probe, realtime_bar, requires_ros, status_where, supervisor, values)
 import yaml
-
-from ros_harness import (NS, domain_id, latest_status, node_logs,  # noqa: F401
-                         offline_simulation, probe, realtime_bar, requires_ros, status_where,
-                         supervisor, values)
 
 pytestmark = requires_ros
 
@@ -57,14 +57,17 @@ def test_controller_answers_a_sensor_sample(supervisor, probe):
 
 
 def test_a_realtime_controller_answers_the_first_sample_of_a_restarted_run(supervisor, probe):
-    """The plant publishes each sample before its /clock. At a restart the new run's t = 0
+    """
+    Check that the controller answers the first sample of a restarted run.
+
+    The plant publishes each sample before its /clock. At a restart the new run's t = 0
     sample therefore arrives before the /clock that shows the restart, and the controller
     must answer it after its reset, as it answered t = 0 of the first run (it used to drop
-    it, and the restarted run's first command came one period late)."""
+    it, and the restarted run's first command came one period late).
+    """
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64
-
     from smart_beam.interfaces import time_from_seconds
+    from std_msgs.msg import Float64
     supervisor.start('controller', {'mode': 'realtime', 'feedback': 'observer'})
     diag = probe.diagnostics()
     y = probe.publisher('sensor_voltage', Float64)
@@ -98,6 +101,7 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
     from std_msgs.msg import Float64, Float64MultiArray
+
     # A long watchdog window: this test is about clamping, and a stall of the test process
     # > 20 ms between its commands would otherwise put 0 V in the statuses it reads.
     supervisor.start('plant', dict(ALONE, publish_state=True, watchdog_periods=400.0))
@@ -114,8 +118,8 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
             cmd.publish(Float64(data=v))
         probe.spin_for(0.01)
     st = status_where(probe, diag, 'plant',
-                       lambda v: int(v['commands_clamped']) >= 100 and
-                       int(v['commands_rejected']) >= 150, 20.0)
+                      lambda v: int(v['commands_clamped']) >= 100 and
+                      int(v['commands_rejected']) >= 150, 20.0)
     assert st is not None, node_logs(supervisor)
     seen = [values(s) for _, s in diag if s.name == 'smart_beam/plant']
     assert all(abs(float(v['applied_voltage_V'])) <= 200.0 for v in seen)
@@ -144,7 +148,6 @@ def test_plant_clamps_and_rejects_commands_and_validates_runtime_parameters(supe
 def test_lockstep_run_matches_the_offline_simulation_and_the_bag_is_complete(
         capsys, domain_id, tmp_path):
     from rosbags.highlevel import AnyReader
-
     from smart_beam.recorder import read_csv
     out = tmp_path / 'run'
     code, summary = _bringup(capsys, '--mode', 'lockstep', '--duration', '2.5',
@@ -202,7 +205,6 @@ def test_realtime_run_with_observer_feedback_suppresses_the_vibration(capsys, do
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_logger_closes_csv_and_bag_cleanly_on_a_signal_mid_run(supervisor, probe, tmp_path, signum):
     from rosbags.highlevel import AnyReader
-
     from smart_beam.recorder import CSV_HEADER, read_csv
     out = tmp_path / 'log'
     logger = supervisor.start('logger', {'output_dir': str(out), 'drain_timeout': 1.0})
@@ -236,13 +238,16 @@ def test_logger_closes_csv_and_bag_cleanly_on_a_signal_mid_run(supervisor, probe
 
 def test_the_plant_checks_counts_and_logs_disturbances_and_the_logger_records_them(
         supervisor, probe, tmp_path):
-    """tip_force and tip_impulse as `ros2 topic pub` sends them: the core's limits (finite,
-    5 N, 0.05 N s) decide, the last good force is held, /diagnostics counts each kind, the
-    plant logs a line per message, and the logger keeps every message (CSV and bag)."""
-    from rosbags.highlevel import AnyReader
-    from std_msgs.msg import Float64
+    """
+    Check: the plant checks counts and logs disturbances and the logger records them.
 
+    tip_force and tip_impulse as `ros2 topic pub` sends them: the core's limits (finite,
+    5 N, 0.05 N s) decide, the last good force is held, /diagnostics counts each kind, the
+    plant logs a line per message, and the logger keeps every message (CSV and bag).
+    """
+    from rosbags.highlevel import AnyReader
     from smart_beam.recorder import read_csv
+    from std_msgs.msg import Float64
     out = tmp_path / 'log'
     logger = supervisor.start('logger', {'output_dir': str(out), 'write_figures': False})
     plant = supervisor.start('plant', {'wait_for_controller': False})
@@ -299,13 +304,16 @@ def test_the_plant_checks_counts_and_logs_disturbances_and_the_logger_records_th
 
 def test_a_lockstep_run_with_a_disturbance_schedule_equals_the_offline_one(
         capsys, domain_id, tmp_path):
-    """`smart-beam run --mode lockstep --plant-param disturbance_schedule:=FILE`: the plant
-    plays the rows on the sim-time grid as the offline simulation does, to rounding."""
+    """
+    Check: a lockstep run with a disturbance schedule equals the offline one.
+
+    `smart-beam run --mode lockstep --plant-param disturbance_schedule:=FILE`: the plant
+    plays the rows on the sim-time grid as the offline simulation does, to rounding.
+    """
     import re
 
-    from smart_beam_core.disturbance import load_disturbance_schedule
-
     from smart_beam.recorder import read_csv
+    from smart_beam_core.disturbance import load_disturbance_schedule
     taps = tmp_path / 'taps.yaml'
     # A held force, an impulse between two plant steps (due at the step of 0.2505 s), force
     # and impulse together, the force taken off.
@@ -342,8 +350,12 @@ TAP_AFTER_S = 0.5
 
 
 def _time_back_under_0p2mm(t, tip, t_tap):
-    """Time from the tap to the last |tip| >= 0.2 mm, s, by the core's rule (None: not back
-    for at least SETTLE_HOLD_S before the end of the run)."""
+    """
+    Return the time after the tap when |tip| is back under 0.2 mm for good.
+
+    Time from the tap to the last |tip| >= 0.2 mm, s, by the core's rule (None: not back
+    for at least SETTLE_HOLD_S before the end of the run).
+    """
     from smart_beam_core.experiment import summarize
     after = t >= t_tap - 1e-9
     return summarize(t[after] - t_tap, tip[after], t[after], 0 * tip[after])[
@@ -351,19 +363,22 @@ def _time_back_under_0p2mm(t, tip, t_tap):
 
 
 def _tap_run(tmp_path, beam, closed: bool, duration: float, real_time_factor: float = 1.0):
-    """A real-time run from rest in which a probe publishes one tip impulse, as `ros2 topic
+    """
+    Run a tap over ROS and return what the test measures of it.
+
+    Return a real-time run from rest in which a probe publishes one tip impulse, as `ros2 topic
     pub --once /smart_beam/tip_impulse std_msgs/msg/Float64 "{data: 0.005}"` does, once
     sim time passed TAP_AFTER_S. Returns the sim time the plant applied it (its log line),
-    the logger's tip series and its tip_impulse records."""
+    the logger's tip series and its tip_impulse records.
+    """
     import re
 
-    from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64
-
     from ros_harness import PARAMS_FILE, Probe
+    from rosgraph_msgs.msg import Clock
     from smart_beam.interfaces import seconds_from_stamp
     from smart_beam.recorder import read_csv
-    from smart_beam.supervisor import Supervisor, allocate_domain_id
+    from smart_beam.supervisor import allocate_domain_id, Supervisor
+    from std_msgs.msg import Float64
     out = tmp_path / ('closed' if closed else 'open')
     with allocate_domain_id(lo=20, hi=101) as lease, \
             Supervisor(lease.domain_id, out / 'logs', str(PARAMS_FILE), cwd=str(tmp_path)) as sup:
@@ -398,8 +413,12 @@ def _tap_run(tmp_path, beam, closed: bool, duration: float, real_time_factor: fl
 
 @realtime_bar
 def test_a_tap_over_ros_is_suppressed_in_closed_loop_and_rings_on_in_open_loop(tmp_path):
-    """One tap by message during a real-time closed loop, against the same tap in open loop:
-    the time back under 0.2 mm, bounded by the offline simulation of the same tap."""
+    """
+    Check: a tap over ros is suppressed in closed loop and rings on in open loop.
+
+    One tap by message during a real-time closed loop, against the same tap in open loop:
+    the time back under 0.2 mm, bounded by the offline simulation of the same tap.
+    """
     from smart_beam_core.disturbance import DisturbanceSchedule
     beam = tmp_path / 'beam_at_rest.yaml'
     data = yaml.safe_load((pathlib.Path(__file__).resolve().parent.parent / 'config' /
@@ -467,16 +486,19 @@ LOOP_RTF = 0.1
 
 
 class RunningLoop:
-    """A realtime closed loop (logger, controller, plant) on a domain of its own, watched by
-    a probe from before the plant's start; shared by the tests below (one start-up)."""
+    """
+    A realtime closed loop with a probe, shared by the tests below.
+
+    A realtime closed loop (logger, controller, plant) on a domain of its own, watched by
+    a probe from before the plant's start; shared by the tests below (one start-up).
+    """
 
     def __init__(self, tmp_path: pathlib.Path) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from std_msgs.msg import Float64MultiArray
-
         from ros_harness import PARAMS_FILE, Probe
         from smart_beam.interfaces import diagnostics_qos
-        from smart_beam.supervisor import Supervisor, allocate_domain_id
+        from smart_beam.supervisor import allocate_domain_id, Supervisor
+        from std_msgs.msg import Float64MultiArray
         self.lease = allocate_domain_id(lo=20, hi=101)
         self.sup = Supervisor(self.lease.domain_id, tmp_path / 'logs', str(PARAMS_FILE),
                               cwd=str(tmp_path))
@@ -532,10 +554,13 @@ def test_overrides_win_over_the_parameter_file_and_every_node_runs_on_sim_time(l
 
 
 def test_every_parameter_description_states_its_unit(loop):
-    """What `ros2 param describe` shows: each of the nodes' own parameters (not rclpy's)
-    says its unit (or bool, integer; files, choices for strings), see states_its_unit."""
-    from rcl_interfaces.msg import ParameterType
+    """
+    Check that every parameter's description states its unit.
 
+    What `ros2 param describe` shows: each of the nodes' own parameters (not rclpy's)
+    says its unit (or bool, integer; files, choices for strings), see states_its_unit.
+    """
+    from rcl_interfaces.msg import ParameterType
     from ros_harness import describe_parameters, node_parameters, states_its_unit
     kinds = {ParameterType.PARAMETER_BOOL: 'bool', ParameterType.PARAMETER_INTEGER: 'integer',
              ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string'}
@@ -593,17 +618,25 @@ def test_every_node_publishes_diagnostics_at_1_hz_with_the_documented_keys(loop)
 
 
 def test_state_is_published_only_with_publish_state(loop):
-    """publish_state is false here (observer feedback): no writer on state, no message;
-    with it true the plant publishes the 24 states (test_plant_clamps_... above)."""
+    """
+    Check that the state is published only with publish_state.
+
+    publish_state is false here (observer feedback): no writer on state, no message;
+    with it true the plant publishes the 24 states (test_plant_clamps_... above).
+    """
     assert loop.probe.node.count_publishers(f'{NS}/state') == 0
     assert loop.states == []
     assert loop.probe.node.count_publishers(f'{NS}/sensor_voltage') == 1  # the graph is seen
 
 
 def test_the_transport_profile_is_in_force_udp_on_loopback_and_no_shared_memory(loop):
-    """supervisor.ros_env gives every node fastdds_loopback_udp.xml: the node processes
+    """
+    Check that the transport profile is in force.
+
+    supervisor.ros_env gives every node fastdds_loopback_udp.xml: the node processes
     hold UDP sockets on 127.0.0.1 only and no Fast DDS shared-memory segment (which
-    rmw_fastrtps's LOCALHOST default maps from /dev/shm: fastrtps_*)."""
+    rmw_fastrtps's LOCALHOST default maps from /dev/shm: fastrtps_*).
+    """
     import psutil
     for name, proc in loop.sup.procs.items():
         maps = {line.split()[-1] for line in open(f'/proc/{proc.pid}/maps')

@@ -1,4 +1,5 @@
-"""ROS parameters as ROS tools see them: overrides on the command line, declared ranges.
+"""
+ROS parameters as ROS tools see them: overrides on the command line, declared ranges.
 
 The README's commands are run literally (``--ros-args --params-file config/smart_beam.yaml
 -p name:=value``, from the repository, no namespace remap: what ``ros2 run`` passes), and
@@ -10,11 +11,9 @@ import math
 
 import numpy as np
 import pytest
+from ros_harness import (describe_parameters, domain_id, get_parameters, node_logs,  # noqa: F401
+                         offline_simulation_of_plant, PARAMS_FILE, probe, REPO, requires_ros)
 import yaml
-
-from ros_harness import (PARAMS_FILE, REPO, describe_parameters, domain_id,  # noqa: F401
-                         get_parameters, node_logs, offline_simulation_of_plant, probe,
-                         requires_ros)
 
 pytestmark = requires_ros
 
@@ -35,7 +34,7 @@ def _p_args(values):
 
 
 def _readme_supervisor(domain_id, tmp_path):
-    """A supervisor whose nodes run from the repository, as the README's commands do."""
+    """Return a supervisor whose nodes run from the repository, as the README's commands do."""
     from smart_beam.supervisor import Supervisor
     return Supervisor(domain_id, tmp_path / 'logs', cwd=str(REPO))
 
@@ -43,8 +42,12 @@ def _readme_supervisor(domain_id, tmp_path):
 # ----------------------------------------------------------------------- the parameter file
 
 def test_the_parameter_file_has_one_shared_section_that_agrees_with_the_code():
-    """Only a /** section: rcl applies -p like a /** entry, after the file, so -p wins;
-    a node section (/**/plant:) would win over -p. Its values are the code's defaults."""
+    """
+    Check the sections and values of the parameter file.
+
+    Only a /** section: rcl applies -p like a /** entry, after the file, so -p wins;
+    a node section (/**/plant:) would win over -p. Its values are the code's defaults.
+    """
     data = yaml.safe_load(PARAMS_FILE.read_text())
     assert list(data) == ['/**']
     given = data['/**']['ros__parameters']
@@ -98,8 +101,12 @@ OVERRIDES = {
 
 def test_every_parameter_given_with_p_after_the_parameter_file_takes_effect(
         domain_id, probe, tmp_path):
-    """`ros2 param get` of every parameter after `--params-file config/smart_beam.yaml
-    -p name:=value ...`: the -p value, not the file's (the file's node sections used to win)."""
+    """
+    Check that ``-p`` wins over the parameter file.
+
+    `ros2 param get` of every parameter after `--params-file config/smart_beam.yaml
+    -p name:=value ...`: the -p value, not the file's (the file's node sections used to win).
+    """
     sup = _readme_supervisor(domain_id, tmp_path)
     wanted = {n: dict(v) for n, v in OVERRIDES.items()}
     wanted['logger']['output_dir'] = str(tmp_path / 'log')
@@ -130,8 +137,12 @@ def test_an_integer_given_with_p_for_a_double_parameter_takes_effect(domain_id, 
 
 def test_the_readme_commands_run_literally_stop_the_plant_at_its_duration(domain_id, probe,
                                                                           tmp_path):
-    """The README's three commands, with -p duration and -p output_dir: the plant runs
-    its 1.5 s and exits by itself; the logger logs to the given directory."""
+    """
+    Check the README's three commands.
+
+    The README's three commands, with -p duration and -p output_dir: the plant runs
+    its 1.5 s and exits by itself; the logger logs to the given directory.
+    """
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     sup = _readme_supervisor(domain_id, tmp_path)
@@ -180,10 +191,14 @@ def test_descriptors_unit_tests_without_dds():
 
 def test_every_range_and_choice_is_declared_where_ros_tools_read_it(domain_id, probe,
                                                                     tmp_path):
-    """`ros2 param describe` of every parameter: the declared range equals the one the node
+    """
+    Check the ranges and choices that ``ros2 param describe`` shows.
+
+    `ros2 param describe` of every parameter: the declared range equals the one the node
     checks (closed; an open end is declared closed and said so), read-only as specified,
-    the choices in the description."""
-    from smart_beam.params import FLOAT_MAX, INT64_MAX, Choices, Range
+    the choices in the description.
+    """
+    from smart_beam.params import Choices, FLOAT_MAX, INT64_MAX, Range
     sup = _readme_supervisor(domain_id, tmp_path)
     with sup:
         for node in _modules():
@@ -225,8 +240,12 @@ def test_every_range_and_choice_is_declared_where_ros_tools_read_it(domain_id, p
 
 def test_a_value_outside_the_declared_range_stops_the_node_with_one_line(domain_id,
                                                                          tmp_path):
-    """rclpy itself refuses an override outside the declared range, with a traceback;
-    the node checks first, so the error is still one line naming the parameter."""
+    """
+    Check that a value outside its declared range stops the node with one line.
+
+    rclpy itself refuses an override outside the declared range, with a traceback;
+    the node checks first, so the error is still one line naming the parameter.
+    """
     sup = _readme_supervisor(domain_id, tmp_path)
     with sup:
         proc = sup.start_ros_args('plant', README_ARGS + ['-p', 'watchdog_periods:=0.5'])
@@ -272,8 +291,12 @@ def test_bad_bringup_parameters_are_refused_with_one_line(capsys, args, message)
 
 def test_a_lockstep_run_with_a_mismatched_plant_through_the_bringup_equals_the_offline_one(
         capsys, domain_id, tmp_path):
-    """`smart-beam run --plant-param stiffness_scale:=0.9 --params-file F` (F: damping x2 in
-    a /**/plant section) runs the plant the offline simulation of the same mismatch runs."""
+    """
+    Check a lock-step run of a mismatched plant through the bringup.
+
+    `smart-beam run --plant-param stiffness_scale:=0.9 --params-file F` (F: damping x2 in
+    a /**/plant section) runs the plant the offline simulation of the same mismatch runs.
+    """
     from smart_beam.bringup import main
     from smart_beam.recorder import read_csv
     extra = tmp_path / 'damping.yaml'

@@ -1,4 +1,5 @@
-"""Run events over ROS 2: release again through the service, the end of a run, the next run.
+"""
+Run events over ROS 2: release again through the service, the end of a run, the next run.
 
 Lock-step runs only (deterministic: each equals the offline simulation to 1e-9).
 """
@@ -8,7 +9,6 @@ import signal
 
 import numpy as np
 import pytest
-
 from ros_harness import (domain_id, node_logs, offline_simulation, probe,  # noqa: F401
                          requires_ros, supervisor)
 
@@ -48,19 +48,22 @@ def _assert_equals_offline(log, ref):
 
 def test_a_lockstep_release_through_the_service_is_the_offline_release(supervisor, probe,
                                                                        tmp_path):
-    """``ros2 service call /smart_beam/release std_srvs/srv/Trigger`` once sim time has
+    """
+    Check: a lockstep release through the service is the offline release.
+
+    ``ros2 service call /smart_beam/release std_srvs/srv/Trigger`` once sim time has
     passed 2.9 s: the run equals simulate(..., releases=[t]) at the sim time the response
     and the run event give, and the logger's summary, written at the end while it still
-    runs, lists both releases (t = 0 and t) with their settling times."""
+    runs, lists both releases (t = 0 and t) with their settling times.
+    """
+    from ros_harness import call_service
     from rosbags.highlevel import AnyReader
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import String
-    from std_srvs.srv import Trigger
-
     from smart_beam.interfaces import parse_run_event, run_event_qos, seconds_from_stamp
     from smart_beam.recorder import read_csv
     from smart_beam_core.experiment import summarize_releases
-    from ros_harness import call_service
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
 
     duration = 7.0
     out = tmp_path / 'log'
@@ -122,9 +125,13 @@ def test_a_lockstep_release_through_the_service_is_the_offline_release(superviso
 
 
 def test_the_logger_closes_each_run_at_its_end_and_logs_the_next(supervisor, probe, tmp_path):
-    """Two plant runs, one after the other, with one logger and one controller that are never
+    """
+    Check: the logger closes each run at its end and logs the next.
+
+    Two plant runs, one after the other, with one logger and one controller that are never
     stopped in between: each run's summary and figures appear at its end, the second run is
-    segment_1 and is the offline run again (the controller reset at the restart)."""
+    segment_1 and is the offline run again (the controller reset at the restart).
+    """
     from smart_beam.recorder import read_csv
     out = tmp_path / 'log'
     logger = supervisor.start('logger', dict(LOCK, output_dir=str(out)))

@@ -1,4 +1,5 @@
-"""Honest summaries over ROS: a run that never settles says so, a settled one says when.
+"""
+Honest summaries over ROS: a run that never settles says so, a settled one says when.
 
 The logger's summary.json (``null``) and the bringup's printout (``> T s``), against the
 offline simulation of the same run (lock-step is that simulation, message for message).
@@ -6,7 +7,6 @@ offline simulation of the same run (lock-step is that simulation, message for me
 import json
 
 import pytest
-
 from ros_harness import domain_id, offline_simulation, requires_ros  # noqa: F401
 
 pytestmark = requires_ros

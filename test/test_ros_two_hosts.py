@@ -1,4 +1,5 @@
-"""Two hosts: plant and logger on one, the controller on another, over a network link.
+"""
+Two hosts: plant and logger on one, the controller on another, over a network link.
 
 The hosts are two network namespaces joined by a veth pair (smart_beam.two_hosts), with
 addresses in 10.213.0.0/24 that exist only inside them: nothing leaves them. The nodes
@@ -14,7 +15,6 @@ import time
 
 import numpy as np
 import pytest
-
 from ros_harness import domain_id, realtime_bar, requires_ros  # noqa: F401
 
 pytestmark = requires_ros
@@ -22,8 +22,8 @@ pytestmark = requires_ros
 
 @pytest.fixture
 def hosts(request):
-    """A fresh pair of namespaces ('a', 'b'), removed after the test, also on failure."""
-    from smart_beam.two_hosts import NetnsPair, netns_unavailable
+    """Return a fresh pair of namespaces ('a', 'b'), removed after the test, also on failure."""
+    from smart_beam.two_hosts import netns_unavailable, NetnsPair
     why = netns_unavailable()
     if why:
         pytest.skip(f'two hosts need network namespaces: {why}')
@@ -70,8 +70,12 @@ def _bringup(pair, host, *args):
 @realtime_bar
 def test_a_realtime_run_with_the_controller_on_another_host_closes_the_loop(
         hosts, domain_id, tmp_path):
-    """`smart-beam run --nodes controller` on b, `--nodes plant,logger` on a: 3 s real
-    time, at most 0.3 mm over 2.4-2.6 s (offline 0.159 mm), no gaps."""
+    """
+    Check a realtime run with the controller on another host.
+
+    `smart-beam run --nodes controller` on b, `--nodes plant,logger` on a: 3 s real
+    time, at most 0.3 mm over 2.4-2.6 s (offline 0.159 mm), no gaps.
+    """
     controller = subprocess.Popen(
         _bringup(hosts, 'b', '--nodes', 'controller', '--domain-id', str(domain_id),
                  '--out', str(tmp_path / 'b')),
@@ -102,11 +106,15 @@ def test_a_realtime_run_with_the_controller_on_another_host_closes_the_loop(
 @realtime_bar
 def test_a_controller_killed_on_the_other_host_trips_the_watchdog_and_a_new_one_recloses(
         hosts, domain_id, tmp_path):
-    """SIGKILL of the controller on b: the plant on a applies 0 V with WARN; a new
-    controller on b closes the loop again and brings the tip below 0.3 mm within 3 s."""
+    """
+    Check a controller killed on the other host.
+
+    SIGKILL of the controller on b: the plant on a applies 0 V with WARN; a new
+    controller on b closes the loop again and brings the tip below 0.3 mm within 3 s.
+    """
     from smart_beam.bringup import default_params_file
     from smart_beam.recorder import read_csv
-    from smart_beam.supervisor import Supervisor, ros_env
+    from smart_beam.supervisor import ros_env, Supervisor
     from smart_beam.two_hosts import DiagnosticsTap
     out = tmp_path / 'log'
     env_b = ros_env(domain_id, network='lan', static_peers=[hosts.peer_of('b')])

@@ -5,8 +5,7 @@ import os
 import pathlib
 
 import pytest
-
-from ros_harness import ROS_AVAILABLE, requires_ros
+from ros_harness import requires_ros, ROS_AVAILABLE
 
 pytestmark = requires_ros  # without ROS: an error under make test (CI), else a skip
 if ROS_AVAILABLE:
@@ -67,7 +66,7 @@ def test_bag_is_readable_by_rosbags_with_matching_counts(tmp_path):
 def test_sim_wall_drift_ignores_receive_delays_and_sees_a_real_drift():
     wall = [i * 0.001 for i in range(3000)]
     delays = [0.05 if i % 97 == 0 else 0.0003 for i in range(3000)]  # stalls of 50 ms
-    sim = [w for w in wall]
+    sim = list(wall)
     drift, elapsed = recorder.sim_wall_drift(sim, [w + d for w, d in zip(wall, delays)])
     assert abs(drift) < 1e-6 and elapsed == pytest.approx(2.5, abs=0.06)
     drift, _ = recorder.sim_wall_drift([0.99 * w for w in wall], wall)
@@ -83,7 +82,7 @@ def test_param_validation_names_the_parameter():
             params.validate(spec, bad)
         assert "parameter 'plant_step'" in str(err.value) and reason in str(err.value)
     mode = params.ParamSpec('mode', 'realtime', 'pacing', params.one_of('realtime', 'lockstep'))
-    with pytest.raises(params.ParameterError, match="must be one of"):
+    with pytest.raises(params.ParameterError, match='must be one of'):
         params.validate(mode, 'fast')
 
 
@@ -113,8 +112,12 @@ def test_latency_histogram_percentiles():
 
 
 def test_override_file_wins_over_the_node_section(tmp_path):
-    """The override file is a node section of its own, after the base file (rcl: the later
-    file wins). That the node then runs with the override: test_ros_nodes.py."""
+    """
+    Check where the override file goes on the command line.
+
+    The override file is a node section of its own, after the base file (rcl: the later
+    file wins). That the node then runs with the override: test_ros_nodes.py.
+    """
     import yaml
     path = write_override_file(tmp_path / 'o.yaml', 'logger', {'output_dir': '/x', 'a': True})
     assert yaml.safe_load(pathlib.Path(path).read_text()) == {
@@ -198,8 +201,12 @@ def test_the_next_logger_moves_a_killed_run_aside_and_reports_it(tmp_path):
 
 
 def test_bag_split_by_message_time_reads_as_one_bag_and_recovers_after_a_kill(tmp_path):
-    """3.2 s of 2 kHz samples split every 1 s: four files, one bag for rosbags; the kill
-    cuts the fourth file, recovery keeps every message flushed before it."""
+    """
+    Check a bag split by message time, and its recovery after a kill.
+
+    3.2 s of 2 kHz samples split every 1 s: four files, one bag for rosbags; the kill
+    cuts the fourth file, recovery keeps every message flushed before it.
+    """
     from rclpy.serialization import serialize_message
     from rosbags.highlevel import AnyReader
     from std_msgs.msg import Float64

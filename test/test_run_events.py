@@ -4,16 +4,13 @@ import struct
 
 import numpy as np
 import pytest
-
 from smart_beam.interfaces import parse_run_event, run_event_text
 from smart_beam.plant_logic import PlantLoop, ReleaseRefused
-from smart_beam.recorder import (RUN_END_GIVE_UP_S, RUN_END_IDLE_S, Segment, expected_counts,
-                                 read_csv, summarize_log)
-from smart_beam_core.experiment import (SETTLE_HOLD_S, release_settling_times, simulate,
-                                        summarize)
+from smart_beam.recorder import (expected_counts, read_csv, RUN_END_GIVE_UP_S, RUN_END_IDLE_S,
+                                 Segment, summarize_log)
+from smart_beam_core.experiment import release_settling_times, SETTLE_HOLD_S, simulate, summarize
 from smart_beam_core.plant import BeamPlant
-
-from test_plant_logic import STEP, Clock, FakePlant, Log, Outputs
+from test_plant_logic import Clock, FakePlant, Log, Outputs, STEP
 
 TIP = '/smart_beam/tip_displacement'
 EVENT = '/smart_beam/run_event'
@@ -22,8 +19,12 @@ EVENT = '/smart_beam/run_event'
 # ----------------------------------------------------------------------------- core
 
 def test_an_open_loop_release_again_repeats_the_first_release_from_its_time(model, ctrl_cfg):
-    """Time invariance: at 0 V a beam put back to its initial state at t_r moves from there
-    exactly as it did from t = 0 (an independent check of the release hook of simulate)."""
+    """
+    Check: an open loop release again repeats the first release from its time.
+
+    Time invariance: at 0 V a beam put back to its initial state at t_r moves from there
+    exactly as it did from t = 0 (an independent check of the release hook of simulate).
+    """
     first = simulate(model, ctrl_cfg, 1.0, open_loop=True, plant_dt=STEP)
     t_r = 0.4
     again = simulate(model, ctrl_cfg, 1.4, open_loop=True, plant_dt=STEP, releases=[t_r])
@@ -40,7 +41,7 @@ def test_an_open_loop_release_again_repeats_the_first_release_from_its_time(mode
 
 
 def _steps(t, spans):
-    """A tip series of 1 mm over the ``(lo, hi]`` spans, 0 elsewhere."""
+    """Return a tip series of 1 mm over the ``(lo, hi]`` spans, 0 elsewhere."""
     z = np.zeros_like(t)
     for lo, hi in spans:
         z[(t > lo + 1e-9) & (t <= hi + 1e-9)] = 1e-3
@@ -90,10 +91,11 @@ class ReleasablePlant(FakePlant):
 def _loop(**overrides):
     plant, clock, log, events, finished = ReleasablePlant(), Clock(), Log(), [], []
     fields = []
-    kwargs = dict(period=0.0025, plant_step=STEP, voltage_limit=200.0, lockstep=True,
-                  duration=4 * 0.0025, watchdog_periods=8.0, real_time_factor=1.0,
-                  max_catch_up=0.1, max_lag=1.0, catch_up='answered', catch_up_wait=0.002,
-                  wait_for_controller=True, lockstep_timeout=5.0, publish_state=False)
+    kwargs = {'period': 0.0025, 'plant_step': STEP, 'voltage_limit': 200.0, 'lockstep': True,
+              'duration': 4 * 0.0025, 'watchdog_periods': 8.0, 'real_time_factor': 1.0,
+              'max_catch_up': 0.1, 'max_lag': 1.0, 'catch_up': 'answered',
+              'catch_up_wait': 0.002, 'wait_for_controller': True, 'lockstep_timeout': 5.0,
+              'publish_state': False}
     kwargs.update(overrides)
     loop = PlantLoop(plant, Outputs(plant), log, clock=clock,
                      on_finished=lambda: finished.append(list(events)),
@@ -162,7 +164,7 @@ def test_run_events_are_one_json_object_each():
     with pytest.raises(ValueError, match='run event'):
         run_event_text('tap', 1.0)
     topic_of = {k: f'/smart_beam/{k}' for k in ('tip_displacement', 'sensor_voltage',
-                                                 'actuator_voltage', 'sliding_variable')}
+                                                'actuator_voltage', 'sliding_variable')}
     end = parse_run_event(run_event_text('end', 1.0, answer_pending=True, messages={
         'tip_displacement': 2001, 'sensor_voltage': 2001, 'actuator_voltage': 400,
         'state': 401}))
@@ -172,11 +174,16 @@ def test_run_events_are_one_json_object_each():
 
 
 def test_a_lockstep_loop_released_mid_run_is_the_offline_run_with_that_release(model, ctrl_cfg):
-    """The plant's logic with a release between a sample and its answer, answered by the
-    core's controller, is simulate(..., releases=[t]) (the ROS test checks the messages)."""
+    """
+    Check: a lockstep loop released mid run is the offline run with that release.
+
+    The plant's logic with a release between a sample and its answer, answered by the
+    core's controller, is simulate(..., releases=[t]) (the ROS test checks the messages).
+    """
     from smart_beam_core.controller import build_controller
 
     class Recorder(Outputs):
+
         def __init__(self, plant):
             super().__init__(plant)
             self.tips, self.samples = [], []
@@ -217,8 +224,12 @@ def test_a_lockstep_loop_released_mid_run_is_the_offline_run_with_that_release(m
 # ----------------------------------------------------------------------------- logger files
 
 def _string_cdr(text: str) -> bytes:
-    """std_msgs/String in CDR: the encapsulation header, the length with the NUL, the bytes,
-    the NUL."""
+    """
+    Return the CDR bytes of a std_msgs/String.
+
+    std_msgs/String in CDR: the encapsulation header, the length with the NUL, the bytes,
+    the NUL.
+    """
     data = text.encode() + b'\x00'
     return b'\x00\x01\x00\x00' + struct.pack('<I', len(data)) + data
 
@@ -264,7 +275,7 @@ def test_a_segment_logs_run_events_and_summarises_each_release(tmp_path):
 def test_a_run_is_closed_once_its_end_s_messages_are_in_or_after_a_while(tmp_path):
     u_topic = '/smart_beam/actuator_voltage'
     seg = Segment(tmp_path / 'run', [(TIP, 'geometry_msgs/msg/PointStamped'),
-                                      (u_topic, 'std_msgs/msg/Float64')], STEP)
+                                     (u_topic, 'std_msgs/msg/Float64')], STEP)
     for i in range(10):
         seg.gaps.add(i * STEP)
         seg.counts[TIP] += 1

@@ -1,4 +1,5 @@
-"""Bringup: ``smart-beam run`` starts plant, controller and logger, runs the release, stops.
+"""
+Bringup: ``smart-beam run`` starts plant, controller and logger, runs the release, stops.
 
 The three nodes run as separate processes on one ROS domain (``--domain-id``, else
 ``$ROS_DOMAIN_ID``, else a free one leased for the run). The plant waits until its peers
@@ -26,7 +27,7 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from .supervisor import NETWORKS, Supervisor, allocate_domain_id, wait_until
+from .supervisor import allocate_domain_id, NETWORKS, Supervisor, wait_until
 
 SUMMARY_KEYS = ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V',
                 'saturation_fraction')
@@ -39,7 +40,8 @@ LOGGER_CLOSE_TIMEOUT_S = 60.0
 
 
 def default_params_file() -> pathlib.Path:
-    """Return the ROS parameter file ``config/smart_beam.yaml``.
+    """
+    Return the ROS parameter file ``config/smart_beam.yaml``.
 
     As the core finds its configs: the directory of the core's ``beam.yaml`` (the
     workspace's ``config/``, or ``$SMART_BEAM_CONFIG_DIR``) if it holds the file, else the
@@ -73,7 +75,7 @@ NODES = ('plant', 'controller', 'logger')
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The options of ``smart-beam run``."""
+    """Return the options of ``smart-beam run``."""
     ap = argparse.ArgumentParser(
         prog='smart-beam run',
         description='Run the 15 mm release over ROS 2: plant, controller and logger as '
@@ -116,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
                                  'logger': 'flush_period:=0.2'}[node])
     net = ap.add_argument_group(
         'network', 'Where the nodes run: all on this host (loopback), or on several hosts '
-        '(lan): start each host\'s nodes with --nodes, the same --domain-id and --network '
+        "(lan): start each host's nodes with --nodes, the same --domain-id and --network "
         'lan; see doc/two_hosts.md.')
     net.add_argument('--network', choices=NETWORKS, default='loopback',
                      help='loopback (default): UDP on 127.0.0.1 only, nothing leaves the host; '
@@ -135,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _controller_file(path: Optional[str]):
-    """The controller configuration ``path`` (default file if None) is loaded and checked."""
+    """Load and check the controller configuration ``path`` (default file if None)."""
     from smart_beam_core.config import default_config_path, load_controller_config
     return load_controller_config(path or default_config_path('controller.yaml'))
 
@@ -177,7 +179,7 @@ def node_parameters(node: str, assignments: List[str]) -> Dict[str, object]:
 
 
 def selected_nodes(text: str, open_loop: bool) -> List[str]:
-    """The nodes of ``--nodes``, in start order (logger, controller, plant)."""
+    """Return the nodes of ``--nodes``, in start order (logger, controller, plant)."""
     names = [n.strip() for n in text.split(',') if n.strip()]
     unknown = [n for n in names if n not in NODES]
     if unknown or not names:
@@ -190,7 +192,8 @@ def selected_nodes(text: str, open_loop: bool) -> List[str]:
 
 def stop_together(sup: Supervisor, names: List[str], timeouts: Dict[str, float],
                   default_timeout: float = 10.0) -> Dict[str, int]:
-    """Send SIGINT to every node of ``names`` at once, then wait for each; return the codes.
+    """
+    Send SIGINT to every node of ``names`` at once, then wait for each; return the codes.
 
     A node still running after its timeout (``timeouts``, else ``default_timeout``, counted
     from the signal) is killed.

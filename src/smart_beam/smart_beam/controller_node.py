@@ -1,4 +1,5 @@
-"""Controller node: any control law of the core over ROS 2.
+"""
+Controller node: any control law of the core over ROS 2.
 
 The law (``law:`` in the controller file: the paper's SMC with its observer by default, or
 dvf, ppf, lqg, modal_smc, super_twisting) is built by
@@ -44,10 +45,10 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray, String
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, CONTROLLER_NODE, CONTROLLER_PUBLISH_DEPTH,
-                         CONTROLLER_SAMPLE_DEPTH, NAMESPACE, RUN_EVENT, RUN_EVENT_END,
-                         RUN_EVENT_RELEASE, SENSOR_VOLTAGE, SLIDING_VARIABLE, STATE,
-                         ControllerStatus, clock_qos, data_qos, parse_run_event, run_event_qos)
+from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, clock_qos, CONTROLLER_NODE,
+                         CONTROLLER_PUBLISH_DEPTH, CONTROLLER_SAMPLE_DEPTH, ControllerStatus,
+                         data_qos, NAMESPACE, parse_run_event, RUN_EVENT, RUN_EVENT_END,
+                         run_event_qos, RUN_EVENT_RELEASE, SENSOR_VOLTAGE, SLIDING_VARIABLE, STATE)
 from .meters import LatencyHistogram, RateMeter
 from .node_config import CONTROLLER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation

@@ -1,4 +1,5 @@
-"""The plant's disturbance input without ROS: tip force and impulse messages, and a schedule.
+"""
+The plant's disturbance input without ROS: tip force and impulse messages, and a schedule.
 
 The plant node forwards every message on ``tip_force`` (N) and ``tip_impulse`` (N s) to a
 :class:`DisturbanceInput`, and :class:`smart_beam.plant_logic.PlantLoop` calls
@@ -28,7 +29,8 @@ SCHEDULE_LOG_ROWS = 100
 
 
 class DisturbanceInput:
-    """Apply tip forces and impulses to a beam: from messages and from a schedule.
+    """
+    Apply tip forces and impulses to a beam: from messages and from a schedule.
 
     Parameters
     ----------
@@ -47,6 +49,7 @@ class DisturbanceInput:
         Rows of the schedule applied so far.
     last_impulse_t_s : float or None
         Sim time of the last impulse applied (message or schedule row), s.
+
     """
 
     def __init__(self, plant, log, schedule=None) -> None:

@@ -1,4 +1,5 @@
-"""What the nodes share with each other and with tools: names, queue depths, QoS, status keys.
+"""
+What the nodes share with each other and with tools: names, queue depths, QoS, status keys.
 
 Topic names are relative so that ``-r __ns:=/smart_beam`` (the default namespace) and
 ordinary remapping work; ``/clock`` and ``/diagnostics`` are global as in any ROS system.
@@ -60,12 +61,14 @@ RUN_EVENT_DEPTH = 10
 
 
 def data_qos(depth: int = DATA_DEPTH):
-    """Return the reliable, volatile, keep-last QoS used on every data topic.
+    """
+    Return the reliable, volatile, keep-last QoS used on every data topic.
 
     Parameters
     ----------
     depth : int
         History depth in messages.
+
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
@@ -84,8 +87,12 @@ def diagnostics_qos():
 
 
 def run_event_qos():
-    """Return the QoS of ``run_event``: reliable, transient local (a reader that joins late
-    gets the last :data:`RUN_EVENT_DEPTH` events while the plant runs), keep last."""
+    """
+    Return the QoS of ``run_event``: reliable, transient local, a few deep.
+
+    Return the QoS of ``run_event``: reliable, transient local (a reader that joins late
+    gets the last :data:`RUN_EVENT_DEPTH` events while the plant runs), keep last.
+    """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RUN_EVENT_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -93,7 +100,8 @@ def run_event_qos():
 
 
 def run_event_text(event: str, t_s: float, **fields) -> str:
-    """The ``data`` of a ``run_event`` message: one JSON object.
+    """
+    Return the ``data`` of a ``run_event`` message: one JSON object.
 
     ``{"event": "release" | "end", "t_s": <sim time, s>, ...}``; a ``release`` adds
     ``"release"`` (its number in the run, 1 for the first again), an ``end`` adds
@@ -109,12 +117,14 @@ def run_event_text(event: str, t_s: float, **fields) -> str:
 
 
 def parse_run_event(text: str) -> dict:
-    """Read the ``data`` of a ``run_event`` message (see :func:`run_event_text`).
+    """
+    Read the ``data`` of a ``run_event`` message (see :func:`run_event_text`).
 
     Raises
     ------
     ValueError
         One line saying what is wrong (not JSON, an unknown event, no sim time >= 0).
+
     """
     import json
     import math
@@ -134,7 +144,8 @@ def parse_run_event(text: str) -> dict:
 
 
 def time_from_seconds(t_s: float):
-    """Split a non-negative time in seconds into ``(sec, nanosec)`` integers.
+    """
+    Split a non-negative time in seconds into ``(sec, nanosec)`` integers.
 
     The split goes through integer nanoseconds so that a stamp of ``k * dt`` round-trips
     to the same ``float`` in the logger for every step of a run.

@@ -1,4 +1,5 @@
-"""Logger node: records a run to CSV and to a rosbag2-style MCAP bag, then summarises it.
+"""
+Logger node: records a run to CSV and to a rosbag2-style MCAP bag, then summarises it.
 
 Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage``,
 ``sliding_variable``, the disturbances ``tip_force`` and ``tip_impulse``, and ``run_event``
@@ -54,17 +55,16 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64, String
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, DISTURBANCE_DEPTH, LOGGER_DEPTH, LOGGER_NODE,
-                         NAMESPACE, RUN_EVENT, RUN_EVENT_END, SENSOR_VOLTAGE,
-                         SLIDING_VARIABLE, TIP_DISPLACEMENT, TIP_FORCE, TIP_IMPULSE,
-                         LoggerStatus, data_qos, parse_run_event, run_event_qos,
-                         seconds_from_stamp)
+from .interfaces import (ACTUATOR_VOLTAGE, data_qos, DISTURBANCE_DEPTH, LOGGER_DEPTH, LOGGER_NODE,
+                         LoggerStatus, NAMESPACE, parse_run_event, RUN_EVENT, RUN_EVENT_END,
+                         run_event_qos, seconds_from_stamp, SENSOR_VOLTAGE, SLIDING_VARIABLE,
+                         TIP_DISPLACEMENT, TIP_FORCE, TIP_IMPULSE)
 from .meters import RateMeter
-from .node_config import LOGGER_PARAMS as PARAMS, load_node_config
+from .node_config import load_node_config, LOGGER_PARAMS as PARAMS
 from .params import install_runtime_validation
-from .recorder import (RUN_END_GIVE_UP_S, Segment, expected_counts, preserve_interrupted_run,
+from .recorder import (expected_counts, preserve_interrupted_run, RUN_END_GIVE_UP_S, Segment,
                        wall_time, write_figures)
-from .runner import StartupError, run_node
+from .runner import run_node, StartupError
 
 # Draining stops after this much wall time without a message.
 DRAIN_IDLE_S = 0.3
@@ -285,7 +285,8 @@ class LoggerNode(Node):
 
     # ------------------------------------------------------------------ shutdown
     def drain(self, executor) -> None:
-        """Take every message still queued (the tail of the run) before closing.
+        """
+        Take every message still queued (the tail of the run) before closing.
 
         Not after a run closed at its end: it had every message it announced.
         """

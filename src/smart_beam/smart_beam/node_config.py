@@ -1,4 +1,5 @@
-"""The parameters of the three nodes, and the one helper that loads a node's configuration.
+"""
+The parameters of the three nodes, and the one helper that loads a node's configuration.
 
 Each node declares its list (:data:`PLANT_PARAMS`, :data:`CONTROLLER_PARAMS`,
 :data:`LOGGER_PARAMS`) with :func:`load_node_config`, which also reads the core's beam and
@@ -10,9 +11,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Dict, List, Optional, Sequence
 
-from .params import (ROS_PARAMETERS, ParameterError, ParamSpec, declare_all,
-                     existing_file_or_empty, in_range, non_negative, one_of, positive,
-                     resolve_config_path)
+from .params import (declare_all, existing_file_or_empty, in_range, non_negative, one_of,
+                     ParameterError, ParamSpec, positive, resolve_config_path, ROS_PARAMETERS)
 
 
 def beam_config_spec(use: str = '') -> ParamSpec:
@@ -141,7 +141,7 @@ LIVE_PARAMS = [
               'Hz (each topic is decimated by a whole factor to at most this)',
               in_range(1.0, 10000.0)),
     # Shared with the other nodes (the /** section): the topics' rates follow from them.
-    ParamSpec('mode', 'realtime', 'the plant\'s pacing, realtime or lockstep: the sensor '
+    ParamSpec('mode', 'realtime', "the plant's pacing, realtime or lockstep: the sensor "
               'voltage comes at every plant step (realtime) or control instant (lockstep)',
               one_of('realtime', 'lockstep')),
     ParamSpec('plant_step', 0.0005, 'plant step, s: the rate of the tip samples',
@@ -165,7 +165,8 @@ def known_parameter_names() -> set:
 
 @dataclasses.dataclass(frozen=True)
 class NodeConfig:
-    """What a node starts from: its parameter values and the core's config files they name.
+    """
+    What a node starts from: its parameter values and the core's config files they name.
 
     Attributes
     ----------
@@ -177,6 +178,7 @@ class NodeConfig:
         The controller file, for a node with a ``controller_config`` parameter.
     disturbance : smart_beam_core.disturbance.DisturbanceSchedule or None
         The schedule file of a ``disturbance_schedule`` parameter; None when it is "".
+
     """
 
     params: Dict[str, Any]
@@ -186,7 +188,8 @@ class NodeConfig:
 
 
 def load_node_config(node, specs: Sequence[ParamSpec]) -> NodeConfig:
-    """Declare and validate ``specs`` on ``node``, then load the config files they name.
+    """
+    Declare and validate ``specs`` on ``node``, then load the config files they name.
 
     Raises
     ------
@@ -194,6 +197,7 @@ def load_node_config(node, specs: Sequence[ParamSpec]) -> NodeConfig:
         For an invalid or unknown parameter (one line naming it).
     smart_beam_core.config.ConfigError
         For a config file that does not load (one line naming the file and key).
+
     """
     from smart_beam_core.config import ConfigError, load_controller_config, load_model_config
     from smart_beam_core.disturbance import load_disturbance_schedule

@@ -1,4 +1,5 @@
-"""Plant node: the smart beam's 24-state model, propagated exactly, over ROS 2.
+"""
+Plant node: the smart beam's 24-state model, propagated exactly, over ROS 2.
 
 The physics is :class:`smart_beam_core.plant.BeamPlant` (exact zero-order-hold steps); the
 pacing, the commands and the order of the messages are
@@ -38,8 +39,8 @@ import math
 import sys
 import time
 
-import numpy as np
 from geometry_msgs.msg import PointStamped
+import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -48,15 +49,14 @@ from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, CONTROLLER_NODE,
-                         DISTURBANCE_DEPTH, LOGGER_NODE, NAMESPACE, PLANT_COMMAND_DEPTH,
-                         PLANT_NODE, PLANT_PUBLISH_DEPTH, RELEASE_SERVICE, RUN_EVENT,
-                         SENSOR_VOLTAGE, STATE, TIP_DISPLACEMENT, TIP_FORCE, TIP_IMPULSE,
-                         PlantStatus, clock_qos, data_qos, run_event_qos, run_event_text,
-                         time_from_seconds)
-from .node_config import PLANT_PARAMS as PARAMS, load_node_config
-from .params import ParameterError, install_runtime_validation
-from .plant_logic import PlantLoop, ReleaseRefused, StartHandshake, missing_peer
+from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, clock_qos, CONTROLLER_NODE, data_qos,
+                         DISTURBANCE_DEPTH, LOGGER_NODE, NAMESPACE, PLANT_COMMAND_DEPTH, PLANT_NODE,
+                         PLANT_PUBLISH_DEPTH, PlantStatus, RELEASE_SERVICE, RUN_EVENT,
+                         run_event_qos, run_event_text, SENSOR_VOLTAGE, STATE, time_from_seconds,
+                         TIP_DISPLACEMENT, TIP_FORCE, TIP_IMPULSE)
+from .node_config import load_node_config, PLANT_PARAMS as PARAMS
+from .params import install_runtime_validation, ParameterError
+from .plant_logic import missing_peer, PlantLoop, ReleaseRefused, StartHandshake
 from .runner import run_node
 
 #: Wall time between the start handshake's checks of the graph, s.

@@ -1,4 +1,5 @@
-"""The logger's files: a long-format CSV, a rosbag2-style MCAP bag, summaries and figures.
+"""
+The logger's files: a long-format CSV, a rosbag2-style MCAP bag, summaries and figures.
 
 Nothing here needs ROS: the bag writer takes messages already serialised to CDR
 (``rclpy.serialization.serialize_message``, implemented in C, far cheaper than encoding in
@@ -28,11 +29,11 @@ import shutil
 import time
 from typing import Dict, List, Optional, Sequence, Tuple
 
-import yaml
 from mcap.writer import CompressionType, Writer as McapWriter
+import yaml
 
-from .interfaces import (ACTUATOR_VOLTAGE, RUN_EVENT, RUN_EVENT_END, RUN_EVENT_RELEASE,
-                         RUN_EVENTS, SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT)
+from .interfaces import (ACTUATOR_VOLTAGE, RUN_EVENT, RUN_EVENT_END, RUN_EVENT_RELEASE, RUN_EVENTS,
+                         SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT)
 
 CSV_HEADER = ['stamp_s', 'wall_s', 'topic', 'value']
 
@@ -64,12 +65,14 @@ RUN_END_GIVE_UP_S = 5.0
 
 
 class CsvLog:
-    """Append-only CSV of ``(stamp_s, wall_s, topic, value)`` rows.
+    """
+    Append-only CSV of ``(stamp_s, wall_s, topic, value)`` rows.
 
     Parameters
     ----------
     path : path-like
         File to create (truncated if it exists).
+
     """
 
     def __init__(self, path) -> None:
@@ -104,7 +107,8 @@ class CsvLog:
 
 
 def read_csv(path) -> Dict[str, Dict[str, List[float]]]:
-    """Read a logger CSV into ``{topic: {'t': [...], 'wall': [...], 'value': [...]}}``.
+    """
+    Read a logger CSV into ``{topic: {'t': [...], 'wall': [...], 'value': [...]}}``.
 
     Values are floats; those of ``run_event`` are the events' names (``release``, ``end``).
     A last line cut short by a killed process is skipped.
@@ -131,7 +135,8 @@ def read_csv(path) -> Dict[str, Dict[str, List[float]]]:
 
 
 class BagWriter:
-    """rosbag2-style MCAP bag: ``<dir>/<name>_<k>.mcap`` files plus ``<dir>/metadata.yaml``.
+    """
+    rosbag2-style MCAP bag: ``<dir>/<name>_<k>.mcap`` files plus ``<dir>/metadata.yaml``.
 
     Parameters
     ----------
@@ -145,6 +150,7 @@ class BagWriter:
         started, as rosbag2's ``max_bagfile_duration``; 0 = one file. The MCAP writer
         keeps an index entry per chunk in memory until its file is closed, so splitting
         bounds the memory of a long recording.
+
     """
 
     def __init__(self, directory, chunk_size: int = 256 * 1024,
@@ -195,7 +201,8 @@ class BagWriter:
             topic, 'cdr', self._schemas[msg_type], {'offered_qos_profiles': ''})
 
     def add_topic(self, topic: str, msg_type: str, definition: Optional[bytes] = None) -> None:
-        """Register ``topic`` with the ROS type ``msg_type`` (e.g. ``std_msgs/msg/Float64``).
+        """
+        Register ``topic`` with the ROS type ``msg_type`` (e.g. ``std_msgs/msg/Float64``).
 
         ``definition`` is the type's ros2msg text; by default :data:`MSG_DEFINITIONS`'.
         """
@@ -269,7 +276,8 @@ class BagWriter:
 
 
 class GapCounter:
-    """Count gaps in a sample series stamped with sim time.
+    """
+    Count gaps in a sample series stamped with sim time.
 
     A gap is a step between consecutive stamps longer than ``1.5 * expected_step_s``;
     ``missing`` counts the samples such gaps imply. A step back by more than half a step
@@ -300,7 +308,8 @@ class GapCounter:
 
 
 def sim_wall_drift(t_sim, t_wall, window_s: float = 0.5, real_time_factor: float = 1.0):
-    """Drift of sim time against wall time over a logged run, robust to receive delays.
+    """
+    Drift of sim time against wall time over a logged run, robust to receive delays.
 
     Each sample's offset ``sim - rtf * (wall - wall_0)`` is its true offset minus the
     delay with which the logger received it; the delay is never negative, so the largest
@@ -322,6 +331,7 @@ def sim_wall_drift(t_sim, t_wall, window_s: float = 0.5, real_time_factor: float
         Sim-time drift (positive: sim time ahead), s.
     elapsed_s : float
         Wall time between the window centres, s.
+
     """
     import numpy as np
     sim = np.asarray(t_sim, dtype=float)
@@ -337,7 +347,7 @@ def sim_wall_drift(t_sim, t_wall, window_s: float = 0.5, real_time_factor: float
 
 
 def bag_is_closed(directory) -> bool:
-    """True when the bag in ``directory`` was closed by its writer (its metadata says so)."""
+    """Return True when the bag in ``directory`` was closed by its writer (its metadata says so)."""
     try:
         meta = yaml.safe_load((pathlib.Path(directory) / 'metadata.yaml').read_text())
         return meta['rosbag2_bagfile_information']['custom_data']['closed'] == 'true'
@@ -346,7 +356,7 @@ def bag_is_closed(directory) -> bool:
 
 
 def _bag_files(directory: pathlib.Path) -> List[pathlib.Path]:
-    """The ``<name>_<k>.mcap`` files of a bag directory, in the order they were written."""
+    """Return the ``<name>_<k>.mcap`` files of a bag directory, in the order they were written."""
     def index(p: pathlib.Path) -> int:
         suffix = p.stem.rsplit('_', 1)[-1]
         return int(suffix) if suffix.isdigit() else -1
@@ -354,7 +364,8 @@ def _bag_files(directory: pathlib.Path) -> List[pathlib.Path]:
 
 
 def recover_bag(directory) -> Dict[str, int]:
-    """Rewrite a bag whose writer was killed into a complete, readable one.
+    """
+    Rewrite a bag whose writer was killed into a complete, readable one.
 
     A killed writer leaves its last MCAP file without the summary and footer (which
     readers such as ``rosbags`` need), and possibly a last chunk cut short. The records of
@@ -373,6 +384,7 @@ def recover_bag(directory) -> Dict[str, int]:
     dict
         ``messages`` recovered, ``bytes_total`` of the original files and ``bytes_unread``
         (the unparseable tail, lost).
+
     """
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
@@ -420,7 +432,8 @@ def recover_bag(directory) -> Dict[str, int]:
 # ----------------------------------------------------------------------------- runs
 
 class Segment:
-    """The files of one run (one plant start): CSV, bag and gap counter.
+    """
+    The files of one run (one plant start): CSV, bag and gap counter.
 
     Parameters
     ----------
@@ -432,6 +445,7 @@ class Segment:
         Expected sim time between tip samples, s (a longer step is a gap).
     bag_split_s : float
         Sim time per bag file, s; 0 = one file.
+
     """
 
     def __init__(self, directory: pathlib.Path, topics: Sequence[Tuple[str, str]],
@@ -458,7 +472,8 @@ class Segment:
 
     def record_event(self, topic: str, name: str, t_s: float, wall_s: float, cdr: bytes,
                      expected: Optional[Dict[str, int]] = None) -> None:
-        """Log the run event ``name`` (``release``, ``end``) of sim time ``t_s`` on ``topic``.
+        """
+        Log the run event ``name`` (``release``, ``end``) of sim time ``t_s`` on ``topic``.
 
         One CSV row (``value`` = the name) and one bag message (log time = ``t_s``); the
         bag gets the topic at its first event, so a run without events has none. For an
@@ -477,7 +492,10 @@ class Segment:
             self.releases.append(t_s)
 
     def end_reached(self, idle_s: float) -> Optional[str]:
-        """After the plant's ``end``: may the run close, ``idle_s`` wall s after the last message?
+        """
+        Tell whether the run may close after the plant's ``end``.
+
+        ``idle_s`` wall s after the last message.
 
         Returns ``'complete'`` once the tips reach the end's sim time, every topic holds
         what the end announced (:attr:`expected`) and :data:`RUN_END_IDLE_S` passed
@@ -531,7 +549,8 @@ class Segment:
 
 
 def expected_counts(event: dict, topic_of: Dict[str, str]) -> Dict[str, int]:
-    """What the log of a run must hold once the plant said ``end``, by (full) topic name.
+    """
+    Return what the log of a run must hold once the plant said ``end``, by (full) topic name.
 
     Parameters
     ----------
@@ -546,6 +565,7 @@ def expected_counts(event: dict, topic_of: Dict[str, str]) -> Dict[str, int]:
     dict
         Those counts; the commands, and as many sliding variables (the controller sends one
         with each), plus one when ``answer_pending`` (its answer to the last sample).
+
     """
     messages = event.get('messages') or {}
     out = {topic_of[k]: int(messages[k]) for k in (TIP_DISPLACEMENT, SENSOR_VOLTAGE)
@@ -559,7 +579,8 @@ def expected_counts(event: dict, topic_of: Dict[str, str]) -> Dict[str, int]:
 
 
 def summarize_log(directory, voltage_limit_V: float) -> dict:
-    """Summarise the CSV of a segment with :func:`smart_beam_core.experiment.summarize`.
+    """
+    Summarise the CSV of a segment with :func:`smart_beam_core.experiment.summarize`.
 
     Parameters
     ----------
@@ -577,6 +598,7 @@ def summarize_log(directory, voltage_limit_V: float) -> dict:
         before the next release or the end, or the log does not show it from its start;
         :func:`smart_beam_core.experiment.release_settling_times`); ``run_end_s``, the sim
         time of the plant's ``end`` (None: the log ends without it).
+
     """
     import numpy as np
     from smart_beam_core.experiment import summarize, summarize_releases
@@ -615,13 +637,14 @@ def write_summary(path: pathlib.Path, summary: dict) -> None:
 
 
 def _segment_dirs(directory: pathlib.Path):
-    """The run in ``directory``: itself, then ``segment_1``, ``segment_2``, ..."""
+    """Return the run in ``directory``: itself, then ``segment_1``, ``segment_2``, ..."""
     extra = [d for d in directory.glob('segment_*') if d.name[8:].isdigit()]
     return [directory] + sorted(extra, key=lambda d: int(d.name[8:]))
 
 
 def preserve_interrupted_run(out: pathlib.Path, voltage_limit_V: float) -> Optional[dict]:
-    """Move a run whose logger was killed out of ``out`` and make its files readable.
+    """
+    Move a run whose logger was killed out of ``out`` and make its files readable.
 
     Parameters
     ----------
@@ -638,6 +661,7 @@ def preserve_interrupted_run(out: pathlib.Path, voltage_limit_V: float) -> Optio
         ``directory`` (where the run now is), ``csv_rows`` and ``bag_messages`` (what was
         recovered, over all its segments) and ``last_tip_stamp_s`` (sim time, s, of the
         last tip sample kept; rows after the last flush before the kill are lost).
+
     """
     segs = [d for d in _segment_dirs(out) if (d / 'log.csv').exists()]
     if not segs:

@@ -1,4 +1,5 @@
-"""Benchmark of the ROS 2 node suite: real time at 400 Hz, and lock-step throughput.
+"""
+Benchmark of the ROS 2 node suite: real time at 400 Hz, and lock-step throughput.
 
 ``python -m smart_beam_bench.bench_ros [--duration 60] [--lockstep-duration 10]
 [--ping-pong-duration 5] [--lockstep-only]`` runs
@@ -43,7 +44,8 @@ CONTROL_PERIOD_S = 1.0 / RATE_HZ
 # ----------------------------------------------------------------------------- bare loop
 
 def bare_loop(duration_s: float, rate_hz: float = RATE_HZ) -> dict:
-    """Sleep to a fixed-rate schedule for ``duration_s``; return period-error statistics.
+    """
+    Sleep to a fixed-rate schedule for ``duration_s``; return period-error statistics.
 
     The period error of a wake-up is ``|actual interval - nominal period|``; the loop
     keeps its absolute schedule (no accumulation) like a real-time loop should.
@@ -92,9 +94,8 @@ def _ping_pong_node(role: str, context, duration_s: float, warmup_s: float):
     from rclpy.clock import Clock, ClockType
     from rclpy.duration import Duration
     from rclpy.node import Node
-    from std_msgs.msg import Float64
-
     from smart_beam.interfaces import data_qos
+    from std_msgs.msg import Float64
 
     class Echo(Node):
         """Answer every ping with a pong carrying the same number; a negative one ends it."""
@@ -217,7 +218,8 @@ def _ping_pong_node(role: str, context, duration_s: float, warmup_s: float):
 
 
 def ping_pong_role(role: str, duration_s: float, warmup_s: float) -> dict:
-    """Run one side of the ping-pong in this process; return its result.
+    """
+    Run one side of the ping-pong in this process; return its result.
 
     The node is spun by :func:`smart_beam.runner.run_node`, i.e. exactly as the plant and
     the controller are: the executor of :func:`smart_beam.runner.make_executor` (the
@@ -238,7 +240,8 @@ def ping_pong_role(role: str, duration_s: float, warmup_s: float) -> dict:
 
 
 def ping_pong(domain_id: int, duration_s: float = 5.0, warmup_s: float = 1.0) -> dict:
-    """Bare rclpy ping-pong between two processes: the ceiling of lock-step throughput.
+    """
+    Bare rclpy ping-pong between two processes: the ceiling of lock-step throughput.
 
     Two processes in the nodes' ROS environment (:func:`smart_beam.supervisor.ros_env`:
     the domain, UDPv4 transport, localhost discovery) exchange ``std_msgs/Float64`` with
@@ -263,6 +266,7 @@ def ping_pong(domain_id: int, duration_s: float = 5.0, warmup_s: float = 1.0) ->
         control period), ``rtt_p50_ms`` / ``rtt_p99_ms`` / ``rtt_max_ms``, ``resent``
         (pings taken as lost), and ``cpu_percent`` of each process (``ping``: over the
         measured window; ``echo``: over its whole active exchange).
+
     """
     from smart_beam.supervisor import ros_env
     env = ros_env(domain_id)
@@ -310,11 +314,10 @@ class DiagWatch:
     """A probe node that keeps the newest diagnostic values of each smart_beam node."""
 
     def __init__(self, domain_id: int) -> None:
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
+        import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
-
         from smart_beam.interfaces import diagnostics_qos
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
@@ -472,7 +475,7 @@ def _realtime_rows(rt: dict) -> list:
 
 def table(rt: Optional[dict], ls: dict, ls_coarse: Optional[dict] = None,
           pp: Optional[dict] = None) -> str:
-    """Format the results as a markdown table (``rt`` None: the lock-step rows only)."""
+    """Format the results as a markdown table; with ``rt`` None, the lock-step rows only."""
     rows = _realtime_rows(rt) if rt is not None else []
     rows.append(_lockstep_row(ls, 'lock-step throughput (plant step 0.5 ms, 5 tip samples per '
                                   'period)'))

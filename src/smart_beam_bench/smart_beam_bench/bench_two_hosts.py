@@ -1,4 +1,5 @@
-"""Benchmark: the real-time closed loop over a link between two hosts, beside loopback.
+"""
+Benchmark: the real-time closed loop over a link between two hosts, beside loopback.
 
 ``python -m smart_beam_bench.bench_two_hosts [--duration 30] [--pairs 1]`` (root: it makes two
 network namespaces, :class:`smart_beam.two_hosts.NetnsPair`) runs, one after the other on
@@ -28,19 +29,20 @@ import sys
 import time
 from typing import Optional
 
-from .bench_ros import CONTROL_PERIOD_S, _cpu_seconds, run_suite
+from .bench_ros import _cpu_seconds, CONTROL_PERIOD_S, run_suite
 
 
 def run_link_suite(domain_id: int, out: pathlib.Path, duration: float, pair,
                    bare: bool = True) -> dict:
-    """The real-time closed loop across ``pair``: plant and logger on a, controller on b.
+    """
+    Return the real-time closed loop across ``pair``: plant and logger on a, controller on b.
 
     Returns the plant's and controller's last diagnostic values, the logger's summary,
     the CPU per node and (``bare``) the bare loop's statistics, like
     :func:`smart_beam_bench.bench_ros.run_suite`.
     """
     from smart_beam.bringup import default_params_file
-    from smart_beam.supervisor import Supervisor, ros_env
+    from smart_beam.supervisor import ros_env, Supervisor
     from smart_beam.two_hosts import DiagnosticsTap
 
     res: dict = {'mode': 'realtime', 'duration_s': duration, 'network': 'lan'}
@@ -98,7 +100,7 @@ def _row(label: str, run: dict) -> str:
 
 
 def table(pairs) -> str:
-    """The runs as markdown, one row each; ``pairs`` is a list of (loopback, link) runs."""
+    """Return the runs as markdown, one row each; ``pairs`` is a list of (loopback, link) runs."""
     lines = [f"Real-time closed loop, observer feedback, {pairs[0][1]['duration_s']:.0f} s each, "
              'loopback and link runs interleaved on one ROS domain; latency: sensor sample '
              'published to the command that answers it (plant).', '',
@@ -116,7 +118,7 @@ def table(pairs) -> str:
 def main(argv=None) -> int:
     """Entry point of ``python -m smart_beam_bench.bench_two_hosts``."""
     from smart_beam.supervisor import allocate_domain_id
-    from smart_beam.two_hosts import NetnsPair, netns_unavailable
+    from smart_beam.two_hosts import netns_unavailable, NetnsPair
     ap = argparse.ArgumentParser(prog='python -m smart_beam_bench.bench_two_hosts',
                                  description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -1,4 +1,5 @@
-"""Soak test of the ROS 2 node suite: a long real-time closed loop, watched for leaks and drift.
+"""
+Soak test of the ROS 2 node suite: a long real-time closed loop, watched for leaks and drift.
 
 ``python -m smart_beam_bench.soak [--duration 600] [--out DIR] [--json]`` runs plant, controller
 (observer feedback) and logger as processes in real time for ``--duration`` seconds of sim
@@ -29,8 +30,8 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from smart_beam.interfaces import (CONTROLLER_NODE, LOGGER_NODE, PLANT_NODE, ControllerStatus as C,
-                                   LoggerStatus, PlantStatus as P)
+from smart_beam.interfaces import (CONTROLLER_NODE, ControllerStatus as C, LOGGER_NODE,
+                                   LoggerStatus, PLANT_NODE, PlantStatus as P)
 
 NODES = (PLANT_NODE, CONTROLLER_NODE, LOGGER_NODE)
 # Keys of the plant's status kept with every sample.
@@ -48,7 +49,7 @@ def _float(value, default=math.nan) -> float:
 
 
 def _small_mm(value: float) -> str:
-    """A tip amplitude in mm; below a nanometre the beam is at rest (values reach 1e-300)."""
+    """Return a tip amplitude in mm; below a nanometre the beam is at rest (values reach 1e-300)."""
     return '< 1e-6' if value < 1e-6 else f'{value:.3g}'
 
 
@@ -76,7 +77,8 @@ def take_sample(t_s: float, pids: Dict[str, int], watch) -> dict:
 
 
 def memory_stats(samples: List[dict], warmup_s: float) -> Dict[str, dict]:
-    """Per node: RSS after the warm-up, max, end, growth (MB) and fitted growth rate (MB/min).
+    """
+    Per node: RSS after the warm-up, max, end, growth (MB) and fitted growth rate (MB/min).
 
     The start value is the first sample at or after ``warmup_s`` (start-up allocations
     and imports are done by then); the rate is the slope of a least-squares line through
@@ -113,14 +115,14 @@ def cpu_stats(samples: List[dict]) -> Dict[str, float]:
 
 
 def log_analysis(directory: pathlib.Path, every_s: float = 60.0) -> dict:
-    """Drift of the logged tip series against wall time, overall and every ``every_s``; tip peaks.
+    """
+    Drift of the logged tip series against wall time, overall and every ``every_s``; tip peaks.
 
     :func:`smart_beam.recorder.sim_wall_drift` compares the least-delayed samples of the
     first and the last half second; applied to the series up to each checkpoint it gives
     the drift accumulated by then, so a slow walk shows as a trend.
     """
     import numpy as np
-
     from smart_beam.recorder import read_csv, sim_wall_drift
     tip = read_csv(directory / 'log.csv').get('tip_displacement')
     if not tip or len(tip['t']) < 2:
@@ -150,9 +152,10 @@ def log_analysis(directory: pathlib.Path, every_s: float = 60.0) -> dict:
 def run_soak(domain_id: int, out: pathlib.Path, duration_s: float, sample_period_s: float,
              warmup_s: float) -> dict:
     """Run the three nodes in real time for ``duration_s`` of sim time; return the measures."""
-    from .bench_ros import DiagWatch
     from smart_beam.bringup import default_params_file
     from smart_beam.supervisor import Supervisor, use_ros_env_in_this_process
+
+    from .bench_ros import DiagWatch
 
     # The probe joins the nodes' graph: it needs their transport and discovery range.
     use_ros_env_in_this_process()

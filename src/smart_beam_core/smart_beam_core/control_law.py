@@ -1,4 +1,5 @@
-"""What every control law offers: one update per control period and its linearisation at rest.
+"""
+What every control law offers: one update per control period and its linearisation at rest.
 
 A law is called once per control period with the sample of that instant (the sensor voltage,
 or the full plant state for the state-feedback reference) and returns the voltage to hold
@@ -9,8 +10,8 @@ comparison (:mod:`.compare`) and the ROS controller node take any :class:`Contro
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Mapping, Protocol, runtime_checkable
 
 import numpy as np
@@ -18,7 +19,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class ControlOutput:
-    """One control update.
+    """
+    One control update.
 
     Attributes
     ----------
@@ -31,6 +33,7 @@ class ControlOutput:
     signals : mapping of str to float
         Further named internal signals of the law (documented per law), e.g. the integrator
         state of the super-twisting law.
+
     """
 
     voltage: float
@@ -41,7 +44,8 @@ class ControlOutput:
 
 @dataclass(frozen=True)
 class LinearRealisation:
-    """A law near rest as a discrete-time linear system, one step per control period.
+    """
+    A law near rest as a discrete-time linear system, one step per control period.
 
     ``xc[k+1] = A xc[k] + B w[k]``, ``u[k] = C xc[k] + D w[k]``, with ``w[k]`` the law's input
     (the sensor voltage, shape (1,), or the plant state, shape (n,)) and ``xc[0] = 0`` the state
@@ -56,6 +60,7 @@ class LinearRealisation:
     D : ndarray, (1, p)
     sensor_only : bool
         ``w`` is the sensor voltage (True) or the full plant state (False).
+
     """
 
     A: np.ndarray
@@ -66,7 +71,7 @@ class LinearRealisation:
 
     @property
     def order(self) -> int:
-        """Number of controller states m."""
+        """Return the number of controller states m."""
         return self.A.shape[0]
 
 
@@ -76,7 +81,8 @@ class NotLinearisable(ValueError):
 
 @runtime_checkable
 class ControlLaw(Protocol):
-    """A controller called once per control period.
+    """
+    A controller called once per control period.
 
     Attributes
     ----------
@@ -90,6 +96,7 @@ class ControlLaw(Protocol):
         True: :meth:`update` takes ``sensor_voltage``; False: it takes the plant ``state``.
     has_sliding_variable : bool
         Whether :attr:`ControlOutput.sliding_variable` carries a value (else NaN).
+
     """
 
     name: str
@@ -103,10 +110,10 @@ class ControlLaw(Protocol):
 
     def update(self, sensor_voltage: float | None = None,
                state: np.ndarray | None = None) -> ControlOutput:
-        """The voltage to hold over the next period, from this instant's sample."""
+        """Return the voltage to hold over the next period, from this instant's sample."""
 
     def linear_realisation(self) -> LinearRealisation:
-        """The law near rest (raises :class:`NotLinearisable` if it has none)."""
+        """Return the law near rest (raises :class:`NotLinearisable` if it has none)."""
 
 
 def limit(u: float, voltage_limit: float) -> tuple[float, bool]:
@@ -116,14 +123,15 @@ def limit(u: float, voltage_limit: float) -> tuple[float, bool]:
 
 
 def sensor_sample(sensor_voltage: float | None) -> float:
-    """The sample as a float; ValueError (law untouched) if it is missing or not finite."""
+    """Return the sample as a float; ValueError (law untouched) if it is missing or not finite."""
     if sensor_voltage is None or not math.isfinite(sensor_voltage):
         raise ValueError(f'sensor_voltage: {sensor_voltage!r} V; a finite value is required')
     return float(sensor_voltage)
 
 
 def observer_realisation(observer, k_post: np.ndarray) -> LinearRealisation:
-    """A Kalman observer with ``u = k_post @ x_post``: its realisation on the prior estimate.
+    """
+    Return a Kalman observer with ``u = k_post @ x_post``: its realisation on the prior estimate.
 
     ``x_post = (I - L c) x_prior + L y``, ``u = k_post x_post``,
     ``x_prior[k+1] = Phi x_post + Gamma u``.
@@ -139,7 +147,8 @@ def observer_realisation(observer, k_post: np.ndarray) -> LinearRealisation:
 
 
 class DelayedLaw:
-    """A law whose commands reach the actuator ``periods`` control periods late.
+    """
+    A law whose commands reach the actuator ``periods`` control periods late.
 
     The law does not know: it computes as if its command were applied at once (a transport
     delay of the rig, e.g. a slower amplifier or network). 0 V is held until the first
@@ -150,6 +159,7 @@ class DelayedLaw:
     law : ControlLaw
     periods : int
         Extra delay, whole control periods (>= 0).
+
     """
 
     def __init__(self, law: ControlLaw, periods: int):
@@ -170,7 +180,7 @@ class DelayedLaw:
         self._line = [ControlOutput(0.0, math.nan, False)] * self.periods
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The law's command of ``periods`` periods ago."""
+        """Return the law's command of ``periods`` periods ago."""
         out = self.law.update(sensor_voltage=sensor_voltage, state=state)
         if not self.periods:
             return out
@@ -178,7 +188,7 @@ class DelayedLaw:
         return self._line.pop(0)
 
     def linear_realisation(self) -> LinearRealisation:
-        """The law's realisation followed by a delay line of ``periods`` states."""
+        """Return the law's realisation followed by a delay line of ``periods`` states."""
         r = self.law.linear_realisation()
         d = self.periods
         if not d:

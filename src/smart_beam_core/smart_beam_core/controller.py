@@ -1,10 +1,14 @@
-"""The paper's controller (state source, observer or full state, plus the SMC law) and the
-factory of every law :func:`build_controller` (``law:`` in ``controller.yaml``)."""
+"""
+The paper's controller and :func:`build_controller`, the factory of every law.
+
+The paper's controller (state source, observer or full state, plus the SMC law) and the
+factory of every law :func:`build_controller` (``law:`` in ``controller.yaml``).
+"""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -14,8 +18,7 @@ from .control_law import (ControlLaw, ControlOutput, LinearRealisation, NotLinea
 from .model import BeamModel
 from .observer import KalmanObserver, mode_count
 from .reduction import BalancedTruncation, reduce_model
-from .smc import SlidingModeDesign, SlidingModeLaw, SwitchingLaw, design_smc
-
+from .smc import design_smc, SlidingModeDesign, SlidingModeLaw, SwitchingLaw
 
 __all__ = ['ControlLaw', 'ControlOutput', 'ControllerDesign', 'SmcController',
            'build_controller', 'design_controller']
@@ -32,16 +35,18 @@ class ControllerDesign:
 
 
 def design_controller(model: BeamModel, cfg: ControllerConfig) -> ControllerDesign:
-    """Reduce the model, design the SMC (and the observer's model) for ``cfg``.
+    """
+    Reduce the model, design the SMC (and the observer's model) for ``cfg``.
 
     Raises
     ------
     ConfigError
         If the orders do not fit the model, or ``observer.mode_process_noise`` has more
         entries than the filter's model has modes.
+
     """
     cfg.check_model_order(model.n_states)
-    observer_model = reduce_model(model, cfg.observer.order) if cfg.feedback == "observer" else None
+    observer_model = reduce_model(model, cfg.observer.order) if cfg.feedback == 'observer' else None
     if observer_model is not None:
         cfg.check_observer_modes(mode_count(observer_model.A))
     reduced = (
@@ -56,12 +61,13 @@ def design_controller(model: BeamModel, cfg: ControllerConfig) -> ControllerDesi
 
 
 def _leading(bt: BalancedTruncation, r: int) -> BalancedTruncation:
-    """The first ``r`` states of a balanced truncation: the r-state truncation itself."""
+    """Return the first ``r`` states of a balanced truncation: the r-state truncation itself."""
     return BalancedTruncation(bt.A[:r, :r], bt.B[:r], bt.C[:, :r], bt.T[:r], bt.Ti[:, :r], bt.hsv)
 
 
 class SmcController:
-    """Sliding mode controller with a zero-order hold, called once per control period.
+    """
+    Sliding mode controller with a zero-order hold, called once per control period.
 
     Parameters
     ----------
@@ -70,6 +76,7 @@ class SmcController:
     Notes
     -----
     A :class:`~.control_law.ControlLaw`: ``sliding_variable`` is the SMC's s (eq. 67).
+
     """
 
     name = 'smc'
@@ -98,8 +105,10 @@ class SmcController:
         if self.observer is not None:
             self.observer.reset()
 
-    def update(self, sensor_voltage: float | None = None, state: np.ndarray | None = None) -> ControlOutput:
-        """Compute the voltage to hold over the next period.
+    def update(self, sensor_voltage: float | None = None,
+               state: np.ndarray | None = None) -> ControlOutput:
+        """
+        Compute the voltage to hold over the next period.
 
         Parameters
         ----------
@@ -112,17 +121,19 @@ class SmcController:
         ------
         ValueError
             If the input this feedback needs is missing or not finite (the observer is untouched).
+
         """
         if self.observer is not None:
             if sensor_voltage is None or not math.isfinite(sensor_voltage):
-                raise ValueError(f"sensor_voltage: {sensor_voltage!r} V; a finite value is required")
+                raise ValueError(
+                    f'sensor_voltage: {sensor_voltage!r} V; a finite value is required')
             x_r = self.observer.correct(float(sensor_voltage))[: self._r]
         else:
             if state is None:
-                raise ValueError("state: required for state feedback")
+                raise ValueError('state: required for state feedback')
             state = np.asarray(state, dtype=float)
             if state.shape != (self._T.shape[1],) or not np.all(np.isfinite(state)):
-                raise ValueError(f"state: {self._T.shape[1]} finite values are required")
+                raise ValueError(f'state: {self._T.shape[1]} finite values are required')
             x_r = self._T @ state
         u, s, saturated = self.law(x_r)
         if self.observer is not None:
@@ -130,12 +141,14 @@ class SmcController:
         return ControlOutput(u, s, saturated)
 
     def linear_realisation(self) -> LinearRealisation:
-        """The SMC near rest: ``u = K_r x_r`` with the atan switching's slope at s = 0.
+        """
+        Return the SMC near rest: ``u = K_r x_r`` with the atan switching's slope at s = 0.
 
         Raises
         ------
         NotLinearisable
             For sgn switching, which is not linear near s = 0.
+
         """
         law = self.law
         if law.switching.kind != 'atan':
@@ -153,7 +166,8 @@ class SmcController:
 
 
 def build_controller(model: BeamModel, cfg: ControllerConfig) -> ControlLaw:
-    """Design and build the law ``cfg.law`` for the design model ``model`` (~0.1 s).
+    """
+    Design and build the law ``cfg.law`` for the design model ``model`` (~0.1 s).
 
     ``smc`` gives an :class:`SmcController`; the other laws are in :mod:`.laws`.
     """

@@ -1,4 +1,5 @@
-"""Disturbances at the beam's tip: a held force, an impulse, and schedules of both from a file.
+"""
+Disturbances at the beam's tip: a held force, an impulse, and schedules of both from a file.
 
 A tip force F (N) enters through the FEM's tip load vector ``f`` (1 on the tip's
 translational DOF): ``M d2q/dt2 + D dq/dt + K q = h u + f F``, so ``dx/dt = A x + B u +
@@ -30,9 +31,9 @@ Timing
 from __future__ import annotations
 
 import csv
+from dataclasses import dataclass
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -51,23 +52,27 @@ CSV_HEADERS = (('t_s', 'tip_force_N'), ('t_s', 'tip_force_N', 'tip_impulse_Ns'))
 
 
 def check_tip_force(value: Any, name: str = 'tip_force') -> float:
-    """Return ``value`` as a float if it is a finite force within the limit, N.
+    """
+    Return ``value`` as a float if it is a finite force within the limit, N.
 
     Raises
     ------
     ValueError
         One line naming ``name``, the value and the allowed range.
+
     """
     return _check(value, name, TIP_FORCE_LIMIT_N, 'N')
 
 
 def check_tip_impulse(value: Any, name: str = 'tip_impulse') -> float:
-    """Return ``value`` as a float if it is a finite impulse within the limit, N s.
+    """
+    Return ``value`` as a float if it is a finite impulse within the limit, N s.
 
     Raises
     ------
     ValueError
         One line naming ``name``, the value and the allowed range.
+
     """
     return _check(value, name, TIP_IMPULSE_LIMIT_NS, 'N s')
 
@@ -102,11 +107,13 @@ class DisturbanceSchedule:
 
     @classmethod
     def from_rows(cls, rows: Iterable[Sequence[Any]], where: str = '') -> 'DisturbanceSchedule':
-        """Build a schedule from rows ``(t_s, tip_force_N[, tip_impulse_Ns])``.
+        """
+        Build a schedule from rows ``(t_s, tip_force_N[, tip_impulse_Ns])``.
 
         Parameters
         ----------
         rows : iterable of sequence
+            The rows, each ``(t_s, tip_force_N[, tip_impulse_Ns])``.
         where : str
             Prefix of error messages (the file's name).
 
@@ -114,6 +121,7 @@ class DisturbanceSchedule:
         ------
         ConfigError
             One line naming the row, the column, the value and what is allowed.
+
         """
         events = []
         last_t = None
@@ -125,7 +133,7 @@ class DisturbanceSchedule:
                                   '[t_s, tip_force_N, tip_impulse_Ns]')
             t = _time(row[0], f'{here}: t_s')
             if last_t is not None and not t > last_t:
-                raise ConfigError(f'{here}: t_s: {row[0]!r} s is not after the previous row\'s '
+                raise ConfigError(f"{here}: t_s: {row[0]!r} s is not after the previous row's "
                                   f'{last_t:g} s; times must increase strictly')
             try:
                 force = check_tip_force(row[1], f'{here}: tip_force_N')
@@ -143,7 +151,7 @@ class DisturbanceSchedule:
         return self.events[-1].t_s if self.events else 0.0
 
     def force_at(self, t_s: float) -> float:
-        """The tip force in effect at time ``t_s`` (N), by the rule of :meth:`player`."""
+        """Return the tip force in effect at time ``t_s`` (N), by the rule of :meth:`player`."""
         force = 0.0
         for e in self.events:
             if e.t_s > t_s + TIME_TOLERANCE_S:
@@ -152,12 +160,13 @@ class DisturbanceSchedule:
         return force
 
     def player(self) -> 'DisturbancePlayer':
-        """A cursor that applies the rows to a plant as its time passes them."""
+        """Return a cursor that applies the rows to a plant as its time passes them."""
         return DisturbancePlayer(self)
 
 
 class DisturbancePlayer:
-    """Applies a :class:`DisturbanceSchedule` to a :class:`~.plant.BeamPlant`, row by row.
+    """
+    Applies a :class:`DisturbanceSchedule` to a :class:`~.plant.BeamPlant`, row by row.
 
     Call :meth:`apply_due` before each plant step: every row due at the plant's time
     (``t_s <= plant.t + 1 ns``) not applied yet is applied in order (its force held from
@@ -225,13 +234,15 @@ def _yaml_rows(path: Path) -> list:
 
 
 def load_disturbance_schedule(path: str | os.PathLike) -> DisturbanceSchedule:
-    """Load and validate a schedule file (CSV or YAML, see the module docstring).
+    """
+    Load and validate a schedule file (CSV or YAML, see the module docstring).
 
     Raises
     ------
     ConfigError
         One line starting with the file's name, naming the row, the column, the value and
         what is allowed.
+
     """
     path = Path(path)
     suffix = path.suffix.lower()

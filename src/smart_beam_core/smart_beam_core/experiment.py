@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import csv
+from dataclasses import dataclass
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -19,12 +19,14 @@ from .excitation import Excitation
 from .model import BeamModel
 from .plant import BeamPlant
 
-CSV_COLUMNS = ("t_s", "tip_displacement_m", "sensor_voltage_V", "actuator_voltage_V", "sliding_variable")
+CSV_COLUMNS = ('t_s', 'tip_displacement_m', 'sensor_voltage_V', 'actuator_voltage_V',
+               'sliding_variable')
 
 
 @dataclass
 class SimulationResult:
-    """Time series of one run, sampled at every plant step including t = 0.
+    """
+    Time series of one run, sampled at every plant step including t = 0.
 
     ``actuator_voltage`` and ``sliding_variable`` at a sample hold the value in force from that
     instant on (the command computed at the last control instant at or before it); at the
@@ -47,6 +49,7 @@ class SimulationResult:
     tip_force : ndarray or None
         Tip force held from each sample on, N (like ``actuator_voltage``); None when the
         run had no disturbance schedule.
+
     """
 
     t: np.ndarray
@@ -62,7 +65,7 @@ class SimulationResult:
     tip_force: np.ndarray | None = None
 
     def summary(self) -> dict:
-        """The experiment's figures of merit, see :func:`summarize`."""
+        """Return the experiment's figures of merit, see :func:`summarize`."""
         return summarize(self.t, self.tip, self.t_control, self.u_control,
                          voltage_limit=self.voltage_limit, saturated=self.saturated)
 
@@ -80,7 +83,8 @@ def simulate(
     excitation: Excitation | None = None,
     releases: Sequence[float] = (),
 ) -> SimulationResult:
-    """Run the release experiment.
+    """
+    Run the release experiment.
 
     At each control instant t_k the controller gets y[k] (or x[k]); its voltage is held over
     the period while the plant takes ``round(period / plant_dt)`` exact steps. This is the
@@ -91,6 +95,7 @@ def simulate(
     model : BeamModel
         The design model (and the plant's, unless ``plant`` is given).
     cfg : ControllerConfig
+        The controller configuration (law, period, voltage limit).
     duration : float
         Simulated time, s.
     open_loop : bool
@@ -116,14 +121,15 @@ def simulate(
         sample at ``t_i`` (that sample, and the control update made from it, still see the
         state before), and before the disturbance rows due at ``t_i``: the rule of the ROS
         plant's ``release`` service, whose response gives ``t_i``.
+
     """
     if not (duration > 0 and math.isfinite(duration)):
-        raise ValueError(f"duration: {duration!r} s; allowed > 0")
+        raise ValueError(f'duration: {duration!r} s; allowed > 0')
     period = cfg.period
     plant_dt = period if plant_dt is None else plant_dt
     n_sub = round(period / plant_dt)
     if n_sub < 1 or abs(n_sub * plant_dt - period) > 1e-9 * period:
-        raise ValueError(f"plant_dt: {plant_dt!r} s must divide the control period {period!r} s")
+        raise ValueError(f'plant_dt: {plant_dt!r} s must divide the control period {period!r} s')
     n_periods = math.ceil(duration / period - 1e-9)
     plant = plant if plant is not None else BeamPlant(model)
     if open_loop:
@@ -133,7 +139,7 @@ def simulate(
     else:
         if abs(controller.period - period) > 1e-12 * period:
             raise ValueError(f"controller.period: {controller.period!r} s; the run's period is "
-                             f"{period!r} s")
+                             f'{period!r} s')
         controller.reset()
     state_feedback = controller is not None and not controller.sensor_only
 
@@ -152,7 +158,8 @@ def simulate(
         if controller is None:
             u, s, saturated = 0.0, math.nan, False
         else:
-            out = controller.update(state=plant.x) if state_feedback else controller.update(sensor_voltage=yk)
+            out = (controller.update(state=plant.x) if state_feedback
+                   else controller.update(sensor_voltage=yk))
             u, s, saturated = out.voltage, out.sliding_variable, out.saturated
         if excitation is not None:
             u += excitation.sample(k)
@@ -183,7 +190,7 @@ RELEASE_TOLERANCE_S = 1e-9
 
 
 def _release_times(releases: Sequence[float]) -> list:
-    """Validated release times: finite, >= 0, increasing (one line naming the bad value)."""
+    """Validate release times: finite, >= 0, increasing (one line naming the bad value)."""
     times = []
     for t in releases:
         if isinstance(t, bool) or not isinstance(t, (int, float, np.floating)) \
@@ -207,7 +214,7 @@ SETTLE_HOLD_S = 0.1
 
 
 def format_settling(value: float | None, duration_s: float | None) -> str:
-    """A settling time for the terminal: ``'2.385 s'``, or ``'> 5 s (not settled)'``."""
+    """Return a settling time for the terminal: ``'2.385 s'``, or ``'> 5 s (not settled)'``."""
     if value is not None:
         return f'{value:.3f} s'
     return f'> {duration_s:g} s (not settled)' if duration_s else 'n/a (no samples)'
@@ -222,7 +229,8 @@ def summarize(
     voltage_limit: float = 200.0,
     saturated: np.ndarray | None = None,
 ) -> dict:
-    """Figures of merit of a release run.
+    """
+    Figures of merit of a release run.
 
     Parameters
     ----------
@@ -246,6 +254,7 @@ def summarize(
         its end, or there is no sample),
         ``u_rms_4_5_V`` (rms voltage over 4-5 s, V; None if not covered),
         ``saturation_fraction`` (of the commands), ``duration_s``.
+
     """
     t, tip = np.asarray(t, float), np.asarray(tip, float)
     t_u, u = np.asarray(t_u, float), np.asarray(u, float)
@@ -270,11 +279,11 @@ def summarize(
     else:
         frac = float(np.mean(np.abs(u) >= voltage_limit * (1 - 1e-12)))
     return {
-        "tip_peak_2p4_2p6_mm": peak,
-        "settling_time_0p2mm_s": settling,
-        "u_rms_4_5_V": rms,
-        "saturation_fraction": frac,
-        "duration_s": float(t[-1]) if t.size else 0.0,
+        'tip_peak_2p4_2p6_mm': peak,
+        'settling_time_0p2mm_s': settling,
+        'u_rms_4_5_V': rms,
+        'saturation_fraction': frac,
+        'duration_s': float(t[-1]) if t.size else 0.0,
     }
 
 
@@ -285,7 +294,8 @@ def release_settling_times(
     band_m: float = 2e-4,
     hold_s: float = SETTLE_HOLD_S,
 ) -> list:
-    """Settling time of each release, s after it: :func:`summarize`'s settling, per release.
+    """
+    Settling time of each release, s after it: :func:`summarize`'s settling, per release.
 
     A sample at a release's time shows the state just before it (the rule of
     :func:`simulate` and of the plant node), so release ``r`` owns the samples after its
@@ -311,6 +321,7 @@ def release_settling_times(
     -------
     list of float or None
         One entry per release.
+
     """
     t, tip = np.asarray(t, float), np.asarray(tip, float)
     times = [float(r) for r in release_times]
@@ -338,7 +349,8 @@ def release_settling_times(
 
 
 def summarize_releases(t: np.ndarray, tip: np.ndarray, release_times: Sequence[float]) -> list:
-    """``[{'t_s': ..., 'settling_time_0p2mm_s': ...}, ...]``, one per release, for summaries.
+    """
+    ``[{'t_s': ..., 'settling_time_0p2mm_s': ...}, ...]``, one per release, for summaries.
 
     See :func:`release_settling_times` (the settling time is counted from the release).
     """
@@ -348,7 +360,8 @@ def summarize_releases(t: np.ndarray, tip: np.ndarray, release_times: Sequence[f
 
 
 def write_csv(path: str | os.PathLike, result: SimulationResult) -> Path:
-    """Write the time series to ``path`` (columns :data:`CSV_COLUMNS`, SI units).
+    """
+    Write the time series to ``path`` (columns :data:`CSV_COLUMNS`, SI units).
 
     A run with a disturbance schedule gets one more column, ``tip_force_N``.
     """
@@ -360,7 +373,7 @@ def write_csv(path: str | os.PathLike, result: SimulationResult) -> Path:
     if result.tip_force is not None:
         series.append(result.tip_force)
         columns.append('tip_force_N')
-    with path.open("w", newline="") as f:
+    with path.open('w', newline='') as f:
         w = csv.writer(f)
         w.writerow(columns)
         for row in zip(*series):

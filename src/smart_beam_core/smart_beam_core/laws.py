@@ -1,4 +1,5 @@
-"""Control laws beside the paper's SMC, each fed by the sensor voltage alone.
+"""
+Control laws beside the paper's SMC, each fed by the sensor voltage alone.
 
 Every law here is a :class:`~.control_law.ControlLaw`: one update per control period with the
 sample of that instant, the command limited to +-``voltage_limit``, and its linear
@@ -35,7 +36,7 @@ import scipy.linalg
 import scipy.signal
 
 from .config import ConfigError, ControllerConfig
-from .control_law import (ControlOutput, LinearRealisation, limit, observer_realisation,
+from .control_law import (ControlOutput, limit, LinearRealisation, observer_realisation,
                           sensor_sample)
 from .model import BeamModel
 from .observer import KalmanObserver, mode_count
@@ -43,7 +44,8 @@ from .reduction import reduce_model
 
 
 def modal_residues(model: BeamModel) -> np.ndarray:
-    """``b_i c_i`` of each mode, lowest first: the sensor's rate response to the actuator.
+    """
+    ``b_i c_i`` of each mode, lowest first: the sensor's rate response to the actuator.
 
     In the scaled modal coordinates mode i obeys ``eta_i'' + ... = b_i u`` and adds
     ``c_i eta_i'`` to the sensor voltage; ``u = -g y`` damps mode i when ``b_i c_i > 0``.
@@ -59,7 +61,8 @@ def natural_frequencies(model: BeamModel) -> np.ndarray:
 
 
 def tustin(A, B, C, D, period: float, prewarp: float) -> tuple[np.ndarray, ...]:
-    """Bilinear map of ``(A, B, C, D)`` with the frequency ``prewarp`` (rad/s) kept exact.
+    """
+    Bilinear map of ``(A, B, C, D)`` with the frequency ``prewarp`` (rad/s) kept exact.
 
     Prewarping is the plain Tustin map at the step ``(2 / w) tan(w T / 2)``: ``s`` is replaced
     by ``(w / tan(w T / 2)) (z - 1) / (z + 1)``, which maps ``j w`` onto ``e^{j w T}``.
@@ -72,7 +75,8 @@ def tustin(A, B, C, D, period: float, prewarp: float) -> tuple[np.ndarray, ...]:
 
 
 def bandpass_realisation(center: float, quality_factor: float, period: float):
-    """Discrete band-pass ``(w/Q) s / (s^2 + (w/Q) s + w^2)``, unit gain and zero phase at w.
+    """
+    Discrete band-pass ``(w/Q) s / (s^2 + (w/Q) s + w^2)``, unit gain and zero phase at w.
 
     Returns ``(A, B, C, D)`` of the Tustin image prewarped at ``w = center`` (rad/s).
     """
@@ -100,7 +104,8 @@ class _Filtered:
 
 
 class DirectRateFeedback:
-    """``u = -sat(sgn(b_1 c_1) gain y)``: a saturated damper on the strain rate.
+    """
+    ``u = -sat(sgn(b_1 c_1) gain y)``: a saturated damper on the strain rate.
 
     No sliding variable; no internal signal.
     """
@@ -118,19 +123,20 @@ class DirectRateFeedback:
         """Nothing to forget (the law has no state)."""
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         u, saturated = limit(-self.gain * y, self.voltage_limit)
         return ControlOutput(u, math.nan, saturated)
 
     def linear_realisation(self) -> LinearRealisation:
-        """A static gain."""
+        """Return a static gain."""
         return LinearRealisation(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)),
                                  np.array([[-self.gain]]), sensor_only=True)
 
 
 class PositivePositionFeedback:
-    """PPF on the modes ``cfg.ppf.modes`` of the design model (see :class:`~.config.PpfConfig`).
+    """
+    PPF on the modes ``cfg.ppf.modes`` of the design model (see :class:`~.config.PpfConfig`).
 
     The continuous prototype, state ``[q, xi_1, xi_1', xi_2, xi_2', ...]``::
 
@@ -185,7 +191,7 @@ class PositivePositionFeedback:
         self._filter.x = np.zeros_like(self._filter.x)
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         u, saturated = limit(self._filter.output(y), self.voltage_limit)
         self._filter.advance(y)
@@ -194,13 +200,17 @@ class PositivePositionFeedback:
         return ControlOutput(u, math.nan, saturated, signals)
 
     def linear_realisation(self) -> LinearRealisation:
-        """The filter itself (the law is linear until the limit)."""
+        """Return the filter itself (the law is linear until the limit)."""
         f = self._filter
         return LinearRealisation(f.A, f.b[:, None], f.c[None, :], np.array([[f.d]]), True)
 
 
 def _kalman(model: BeamModel, cfg: ControllerConfig):
-    """The ``observer`` section's Kalman filter and its model, as the observer SMC builds them."""
+    """
+    Return the ``observer`` section's Kalman filter and its model.
+
+    Both are built as the observer SMC builds them.
+    """
     cfg.check_model_order(model.n_states)
     bt = reduce_model(model, cfg.observer.order)
     cfg.check_observer_modes(mode_count(bt.A))
@@ -210,7 +220,8 @@ def _kalman(model: BeamModel, cfg: ControllerConfig):
 
 
 class LqgController:
-    """LQR on the Kalman filter's balanced model plus that filter.
+    """
+    LQR on the Kalman filter's balanced model plus that filter.
 
     The gain minimises ``sum_k tip_weight tip_k^2 + u_k^2`` on the filter's ZOH model
     (``tip = tip_row Ti x_b``); ``u = sat(-K x_post)``. The filter's time update takes the
@@ -239,7 +250,7 @@ class LqgController:
         self.observer.reset()
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         x = self.observer.correct(y)
         u, saturated = limit(-float(self.gain @ x), self.voltage_limit)
@@ -252,7 +263,8 @@ class LqgController:
 
 
 class _ModeOneRate:
-    """The sliding variable of the two mode-1 laws: s, the sensor through a band-pass on mode 1.
+    """
+    The sliding variable of the two mode-1 laws: s, the sensor through a band-pass on mode 1.
 
     ``sign`` is ``sgn(b_1 c_1)``: ``u = -sign k sat(s / phi)`` damps mode 1.
     """
@@ -269,14 +281,16 @@ class _ModeOneRate:
 
 
 class ModalSmc(_ModeOneRate):
-    """Boundary-layer sliding mode on the mode-1 rate: ``u = -sgn(b_1 c_1) k sat(s / phi)``.
+    """
+    Boundary-layer sliding mode on the mode-1 rate: ``u = -sgn(b_1 c_1) k sat(s / phi)``.
 
     ``s`` (V) is the sensor voltage through the band-pass of :func:`bandpass_realisation`
     centred on the design model's first mode: the mode-1 part of the strain rate, with little
     phase error when the plant's first frequency differs from the model's (at most 9 degrees
-    for Q = 0.7 over stiffness x0.8-x1.2, i.e. frequency x0.89-x1.10). Outside the layer the command is +-k, bang-bang on the
-    sign of the mode-1 rate (the fastest decay of one mode with a bounded input); inside it the
-    law is a linear damper of gain ``k / phi``. The sliding variable is s.
+    for Q = 0.7 over stiffness x0.8-x1.2, i.e. frequency x0.89-x1.10). Outside the layer the
+    command is +-k, bang-bang on the sign of the mode-1 rate (the fastest decay of one mode
+    with a bounded input); inside it the law is a linear damper of gain ``k / phi``. The
+    sliding variable is s.
     """
 
     name = 'modal_smc'
@@ -292,7 +306,7 @@ class ModalSmc(_ModeOneRate):
         self._filter.x = np.zeros_like(self._filter.x)
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         s = self._filter.output(y)
         sw = min(max(s / self.boundary_layer, -1.0), 1.0)
@@ -301,14 +315,15 @@ class ModalSmc(_ModeOneRate):
         return ControlOutput(u, s, saturated)
 
     def linear_realisation(self) -> LinearRealisation:
-        """The band-pass times ``-sign k / phi`` (valid for ``|s| < phi``)."""
+        """Return the band-pass times ``-sign k / phi`` (valid for ``|s| < phi``)."""
         f = self._filter
         g = -self.sign * self.gain_k / self.boundary_layer
         return LinearRealisation(f.A, f.b[:, None], g * f.c[None, :], np.array([[g * f.d]]), True)
 
 
 class SuperTwisting(_ModeOneRate):
-    """Super-twisting on the mode-1 rate ``s`` of :class:`ModalSmc` (see the config class).
+    """
+    Super-twisting on the mode-1 rate ``s`` of :class:`ModalSmc` (see the config class).
 
     ``u = -sign kp psi(sigma) + v``, ``v[k+1] = clip(a v[k] - sign ki T sat(sigma))`` with
     ``a = e^(-leak T)``, ``sigma = s / phi``; ``psi`` is linear inside the layer and ``sqrt``
@@ -333,7 +348,7 @@ class SuperTwisting(_ModeOneRate):
         self.integral = 0.0
 
     def update(self, sensor_voltage=None, state=None) -> ControlOutput:
-        """The command for this sample."""
+        """Return the command for this sample."""
         y = sensor_sample(sensor_voltage)
         s = self._filter.output(y)
         sigma = s / self.boundary_layer
@@ -365,7 +380,7 @@ LAW_CLASSES = {'dvf': DirectRateFeedback, 'ppf': PositivePositionFeedback, 'lqg'
 
 
 def build_law(model: BeamModel, cfg: ControllerConfig):
-    """The law ``cfg.law`` (not ``smc``: see :func:`~.controller.build_controller`)."""
+    """Return the law ``cfg.law`` (not ``smc``: see :func:`~.controller.build_controller`)."""
     try:
         cls = LAW_CLASSES[cfg.law]
     except KeyError:
