@@ -39,6 +39,33 @@ def test_an_open_loop_release_again_repeats_the_first_release_from_its_time(mode
         simulate(model, ctrl_cfg, 1.0, releases=[float('nan')])
 
 
+@pytest.mark.parametrize('t_release', [1.0, 3.0], ids=['vibrating', 'settled'])
+def test_a_release_again_needs_no_observer_reset(model, ctrl_cfg, monkeypatch, t_release):
+    """The controller node keeps its observer at a release (doc/run_events.md): a reset to a
+    zero estimate would not settle the release faster (measured over 0.6-4 s: 1 ms faster
+    at best, 40 ms slower at worst), and changes nothing once the beam had settled."""
+    import smart_beam_core.experiment as experiment
+    cfg = ctrl_cfg.replace(feedback='observer')
+    settling = {}
+    for reset in (False, True):
+        built = []
+        build = experiment.build_controller
+        monkeypatch.setattr(experiment, 'build_controller',
+                            lambda m, c: built.append(build(m, c)) or built[-1])
+        plant = BeamPlant(model)
+        if reset:
+            release = plant.release
+            plant.release = lambda: (release(), built[0].reset())
+        r = simulate(model, cfg, t_release + 3.0, plant_dt=STEP, plant=plant,
+                     releases=[t_release])
+        monkeypatch.undo()
+        settling[reset] = release_settling_times(r.t, r.tip, [0.0, t_release])[1]
+    # Measured: 2.3450 / 2.3845 s at 1.0 s, 2.3850 s both at 3.0 s; a grid step of slack.
+    assert settling[False] <= settling[True] + STEP
+    if t_release >= 3.0:
+        assert settling[False] == pytest.approx(settling[True], abs=STEP)
+
+
 def _steps(t, spans):
     """A tip series of 1 mm over the ``(lo, hi]`` spans, 0 elsewhere."""
     z = np.zeros_like(t)

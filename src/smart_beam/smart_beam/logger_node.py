@@ -41,6 +41,7 @@ replaced (its extra segments too).
 """
 from __future__ import annotations
 
+import collections
 import math
 import pathlib
 import sys
@@ -74,6 +75,8 @@ STAMP_TOLERANCE_NS = 1000
 RESTART_LAG_S = 0.5
 # Wall time between the checks whether a run that ended can be closed, s.
 RUN_END_POLL_S = 0.05
+# Most messages held between two runs (a few are expected; the oldest go first).
+HELD_MAX = 10_000
 
 
 class LoggerNode(Node):
@@ -117,7 +120,7 @@ class LoggerNode(Node):
         self.rejected_events = 0
         # Between two runs (the last one closed at its end): messages taken before the
         # next run's first tip, kept as (callback, message) for its segment.
-        self.held = []
+        self.held = collections.deque(maxlen=HELD_MAX)
         self.end_timer = None
         self.segment_index = 0
         self.seg = Segment(self.out, self.topics, p['plant_step'], p['bag_split_duration'])
@@ -161,7 +164,7 @@ class LoggerNode(Node):
         if next_run:
             # Stamped as any message of this run after its first tip (from t = 0 when the
             # logger saw it start, which the plant waits for).
-            held, self.held = self.held, []
+            held, self.held = list(self.held), collections.deque(maxlen=HELD_MAX)
             for callback, held_msg in held:
                 callback(held_msg)
 
@@ -208,10 +211,14 @@ class LoggerNode(Node):
             self.rejected_events += 1
             self.get_logger().warn(f'{exc}: not logged')
             return
-        if self.seg.closed:
-            self.held.append((self._on_run_event, msg))
-            return
         name, t_s = event['event'], event['t_s']
+        if self.seg.closed:
+            if name == RUN_EVENT_END:  # a second end of the run just closed: nothing to do
+                self.get_logger().warn(f'run event end at t = {t_s:.4f} s after its run '
+                                       'was closed: ignored')
+            else:  # a release of the next run, taken before its first tip
+                self.held.append((self._on_run_event, msg))
+            return
         expected = expected_counts(event, self.topic_of) if name == RUN_EVENT_END else None
         self.seg.record_event(self.sub_event.topic_name, name, t_s, wall_time(),
                               serialize_message(msg), expected)
