@@ -317,3 +317,17 @@ def test_a_log_without_events_lists_the_release_at_t0_and_no_end(tmp_path):
     assert summary['releases'] == [{'t_s': 0.0,
                                     'settling_time_0p2mm_s': pytest.approx(399 * STEP)}]
     assert summary['run_end_s'] is None and 'run_event' not in summary['samples']
+
+
+def test_the_bringup_prints_each_release_again_with_its_settling(capsys):
+    from smart_beam.bringup import print_summary
+    print_summary({'duration_s': 7.0, 'settling_time_0p2mm_s': None, 'releases': [
+        {'t_s': 0.0, 'settling_time_0p2mm_s': 2.385},
+        {'t_s': 3.0, 'settling_time_0p2mm_s': 2.3845},
+        {'t_s': 6.5, 'settling_time_0p2mm_s': None}]})
+    lines = capsys.readouterr().out.splitlines()
+    assert 'release again 1    : at t = 3.0000 s, settled in 2.385 s' in lines
+    # Not settled before the end: said so, with the time it had (7 - 6.5 s).
+    assert 'release again 2    : at t = 6.5000 s, settled in > 0.5 s (not settled)' in lines
+    print_summary({'duration_s': 2.0, 'releases': [{'t_s': 0.0, 'settling_time_0p2mm_s': 1.0}]})
+    assert 'release again' not in capsys.readouterr().out  # the release at t = 0 only

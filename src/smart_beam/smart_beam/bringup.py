@@ -341,6 +341,12 @@ def print_summary(summary: dict) -> None:
     print(f"saturation fraction: {_fmt(summary.get('saturation_fraction'), '', 3)}")
     print(f"tip samples        : {summary.get('samples', {}).get('tip_displacement', 0)}, "
           f"gaps {summary.get('gaps')}, missing {summary.get('missing_samples')}")
+    releases = summary.get('releases') or []
+    for i, release in enumerate(releases[1:], start=1):  # the first is the one at t = 0
+        until = (releases[i + 1]['t_s'] if i + 1 < len(releases)
+                 else summary.get('duration_s') or release['t_s'])
+        print(f"release again {i:<4} : at t = {release['t_s']:.4f} s, settled in "
+              + format_settling(release['settling_time_0p2mm_s'], until - release['t_s']))
     out = summary.get('out')
     print(f'logs and figures   : {out}/log.csv, {out}/bag/, {out}/tip.png, '
           f'{out}/voltage.png, {out}/sliding.png')
