@@ -79,8 +79,10 @@ def diagnostics_qos():
 
 
 def run_event_qos():
-    """Return the QoS of ``run_event``: reliable, transient local (a reader that joins late
-    gets the last :data:`RUN_EVENT_DEPTH` events while the plant runs), keep last."""
+    """Return the QoS of ``run_event``: reliable, transient local, keep last.
+
+    A reader that joins while the plant runs gets its last :data:`RUN_EVENT_DEPTH` events.
+    """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RUN_EVENT_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,

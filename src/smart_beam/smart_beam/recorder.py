@@ -477,7 +477,7 @@ class Segment:
             self.releases.append(t_s)
 
     def end_reached(self, idle_s: float) -> Optional[str]:
-        """After the plant's ``end``: may the run close, ``idle_s`` wall s after the last message?
+        """Say whether a run that ended may close, ``idle_s`` wall s after its last message.
 
         Returns ``'complete'`` once the tips reach the end's sim time, every topic holds
         what the end announced (:attr:`expected`) and :data:`RUN_END_IDLE_S` passed
