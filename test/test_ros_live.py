@@ -168,7 +168,8 @@ def test_live_view_serves_the_topics_of_a_run_and_the_bag_has_the_same(capsys, d
         assert stamps == sorted(stamps) and stamps[-1] <= 3.1e9  # sim time, ns
 
     # The logger's bag: the same topics with the same schemas and encodings, so a layout
-    # made for the live view opens it too.
+    # made for the live view opens it too (the bag also has run_event, which the live view
+    # does not plot).
     bag_topics = {}
     for path in sorted((out / 'bag').glob('*.mcap')):
         with open(path, 'rb') as f:
@@ -177,8 +178,10 @@ def test_live_view_serves_the_topics_of_a_run_and_the_bag_has_the_same(capsys, d
                 schema = summary.schemas[ch.schema_id]
                 bag_topics[ch.topic] = (schema.name, schema.encoding, ch.message_encoding,
                                         schema.data.decode())
-    assert bag_topics == {t: (c['schemaName'], c['schemaEncoding'], c['encoding'], c['schema'])
-                          for t, c in advertised.items()}
+    assert set(bag_topics) - set(advertised) == {'/smart_beam/run_event'}, bag_topics
+    assert {t: bag_topics[t] for t in advertised} == {
+        t: (c['schemaName'], c['schemaEncoding'], c['encoding'], c['schema'])
+        for t, c in advertised.items()}
 
 
 def test_live_parameters_default_to_valid_values():

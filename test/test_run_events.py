@@ -40,6 +40,37 @@ def test_an_open_loop_release_again_repeats_the_first_release_from_its_time(mode
         simulate(model, ctrl_cfg, 1.0, releases=[float('nan')])
 
 
+@pytest.mark.parametrize('t_release', [1.0, 3.0], ids=['vibrating', 'settled'])
+def test_a_release_again_needs_no_observer_reset(model, ctrl_cfg, monkeypatch, t_release):
+    """
+    Check: a release again needs no observer reset.
+
+    The controller node keeps its observer at a release (doc/run_events.md): a reset to a
+    zero estimate would not settle the release faster (measured over 0.6-4 s: 1 ms faster
+    at best, 40 ms slower at worst), and changes nothing once the beam had settled.
+    """
+    import smart_beam_core.experiment as experiment
+    cfg = ctrl_cfg.replace(feedback='observer')
+    settling = {}
+    for reset in (False, True):
+        built = []
+        build = experiment.build_controller
+        monkeypatch.setattr(experiment, 'build_controller',
+                            lambda m, c: built.append(build(m, c)) or built[-1])
+        plant = BeamPlant(model)
+        if reset:
+            release = plant.release
+            plant.release = lambda: (release(), built[0].reset())
+        r = simulate(model, cfg, t_release + 3.0, plant_dt=STEP, plant=plant,
+                     releases=[t_release])
+        monkeypatch.undo()
+        settling[reset] = release_settling_times(r.t, r.tip, [0.0, t_release])[1]
+    # Measured: 2.3450 / 2.3845 s at 1.0 s, 2.3850 s both at 3.0 s; a grid step of slack.
+    assert settling[False] <= settling[True] + STEP
+    if t_release >= 3.0:
+        assert settling[False] == pytest.approx(settling[True], abs=STEP)
+
+
 def _steps(t, spans):
     """Return a tip series of 1 mm over the ``(lo, hi]`` spans, 0 elsewhere."""
     z = np.zeros_like(t)
@@ -301,3 +332,17 @@ def test_a_log_without_events_lists_the_release_at_t0_and_no_end(tmp_path):
     assert summary['releases'] == [{'t_s': 0.0,
                                     'settling_time_0p2mm_s': pytest.approx(399 * STEP)}]
     assert summary['run_end_s'] is None and 'run_event' not in summary['samples']
+
+
+def test_the_bringup_prints_each_release_again_with_its_settling(capsys):
+    from smart_beam.bringup import print_summary
+    print_summary({'duration_s': 7.0, 'settling_time_0p2mm_s': None, 'releases': [
+        {'t_s': 0.0, 'settling_time_0p2mm_s': 2.385},
+        {'t_s': 3.0, 'settling_time_0p2mm_s': 2.3845},
+        {'t_s': 6.5, 'settling_time_0p2mm_s': None}]})
+    lines = capsys.readouterr().out.splitlines()
+    assert 'release again 1    : at t = 3.0000 s, settled in 2.385 s' in lines
+    # Not settled before the end: said so, with the time it had (7 - 6.5 s).
+    assert 'release again 2    : at t = 6.5000 s, settled in > 0.5 s (not settled)' in lines
+    print_summary({'duration_s': 2.0, 'releases': [{'t_s': 0.0, 'settling_time_0p2mm_s': 1.0}]})
+    assert 'release again' not in capsys.readouterr().out  # the release at t = 0 only

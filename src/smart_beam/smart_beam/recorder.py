@@ -493,9 +493,7 @@ class Segment:
 
     def end_reached(self, idle_s: float) -> Optional[str]:
         """
-        Tell whether the run may close after the plant's ``end``.
-
-        ``idle_s`` wall s after the last message.
+        Say whether a run that ended may close, ``idle_s`` wall s after its last message.
 
         Returns ``'complete'`` once the tips reach the end's sim time, every topic holds
         what the end announced (:attr:`expected`) and :data:`RUN_END_IDLE_S` passed
