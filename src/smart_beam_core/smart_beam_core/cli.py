@@ -4,32 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 import sys
 
+from .cli_args import number_argument
 from .config import (ConfigError, default_config_path, LAWS, load_controller_config,
                      load_model_config)
 
 
-def _positive_seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number of seconds') from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f'{text!r} s; allowed > 0')
-    return v
-
-
-def _positive_volts(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number of volts') from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f'{text!r} V; allowed > 0')
-    return v
+_positive_seconds = number_argument('seconds', 's')
+_positive_volts = number_argument('volts', 'V')
 
 
 def _load(args):

@@ -41,13 +41,13 @@ import argparse
 import csv
 from dataclasses import dataclass
 import json
-import math
 from pathlib import Path
 import sys
 
 import numpy as np
 from scipy import signal
 
+from .cli_args import number_argument
 from .config import ConfigError, default_config_path, load_model_config
 
 LOGGER_HEADER = ['stamp_s', 'wall_s', 'topic', 'value']
@@ -514,26 +514,6 @@ def format_result(result: dict) -> str:
     return '\n'.join(lines)
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f'{text!r}; allowed > 0')
-    return v
-
-
-def _non_negative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    if not (v >= 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f'{text!r}; allowed >= 0')
-    return v
-
-
 def main(argv=None) -> int:
     """``smart-beam identify PATH``: print the resonances (``--json``: one JSON object)."""
     ap = argparse.ArgumentParser(prog='smart-beam identify',
@@ -544,9 +524,9 @@ def main(argv=None) -> int:
     ap.add_argument('--out', metavar='DIR',
                     help='write frequency_response.png and identify.json there')
     ap.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
-    ap.add_argument('--segment', type=_positive, default=20.0,
+    ap.add_argument('--segment', type=number_argument(), default=20.0,
                     help='Welch segment, s (resolution 1/segment; default 20)')
-    ap.add_argument('--start', type=_non_negative, default=0.0,
+    ap.add_argument('--start', type=number_argument(zero_allowed=True), default=0.0,
                     help='ignore the samples before this time, s (default 0)')
     args = ap.parse_args(argv)
     try:
