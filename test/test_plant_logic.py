@@ -313,20 +313,45 @@ def test_after_a_stall_the_backlog_runs_one_period_per_answer():
     assert loop.pacer.overruns == 1  # one backlog, however many answers it took
 
 
-def test_an_answer_later_than_catch_up_wait_lets_the_rest_run_held():
+def test_an_answer_later_than_catch_up_wait_holds_its_period_and_the_catch_up_goes_on():
     loop, plant, out, clock, _, _ = make_loop(lockstep=False, catch_up_wait=0.002)
     t0 = clock.now
     loop.start()
     clock.now = t0 + 0.0049
     loop.tick()
     loop.command(1.0)
-    clock.now = t0 + 0.0049 + 0.05
+    clock.now = t0 + 0.0049 + 0.05  # a 50 ms stall: 20 periods behind
     loop.tick()
-    assert loop.steps == 10
-    clock.now += 0.003  # no answer within 2 ms: the next tick runs the rest held
+    assert loop.steps == 10 and loop.catch_up.in_backlog()
+    clock.now += 0.0021  # no answer within 2 ms: that period runs on the last command
     loop.tick()
-    assert loop.catch_up.held >= 18 and not loop.catch_up.in_backlog()
-    assert loop.steps // 5 == int(math.floor((clock.now - t0) / PERIOD - 0.5))
+    assert (loop.steps, loop.catch_up.held, loop.catch_up.answered) == (15, 1, 1)
+    assert plant.applied[-5:] == [1.0] * 5 and loop.catch_up.in_backlog()
+    for k in range(3):
+        clock.now += 0.0002  # the answers come again: one period each
+        loop.command(float(k))
+    assert (loop.steps, loop.catch_up.held, loop.catch_up.answered) == (30, 1, 4)
+
+
+def test_a_stall_of_the_plant_during_a_catch_up_starts_a_new_backlog():
+    loop, plant, out, clock, _, _ = make_loop(lockstep=False, catch_up_wait=0.002)
+    t0 = clock.now
+    loop.start()
+    clock.now = t0 + 0.0049
+    loop.tick()
+    loop.command(1.0)
+    clock.now = t0 + 0.0049 + 0.005  # two periods behind: a small backlog
+    loop.tick()
+    assert loop.catch_up.in_backlog() and loop.catch_up.found == 2
+    clock.now += 0.05  # the plant stalls again before the answer: 20 more periods
+    loop.command(2.0)
+    # Found afresh, not taken for answers slower than the wall clock: still answered.
+    assert loop.catch_up.found >= 20 and loop.catch_up.held == 0
+    for k in range(5):
+        clock.now += 0.0002
+        loop.command(float(k))
+    assert loop.catch_up.held == 0 and loop.catch_up.answered >= 6
+    assert loop.pacer.overruns == 2
 
 
 def test_a_run_that_cannot_keep_real_time_slips_and_says_so():

@@ -329,9 +329,8 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
     held = int(v1['caught_up_held']) - int(v0['caught_up_held'])
     assert answered + held >= 100, (answered, held, v1)  # 0.3 s = 120 periods behind
     if catch_up == 'answered':
-        # Nearly all answered (README: held <= 10 %): one answer later than catch_up_wait
-        # (2 ms; a stall of the controller alone) lets the rest of that 40-period chunk run
-        # held, which the rerun of a real-time bar is for.
+        # Nearly all answered (nodes.md: held <= 10 %): an answer later than catch_up_wait
+        # (2 ms, a stall of the controller alone) holds only its own period.
         assert held <= 0.1 * (answered + held), (answered, held, v1)
     else:
         assert answered == 0, (answered, held, v1)

@@ -290,14 +290,17 @@ def test_answered_catch_up_advances_one_period_per_answer_and_falls_back_to_held
     assert c.in_backlog() and c.answered == 1
     assert c.periods(40, 119, closed=True, answered=False, waited_s=0.0005) == 0  # wait
     assert c.periods(40, 119, closed=True, answered=True, waited_s=0.0006) == 1
-    # An answer later than wait_s: the rest of this chunk runs held, the backlog ends.
-    assert c.periods(40, 118, closed=True, answered=False, waited_s=0.002) == 40
-    assert c.held == 39 and not c.in_backlog()
+    # An answer later than wait_s: its period runs held, the catch-up goes on.
+    assert c.periods(40, 118, closed=True, answered=False, waited_s=0.002) == 1
+    assert (c.answered, c.held) == (2, 1) and c.in_backlog()
+    assert c.periods(40, 117, closed=True, answered=True, waited_s=0.0004) == 1
+    assert (c.answered, c.held) == (3, 1)
     # A backlog that grows (answers slower than the wall clock): held, never further behind.
     c = AnsweredCatchUp(wait_s=0.002)
     assert c.periods(5, 5, closed=True, answered=True, waited_s=0.0) == 1
-    assert c.periods(5, 6, closed=True, answered=True, waited_s=0.0) == 5
-    assert (c.answered, c.held, c.in_backlog()) == (1, 4, False)
+    assert c.periods(5, 6, closed=True, answered=True, waited_s=0.0) == 1  # the clock's step
+    assert c.periods(5, 7, closed=True, answered=True, waited_s=0.0) == 5
+    assert (c.answered, c.held, c.in_backlog()) == (2, 4, False)
     # No closed loop (open loop, no command yet, watchdog tripped): held at once.
     c = AnsweredCatchUp(wait_s=0.002)
     assert c.periods(3, 3, closed=False, answered=True, waited_s=0.0) == 3

@@ -62,8 +62,8 @@ PLANT_PARAMS: List[ParamSpec] = [
               'backlog runs on the last command, in max_catch_up chunks)',
               one_of('answered', 'held')),
     ParamSpec('catch_up_wait', 0.002, 'realtime mode, answered catch-up: wall time to wait '
-              'for the answer to a sample; a later one lets the rest of the backlog run on '
-              'the last command, s',
+              'for the answer to a sample; without it that period runs on the last command, '
+              's',
               in_range(1e-5, 1.0)),
     ParamSpec('max_lag', 1.0, 'realtime mode: a backlog of more sim time than this (the '
               'machine cannot keep real time) is given up, and counted as a slip of sim '

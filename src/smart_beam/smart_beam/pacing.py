@@ -105,11 +105,12 @@ class AnsweredCatchUp:
     After a stall of the plant (of the VM) the backlog runs one period per answer: sample,
     command, next period, as fast as the round trip, so that the controller sees every
     sample and the beam gets every command, as on a rig whose controller did not share the
-    stall. The rest of the backlog runs *held*, on the last command, in the chunk the pacer
-    allows, when the loop is not closed (open loop, no command yet, tripped watchdog), when
-    an answer is later than ``wait_s``, or when the backlog has grown since it was found
-    (answers slower than the wall clock). So a catch-up never falls further behind than a
-    held one would.
+    stall. An answer later than ``wait_s`` holds just the period it was awaited for (it runs
+    on the last command) and the catch-up goes on. The rest of the backlog runs *held*, in
+    the chunk the pacer allows, when the loop is not closed (open loop, no command yet,
+    tripped watchdog) or when the backlog has grown by more than a period since it was
+    found (answers slower than the wall clock). So the plant never falls more than a period
+    further behind than the stall put it.
 
     Parameters
     ----------
@@ -153,11 +154,15 @@ class AnsweredCatchUp:
         """
         if not self.found:
             self.found = backlog
-        if not closed or (not answered and waited_s >= self.wait_s) or backlog > self.found:
+        # One period more than found is the wall clock's step between two calls, not growth.
+        if not closed or backlog > self.found + 1:
             self.held += due - 1
             self.found = 0
             return due
-        if not answered:
-            return 0
-        self.answered += 1
-        return 1
+        if answered:
+            self.answered += 1
+            return 1
+        if waited_s >= self.wait_s:
+            self.held += 1
+            return 1
+        return 0

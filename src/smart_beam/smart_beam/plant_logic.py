@@ -228,7 +228,7 @@ class PlantLoop:
     def __init__(self, plant, outputs: PlantOutputs, log: Log, *, period: float,
                  plant_step: float, voltage_limit: float, lockstep: bool, duration: float,
                  watchdog_periods: float, real_time_factor: float, max_catch_up: float,
-                 max_lag: float, catch_up: str, catch_up_wait: float,
+                 max_lag: float, catch_up: str, catch_up_wait: float, tick_period: float = 0.0,
                  wait_for_controller: bool, lockstep_timeout: float, publish_state: bool,
                  on_finished: Callable[[], None] = lambda: None,
                  clock: Callable[[], float] = time.monotonic,
@@ -243,6 +243,7 @@ class PlantLoop:
         self.steps_per_period = int(round(self.period / self.plant_step_s))
         self.lockstep = lockstep
         self.real_time_factor = float(real_time_factor)
+        self.tick_period_s = float(tick_period) or self.period / self.real_time_factor
         self.answered_catch_up = catch_up == 'answered'
         self.wait_for_controller = wait_for_controller
         self.lockstep_timeout_s = float(lockstep_timeout)
@@ -403,9 +404,13 @@ class PlantLoop:
         """
         if self.finished:
             return
-        if self.prev_tick_wall is not None and \
-                (now - self.prev_tick_wall) * self.real_time_factor > self.commands.window_s:
+        gap = now - self.prev_tick_wall if self.prev_tick_wall is not None else 0.0
+        if gap * self.real_time_factor > self.commands.window_s:
             self.resumed_wall = now  # the plant was out longer than the watchdog window
+        if gap > self.tick_period_s + self.catch_up.wait_s:
+            # The plant itself was out (neither a tick nor an answer ran it): a backlog
+            # found now is a new stall, not answers slower than the wall clock.
+            self.catch_up.end()
         self.prev_tick_wall = now
         slips = self.pacer.slips
         due = self.pacer.due(now - self.wall_start, self.steps // self.steps_per_period,

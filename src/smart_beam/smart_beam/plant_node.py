@@ -95,7 +95,7 @@ class PlantNode(Node):
             watchdog_periods=params['watchdog_periods'],
             real_time_factor=params['real_time_factor'], max_catch_up=params['max_catch_up'],
             max_lag=params['max_lag'], catch_up=params['catch_up'],
-            catch_up_wait=params['catch_up_wait'],
+            catch_up_wait=params['catch_up_wait'], tick_period=params['tick_period'],
             wait_for_controller=params['wait_for_controller'],
             lockstep_timeout=params['lockstep_timeout'], publish_state=params['publish_state'],
             on_finished=self._on_finished, on_run_event=self._on_run_event,
@@ -175,8 +175,8 @@ class PlantNode(Node):
             self.tick_timer = self.create_timer(poll, self.loop.poll_lockstep,
                                                 clock=self._steady)
         else:
-            tick = self.params['tick_period'] or self.loop.period / self.loop.real_time_factor
-            self.tick_timer = self.create_timer(tick, self.loop.tick, clock=self._steady)
+            self.tick_timer = self.create_timer(self.loop.tick_period_s, self.loop.tick,
+                                                clock=self._steady)
 
     # ------------------------------------------------------------------ PlantOutputs
     def tip(self, t_s: float, z_m: float) -> None:
