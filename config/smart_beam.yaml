@@ -37,6 +37,13 @@
     start_timeout: 60.0       # s wall
     lockstep_timeout: 5.0     # s wall
     disturbance_schedule: ""  # tip force/impulse schedule (CSV or YAML) on sim time; "" = none
+    excitation: none          # none | multisine | chirp: added to the command, for identify
+    excitation_amplitude: 20.0  # V peak
+    excitation_band_low: 5.0  # Hz
+    excitation_band_high: 195.0  # Hz, below the 200 Hz Nyquist frequency of the 2.5 ms hold
+    excitation_length: 20.0   # s: multisine period (resolution 1/length), or one chirp sweep
+    excitation_seed: 0        # multisine phases
+    excitation_start: 0.0     # s of sim time before which the excitation is 0 V
 
     # --- controller
     feedback: ""              # "" = as in controller.yaml; observer | state

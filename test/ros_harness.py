@@ -263,12 +263,13 @@ def probe(domain_id):
 
 
 def offline_simulation(duration: float, feedback: str = 'observer', disturbance=None,
-                       open_loop: bool = False, initial_tip_displacement=None):
+                       open_loop: bool = False, initial_tip_displacement=None, excitation=None):
     """
     Return the core's offline run of the default configuration at the plant's 0.5 ms step.
 
-    ``disturbance`` (a DisturbanceSchedule), ``open_loop`` and ``initial_tip_displacement``
-    (m; default: the beam file's) as the plant node's parameters would give them.
+    ``disturbance`` (a DisturbanceSchedule), ``open_loop``, ``initial_tip_displacement``
+    (m; default: the beam file's) and ``excitation`` (an Excitation) as the plant node's
+    parameters would give them.
     """
     from smart_beam_core.config import (default_config_path, load_controller_config,
                                         load_model_config)
@@ -280,7 +281,7 @@ def offline_simulation(duration: float, feedback: str = 'observer', disturbance=
     model = build_beam_model(model_cfg)
     cfg = load_controller_config(default_config_path('controller.yaml')).replace(feedback=feedback)
     return simulate(model, cfg, duration=duration, plant_dt=0.0005, open_loop=open_loop,
-                    disturbance=disturbance)
+                    disturbance=disturbance, excitation=excitation)
 
 
 def node_logs(sup, diag: Optional[List] = None) -> str:

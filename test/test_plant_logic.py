@@ -267,6 +267,80 @@ def test_lockstep_loop_with_the_core_controller_is_the_offline_simulation(model,
     assert len(out.samples) == len(ref.t_control)
 
 
+@pytest.mark.parametrize('open_loop', [True, False])
+def test_a_lockstep_loop_with_an_excitation_is_the_offline_simulation_with_it(
+        model, ctrl_cfg, open_loop):
+    """
+    Check the plant's excitation against ``simulate(..., excitation=)``.
+
+    The excitation is added to each period's command and clipped (a 150 V multisine on the
+    release's +-200 V commands saturates), the applied voltage goes out once per period,
+    and in lock-step the sensor voltages between two control instants go out too: the log
+    then has the sensor at every plant step, as the offline run.
+    """
+    from smart_beam_core.controller import build_controller
+    from smart_beam_core.excitation import Excitation
+    from smart_beam_core.experiment import simulate
+    from smart_beam_core.plant import BeamPlant
+
+    class Recorder:
+
+        def __init__(self):
+            self.tips, self.samples, self.voltages, self.between = [], [], [], []
+
+        def tip(self, t_s, z_m):
+            self.tips.append(z_m)
+
+        def sensor(self, voltage_V):
+            self.samples.append(voltage_V)
+
+        def state(self, x):
+            raise AssertionError('state is off')
+
+        def clock(self, t_s):
+            pass
+
+        def applied(self, voltage_V):
+            self.voltages.append(voltage_V)
+
+        def sensor_steps(self, voltages_V):
+            self.between.append(list(voltages_V))
+
+    cfg = ctrl_cfg.replace(feedback='observer')
+    excitation = Excitation('multisine', 150.0, (5.0, 195.0), cfg.period, 0.25, seed=4)
+    out = Recorder()
+    loop, *_ = make_loop(plant=BeamPlant(model), outputs=out, duration=0.5, period=cfg.period,
+                         excitation=excitation, wait_for_controller=not open_loop)
+    loop.start()
+    if open_loop:
+        while not loop.finished:
+            loop.poll_lockstep()
+    else:
+        controller = build_controller(model, cfg)
+        while not loop.finished:
+            loop.command(controller.update(sensor_voltage=out.samples[-1]).voltage)
+    ref = simulate(model, cfg, duration=0.5, plant_dt=STEP, open_loop=open_loop,
+                   excitation=excitation)
+    scale = 1e-12 * np.max(np.abs(ref.sensor_voltage))  # same arithmetic, same order
+    n_sub = round(cfg.period / STEP)
+    np.testing.assert_allclose(out.voltages, ref.u_control, rtol=0, atol=1e-12 * 200.0)
+    if not open_loop:
+        assert 0 < np.mean(np.abs(ref.u_control) == 200.0) < 1  # the clipping was exercised
+    np.testing.assert_allclose(out.samples, ref.sensor_voltage[::n_sub][:-1], rtol=0, atol=scale)
+    # Plant steps 1..4 of each period, in order: with the control instants, every step.
+    between = ref.sensor_voltage[:-1].reshape(-1, n_sub)[:, 1:]
+    np.testing.assert_allclose(out.between, between, rtol=0, atol=scale)
+    np.testing.assert_allclose(out.tips, ref.tip, rtol=0, atol=1e-12 * np.max(np.abs(ref.tip)))
+    assert loop.messages['applied_voltage'] == len(ref.t_control)
+    assert loop.messages['sensor_voltage_steps'] == len(ref.t_control)
+
+
+def test_an_excitation_on_another_period_is_refused():
+    from smart_beam_core.excitation import Excitation
+    with pytest.raises(ValueError, match='excitation period 0.005 s; the control period'):
+        make_loop(excitation=Excitation(period_s=0.005, band_hz=(5.0, 95.0)))
+
+
 # ----------------------------------------------------------------------------- real time
 
 def _count(sent, kind):

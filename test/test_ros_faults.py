@@ -499,6 +499,10 @@ def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(sup
         ('plant', {'disturbance_schedule': str(taps)},
          "'disturbance_schedule' = '%s': taps_bad.csv: row 2: tip_force_N: '9.0' N is out of "
          'range; allowed finite, [-5, 5] N' % taps),
+        ('plant', {'excitation': 'noise'}, "'excitation'"),
+        ('plant', {'excitation': 'multisine', 'excitation_band_high': 250.0},
+         "'excitation' = 'multisine': band_hz: (5.0, 250.0); allowed 0 < f_low < f_high < "
+         '200 Hz'),
         ('controller', {'feedback': 'telepathy'}, "'feedback'"),
         ('controller', {'controller_config': _broken_controller(tmp_path)}, 'period'),
         ('logger', {'flush_period': 5.0}, "'flush_period'"),

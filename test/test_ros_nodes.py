@@ -342,6 +342,64 @@ def test_a_lockstep_run_with_a_disturbance_schedule_equals_the_offline_one(
     assert rows == [('1', '0.1000'), ('2', '0.2505'), ('3', '0.5000'), ('4', '0.7000')]
 
 
+@pytest.mark.parametrize('stiffness_scale', [1.0, 0.9])
+def test_a_lockstep_sweep_over_ros_is_the_offline_one_and_identify_finds_the_beam(
+        capsys, domain_id, tmp_path, stiffness_scale):
+    """
+    Check the plant's excitation over ROS and ``smart-beam identify`` on its log.
+
+    `smart-beam run --mode lockstep --open-loop --plant-param excitation:=multisine`: the
+    log equals the offline run with the same excitation (sensor at every plant step, the
+    applied voltage at every control instant), and the first three resonances identified
+    from it are the plant's within 1 % (the issue's bar): the model's, or moved by sqrt(0.9)
+    with the stiffness scaled, as a beam that is not the model would show.
+    """
+    from rosbags.highlevel import AnyReader
+    from smart_beam.recorder import read_csv
+    from smart_beam_core.config import default_config_path, load_model_config
+    from smart_beam_core.excitation import Excitation
+    from smart_beam_core.identify import identify
+    from smart_beam_core.model import build_beam_model
+    out = tmp_path / 'sweep'
+    # 20 s with a 10 s multisine: two Welch segments, the shortest record found reliable
+    # offline at 10 s segments (errors 0.13 / 0.00 / 0.01 %).
+    code, summary = _bringup(capsys, '--mode', 'lockstep', '--open-loop', '--duration', '20',
+                             '--domain-id', str(domain_id), '--out', str(out),
+                             '--plant-param', 'excitation:=multisine',
+                             '--plant-param', 'excitation_length:=10.0',
+                             '--plant-param', 'excitation_seed:=3',
+                             '--plant-param', f'stiffness_scale:={stiffness_scale}',
+                             '--logger-param', 'write_figures:=false')
+    assert code == 0, summary
+    assert summary['gaps'] == 0 and summary['missing_samples'] == 0
+    assert summary['missing_at_end'] == {}  # the open loop did not outrun the logger
+    log = read_csv(out / 'log.csv')
+    if stiffness_scale == 1.0:
+        ref = offline_simulation(20.0, open_loop=True, excitation=Excitation(
+            'multisine', 20.0, (5.0, 195.0), 0.0025, 10.0, seed=3))
+        np.testing.assert_allclose(log['applied_voltage']['value'], ref.u_control, rtol=0,
+                                   atol=1e-12 * 200)
+        np.testing.assert_allclose(log['applied_voltage']['t'], ref.t_control, rtol=0, atol=1e-9)
+        t, y = (np.array(log['sensor_voltage'][k]) for k in ('t', 'value'))
+        order = np.argsort(t, kind='stable')
+        np.testing.assert_allclose(t[order], ref.t[:-1], rtol=0, atol=1e-9)  # every step
+        scale = np.max(np.abs(ref.sensor_voltage))
+        assert np.max(np.abs(y[order] - ref.sensor_voltage[:-1])) <= 1e-9 * scale
+    with AnyReader([out / 'bag']) as reader:
+        counts = {c.topic.rsplit('/', 1)[-1]: c.msgcount for c in reader.connections}
+    assert counts['applied_voltage'] == counts['sensor_voltage_steps'] == 8000
+
+    result = identify(out, segment_s=10.0)
+    model = build_beam_model(load_model_config(default_config_path('beam.yaml')),
+                             stiffness_scale=stiffness_scale)
+    truth = model.natural_frequencies_hz()[:3]
+    assert result['sample_rate_hz'] == pytest.approx(2000.0) and result['notes'] == []
+    assert result['resonances_hz'] == pytest.approx(truth, rel=0.01), result
+    if stiffness_scale != 1.0:  # the nominal model the tool compares with says so
+        assert result['resonances_hz'] == pytest.approx(
+            np.sqrt(stiffness_scale) * np.array(result['model_resonances_hz']), rel=0.01)
+
+
 #: The tap of the real-time test, N s: a 4.2 mm first tip peak (0.82 m per N s), above the
 #: 2 mm the issue asks for even if the first peak were lower by half.
 TAP_NS = 0.005

@@ -83,6 +83,9 @@ OVERRIDES = {
         'start_timeout': 600.0,
         'lockstep_timeout': 9.0,
         'disturbance_schedule': str(REPO / 'config' / 'disturbance_taps.csv'),
+        'excitation': 'chirp', 'excitation_amplitude': 30.0, 'excitation_band_low': 8.0,
+        'excitation_band_high': 150.0, 'excitation_length': 5.0, 'excitation_seed': 2,
+        'excitation_start': 1.0,
     },
     'controller': {
         'beam_config': str(REPO / 'config' / 'beam.yaml'),

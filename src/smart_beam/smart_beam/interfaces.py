@@ -13,6 +13,11 @@ ACTUATOR_VOLTAGE = 'actuator_voltage'  # std_msgs/Float64, V
 TIP_DISPLACEMENT = 'tip_displacement'  # geometry_msgs/PointStamped, m, sim-time stamp
 STATE = 'state'                        # std_msgs/Float64MultiArray, the model's states
 SLIDING_VARIABLE = 'sliding_variable'  # std_msgs/Float64, s
+APPLIED_VOLTAGE = 'applied_voltage'    # std_msgs/Float64, V, only with an excitation
+#: std_msgs/Float64MultiArray, V: lock-step with an excitation, once per control period,
+#: the sensor voltage at the plant steps between its two control instants (oldest first),
+#: which a lock-step ``sensor_voltage`` (one sample to answer per message) leaves out.
+SENSOR_VOLTAGE_STEPS = 'sensor_voltage_steps'
 TIP_FORCE = 'tip_force'                # std_msgs/Float64, N at the tip, held until the next
 TIP_IMPULSE = 'tip_impulse'            # std_msgs/Float64, N s at the tip, applied at once
 CLOCK = '/clock'                       # rosgraph_msgs/Clock

@@ -53,12 +53,13 @@ from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
-from std_msgs.msg import Float64, String
+from std_msgs.msg import Float64, Float64MultiArray, String
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, data_qos, DISTURBANCE_DEPTH, LOGGER_DEPTH, LOGGER_NODE,
-                         LoggerStatus, NAMESPACE, parse_run_event, RUN_EVENT, RUN_EVENT_END,
-                         run_event_qos, seconds_from_stamp, SENSOR_VOLTAGE, SLIDING_VARIABLE,
+from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, data_qos, DISTURBANCE_DEPTH,
+                         LOGGER_DEPTH, LOGGER_NODE, LoggerStatus, NAMESPACE, parse_run_event,
+                         RUN_EVENT, RUN_EVENT_END, run_event_qos, seconds_from_stamp,
+                         SENSOR_VOLTAGE, SENSOR_VOLTAGE_STEPS, SLIDING_VARIABLE,
                          TIP_DISPLACEMENT, TIP_FORCE, TIP_IMPULSE)
 from .meters import RateMeter
 from .node_config import load_node_config, LOGGER_PARAMS as PARAMS
@@ -117,6 +118,13 @@ class LoggerNode(Node):
         self.topics = [(self.sub_tip.topic_name, 'geometry_msgs/msg/PointStamped')] + [
             (self.topic_of[k], 'std_msgs/msg/Float64')
             for k in (SENSOR_VOLTAGE, ACTUATOR_VOLTAGE, SLIDING_VARIABLE)]
+        # Only a plant with an excitation sends these: in a segment's bag from its first on.
+        sub = self.create_subscription(Float64, APPLIED_VOLTAGE,
+                                       self._on_float(APPLIED_VOLTAGE, lazy=True), qos)
+        self.topic_of[APPLIED_VOLTAGE] = sub.topic_name
+        sub = self.create_subscription(Float64MultiArray, SENSOR_VOLTAGE_STEPS,
+                                       self._on_sensor_steps, qos)
+        self.topic_of[SENSOR_VOLTAGE_STEPS] = sub.topic_name
         # Disturbances come now and then: in a segment's bag from its first message on.
         for key in (TIP_FORCE, TIP_IMPULSE):
             sub = self.create_subscription(Float64, key, self._on_disturbance(key),
@@ -176,41 +184,75 @@ class LoggerNode(Node):
             for callback, held_msg in held:
                 callback(held_msg)
 
-    def _on_float(self, key: str):
-        # Float64 carries no stamp, and the messages of different topics are not taken in
-        # the order they were sent when the logger lags behind its queues, nor can this
-        # node's /clock stamp them (rclpy keeps only the newest /clock). But every sample
-        # is delivered (reliable, deep queues) on a fixed grid: the sensor voltage at every
-        # plant step (realtime) or control instant (lockstep), commands and s at every
-        # control instant. So the n-th message of a run is stamped n grid steps after its
-        # first, which is t = 0 when the logger saw the run start, else the latest tip
-        # stamp. In realtime, a command stamped so more than RESTART_LAG_S behind the
-        # latest tip follows a pause (a restarted controller): it is anchored afresh, on
-        # the control instant at or before the latest tip. (In lockstep the plant waits for
-        # every command.)
-        control = key in (ACTUATOR_VOLTAGE, SLIDING_VARIABLE)
+    def _grid_stamp(self, key: str, step_ns: int, pausable: bool) -> int:
+        """
+        Return the sim-time stamp of the next message of ``key``, on its grid, ns.
+
+        Float64 carries no stamp, and the messages of different topics are not taken in
+        the order they were sent when the logger lags behind its queues, nor can this
+        node's /clock stamp them (rclpy keeps only the newest /clock). But every sample
+        is delivered (reliable, deep queues) on a fixed grid of ``step_ns``: the sensor
+        voltage at every plant step (realtime) or control instant (lockstep), commands,
+        s, the applied voltages and the lock-step sensor steps at every control instant.
+        So the n-th message of a run is stamped n grid steps after its first, which is
+        t = 0 when the logger saw the run start, else the latest tip stamp. ``pausable``
+        (commands and s in realtime): a message stamped so more than RESTART_LAG_S behind
+        the latest tip follows a pause (a restarted controller) and is anchored afresh,
+        on the grid instant at or before the latest tip. (In lockstep the plant waits for
+        every command.)
+        """
+        seg = self.seg
+        t_ns = seg.next_ns.get(key)
+        paused = (pausable and t_ns is not None and self.last_tip_ns is not None
+                  and self.last_tip_ns - t_ns > int(RESTART_LAG_S * 1e9))
+        if t_ns is None or paused:
+            if seg.first_tip_ns == 0 and t_ns is None:
+                t_ns = 0
+            else:  # the latest tip; before any tip of this segment, /clock
+                latest = (self.last_tip_ns if seg.first_tip_ns is not None
+                          else self.get_clock().now().nanoseconds)
+                t_ns = (latest + STAMP_TOLERANCE_NS) // step_ns * step_ns
+        seg.next_ns[key] = t_ns + step_ns
+        return t_ns
+
+    def _on_float(self, key: str, lazy: bool = False):
+        """Return the callback of a Float64 topic on a grid; ``lazy``: bag topic at first."""
+        control = key in (ACTUATOR_VOLTAGE, SLIDING_VARIABLE, APPLIED_VOLTAGE)
         step_ns = self.period_ns if (control or self.lockstep) else self.plant_step_ns
-        restart_lag_ns = int(RESTART_LAG_S * 1e9)
+        pausable = key in (ACTUATOR_VOLTAGE, SLIDING_VARIABLE) and not self.lockstep
 
         def callback(msg: Float64) -> None:
             if self.seg.closed:
                 self.held.append((callback, msg))
                 return
-            seg = self.seg
-            t_ns = seg.next_ns.get(key)
-            paused = (control and not self.lockstep and t_ns is not None
-                      and self.last_tip_ns is not None
-                      and self.last_tip_ns - t_ns > restart_lag_ns)
-            if t_ns is None or paused:
-                if seg.first_tip_ns == 0 and t_ns is None:
-                    t_ns = 0
-                else:  # the latest tip; before any tip of this segment, /clock
-                    latest = (self.last_tip_ns if seg.first_tip_ns is not None
-                              else self.get_clock().now().nanoseconds)
-                    t_ns = (latest + STAMP_TOLERANCE_NS) // step_ns * step_ns
-            seg.next_ns[key] = t_ns + step_ns
+            if lazy:
+                self.seg.add_topic(self.topic_of[key], 'std_msgs/msg/Float64')
+            t_ns = self._grid_stamp(key, step_ns, pausable)
             self._record(key, t_ns * 1e-9, t_ns, msg.data, msg)
         return callback
+
+    def _on_sensor_steps(self, msg: Float64MultiArray) -> None:
+        """
+        Log the sensor voltages between two control instants (lock-step, with an excitation).
+
+        One bag message at the period's control instant, and one ``sensor_voltage`` CSV row
+        per plant step after it: the CSV then has the sensor at every plant step, as in
+        realtime, which ``smart-beam identify`` needs.
+        """
+        if self.seg.closed:
+            self.held.append((self._on_sensor_steps, msg))
+            return
+        key = SENSOR_VOLTAGE_STEPS
+        self.seg.add_topic(self.topic_of[key], 'std_msgs/msg/Float64MultiArray')
+        t_ns = self._grid_stamp(key, self.period_ns, pausable=False)
+        wall = wall_time()
+        for i, value in enumerate(msg.data, start=1):
+            stamp_ns = t_ns + i * self.plant_step_ns
+            self.seg.csv.write(stamp_ns * 1e-9, wall, SENSOR_VOLTAGE, value)
+        self.seg.bag.write(self.topic_of[key], serialize_message(msg), t_ns)
+        self.seg.counts[self.topic_of[key]] += 1
+        self.messages.tick()
+        self.last_msg_wall = time.monotonic()
 
     def _on_disturbance(self, key: str):
         # Not on a grid, so not stamped by count: stamped with this node's sim time when it

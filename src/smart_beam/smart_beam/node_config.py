@@ -92,6 +92,22 @@ PLANT_PARAMS: List[ParamSpec] = [
     ParamSpec('lockstep_timeout', 5.0, 'lockstep: wall time to wait for the command that '
               'answers a sample; then the watchdog applies 0 V and the run goes on, s',
               positive, read_only=False),
+    ParamSpec('excitation', 'none', "voltage added to each control period's command, "
+              'clipped to the voltage limit (the whole voltage in open loop), to measure the '
+              'frequency response: none, multisine (band-limited random) or chirp (log '
+              'sweep); see smart_beam_core.excitation', one_of('none', 'multisine', 'chirp')),
+    ParamSpec('excitation_amplitude', 20.0, 'excitation: peak voltage, V',
+              in_range(1e-3, 200.0)),
+    ParamSpec('excitation_band_low', 5.0, 'excitation: lowest frequency, Hz',
+              in_range(1e-3, 1e4)),
+    ParamSpec('excitation_band_high', 195.0, 'excitation: highest frequency, Hz; below the '
+              'Nyquist frequency of the control period (200 Hz at 2.5 ms)', in_range(1e-3, 1e4)),
+    ParamSpec('excitation_length', 20.0, 'excitation: period of the multisine (resolution '
+              '1 / length) or duration of one sweep of the chirp, s', in_range(1e-3, 3600.0)),
+    ParamSpec('excitation_seed', 0, 'excitation: seed of the multisine phases, integer',
+              non_negative),
+    ParamSpec('excitation_start', 0.0, 'excitation: sim time before which it is 0 V, s',
+              non_negative),
     ParamSpec('disturbance_schedule', '', 'tip force and impulse schedule file of '
               'smart_beam_core (CSV or YAML, rows t_s, tip_force_N[, tip_impulse_Ns]), played '
               'on sim time as the offline simulation plays it; "" = none',

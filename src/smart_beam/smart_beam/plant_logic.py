@@ -21,6 +21,11 @@ timers; it forwards their callbacks to a :class:`PlantLoop`, which steps
 * Disturbances (tip force and impulse messages, a schedule on sim time) go through a
   :class:`smart_beam.disturbance_input.DisturbanceInput`; its schedule is applied before
   every plant step, as in the core's offline simulation.
+* An excitation (:class:`smart_beam_core.excitation.Excitation`) is added to the command
+  of each control period and the sum clipped to the voltage limit, as in the core's
+  offline simulation; the voltage applied goes out once per period (``applied``) and, in
+  lock-step, the sensor voltage between two control instants (``sensor_steps``), so that
+  the log has what ``smart-beam identify`` needs.
 * Run events (``on_run_event``): :meth:`PlantLoop.release` puts the beam back to its
   initial deflection at once, between two plant steps (just after the sample of the
   current instant, which went out before), keeping sim time; the end of ``duration``
@@ -33,7 +38,8 @@ import time
 from typing import Callable, Dict, Iterable, Optional, Protocol
 
 from .disturbance_input import DisturbanceInput
-from .interfaces import (ACTUATOR_VOLTAGE, RUN_EVENT_END, RUN_EVENT_RELEASE, SENSOR_VOLTAGE, STATE,
+from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, PLANT_PUBLISH_DEPTH, RUN_EVENT_END,
+                         RUN_EVENT_RELEASE, SENSOR_VOLTAGE, SENSOR_VOLTAGE_STEPS, STATE,
                          TIP_DISPLACEMENT)
 from .meters import LatencyHistogram, RateMeter
 from .pacing import AnsweredCatchUp, RealtimePacer
@@ -46,6 +52,11 @@ SETTLE_S = 0.3
 WAIT_REPORT_S = 10.0
 #: Lock-step open loop: periods advanced per timer callback (nothing else paces the run).
 OPEN_LOOP_BATCH = 4
+#: Lock-step open loop: plant steps between two waits for the readers
+#: (``wait_for_readers``), so that the plant never runs further ahead of a slow logger
+#: than half its writers' history (the rest would be lost). A wait lasts up to a DDS
+#: heartbeat period (seconds), hence not more often.
+OPEN_LOOP_SYNC_STEPS = PLANT_PUBLISH_DEPTH // 2
 
 
 class ReleaseRefused(RuntimeError):
@@ -79,6 +90,12 @@ class PlantOutputs(Protocol):
 
     def clock(self, t_s: float) -> None:
         """Publish ``/clock`` at sim time ``t_s``."""
+
+    def applied(self, voltage_V: float) -> None:
+        """Publish the voltage applied over this control period, V (with an excitation)."""
+
+    def sensor_steps(self, voltages_V) -> None:
+        """Publish the sensor voltages between two control instants, V (lock-step, excited)."""
 
 
 # ----------------------------------------------------------------------------- start
@@ -222,6 +239,13 @@ class PlantLoop:
         Wall clock in s (``time.monotonic``); tests pass made-up times.
     disturbance_schedule : smart_beam_core.disturbance.DisturbanceSchedule, optional
         Tip force and impulse rows played on sim time (:attr:`disturbances`).
+    excitation : smart_beam_core.excitation.Excitation, optional
+        Added to the command of each control period (the whole voltage in open loop); its
+        period must be ``period``.
+    wait_for_readers : callable
+        ``wait_for_readers(timeout_s)`` blocks until every reader took what was published
+        (or the timeout passed); a lock-step open loop, paced by nothing else, calls it
+        every :data:`OPEN_LOOP_SYNC_STEPS` plant steps so as not to outrun the logger.
 
     """
 
@@ -232,7 +256,8 @@ class PlantLoop:
                  wait_for_controller: bool, lockstep_timeout: float, publish_state: bool,
                  on_finished: Callable[[], None] = lambda: None,
                  clock: Callable[[], float] = time.monotonic,
-                 disturbance_schedule=None,
+                 disturbance_schedule=None, excitation=None,
+                 wait_for_readers: Callable[[float], bool] = lambda timeout_s: True,
                  on_run_event: Callable[[str, float, dict], None] = lambda *event: None,
                  ) -> None:
         self.plant = plant
@@ -256,6 +281,16 @@ class PlantLoop:
         self.messages = {TIP_DISPLACEMENT: 0, SENSOR_VOLTAGE: 0, ACTUATOR_VOLTAGE: 0}
         if publish_state:
             self.messages[STATE] = 0
+        if excitation is not None and abs(excitation.period_s - self.period) > 1e-12:
+            raise ValueError(f'excitation period {excitation.period_s!r} s; the control '
+                             f'period is {self.period!r} s')
+        self.excitation = excitation
+        self.wait_for_readers = wait_for_readers
+        self.voltage_limit = float(voltage_limit)
+        if excitation is not None:
+            self.messages[APPLIED_VOLTAGE] = 0
+            if lockstep:
+                self.messages[SENSOR_VOLTAGE_STEPS] = 0
         self.n_periods = math.ceil(duration / self.period - 1e-9) if duration > 0 else 0
         self.commands = CommandWatchdog(voltage_limit, watchdog_periods * self.period,
                                         wall_rate=None if lockstep else self.real_time_factor)
@@ -384,7 +419,16 @@ class PlantLoop:
         if since is not None:
             self.log.warn(f'no valid command for {since:.4f} s of sim time: applying 0 V')
         self.disturbances.before_step()
-        self.plant.step(self.commands.voltage, self.plant_step_s)
+        voltage = self.commands.voltage
+        if self.excitation is not None:
+            k, sub_step = divmod(self.steps, self.steps_per_period)
+            voltage += self.excitation.sample(k)
+            if abs(voltage) > self.voltage_limit:
+                voltage = math.copysign(self.voltage_limit, voltage)
+            if sub_step == 0:
+                self.outputs.applied(voltage)
+                self.messages[APPLIED_VOLTAGE] += 1
+        self.plant.step(voltage, self.plant_step_s)
         self.steps += 1
         self.step_meter.tick()
 
@@ -466,9 +510,15 @@ class PlantLoop:
         stamps the (unstamped) Float64 voltages with the latest tip stamp it took, so the
         sample of t_k must follow the tip of t_k.
         """
-        for _ in range(self.steps_per_period):
+        between = [] if self.excitation is not None else None
+        for j in range(self.steps_per_period):
             self._step()
             self._publish_tip()
+            if between is not None and j < self.steps_per_period - 1:
+                between.append(float(self.plant.sensor_voltage))
+        if between:
+            self.outputs.sensor_steps(between)
+            self.messages[SENSOR_VOLTAGE_STEPS] += 1
         if self._run_covered():
             self.outputs.clock(self.plant.t)
             self._finish()
@@ -482,8 +532,11 @@ class PlantLoop:
             return
         if not self.wait_for_controller:
             for _ in range(OPEN_LOOP_BATCH):
-                if not self.finished:
-                    self._advance_period()
+                if self.finished:
+                    break
+                self._advance_period()
+                if self.steps % OPEN_LOOP_SYNC_STEPS < self.steps_per_period:
+                    self.wait_for_readers(self.lockstep_timeout_s)
             return
         if self.waiting and self.clock() - self.waiting_since > self.lockstep_timeout_s:
             self.lockstep_timeouts += 1

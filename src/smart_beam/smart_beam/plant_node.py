@@ -49,10 +49,11 @@ from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from . import diagnostics as diag
-from .interfaces import (ACTUATOR_VOLTAGE, CLAMP_FRAME, CLOCK, clock_qos, CONTROLLER_NODE, data_qos,
-                         DISTURBANCE_DEPTH, LOGGER_NODE, NAMESPACE, PLANT_COMMAND_DEPTH, PLANT_NODE,
-                         PLANT_PUBLISH_DEPTH, PlantStatus, RELEASE_SERVICE, RUN_EVENT,
-                         run_event_qos, run_event_text, SENSOR_VOLTAGE, STATE, time_from_seconds,
+from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, CLAMP_FRAME, CLOCK, clock_qos,
+                         CONTROLLER_NODE, data_qos, DISTURBANCE_DEPTH, LOGGER_NODE, NAMESPACE,
+                         PLANT_COMMAND_DEPTH, PLANT_NODE, PLANT_PUBLISH_DEPTH, PlantStatus,
+                         RELEASE_SERVICE, RUN_EVENT, run_event_qos, run_event_text,
+                         SENSOR_VOLTAGE, SENSOR_VOLTAGE_STEPS, STATE, time_from_seconds,
                          TIP_DISPLACEMENT, TIP_FORCE, TIP_IMPULSE)
 from .node_config import load_node_config, PLANT_PARAMS as PARAMS
 from .params import install_runtime_validation, ParameterError
@@ -61,8 +62,35 @@ from .runner import run_node
 
 #: Wall time between the start handshake's checks of the graph, s.
 START_POLL_S = 0.02
+#: Longest wall time the exit waits for the readers to take the tail of a run, s: a
+#: logger behind a lock-step open loop by half the writers' history (25000 tips) at
+#: about 2000 messages/s.
+DRAIN_TIMEOUT_S = 30.0
 #: Lock-step with a controller: the timer only looks for a missing answer, s.
 LOCKSTEP_POLL_S = 0.1
+
+
+def excitation_of(params: dict, period_s: float):
+    """
+    Return the :class:`smart_beam_core.excitation.Excitation` the parameters ask for, or None.
+
+    Raises
+    ------
+    ParameterError
+        One line naming the parameter, as the core's check words it.
+
+    """
+    if params['excitation'] == 'none':
+        return None
+    from smart_beam_core.excitation import Excitation
+    try:
+        return Excitation(params['excitation'], params['excitation_amplitude'],
+                          (params['excitation_band_low'], params['excitation_band_high']),
+                          period_s, params['excitation_length'], params['excitation_seed'],
+                          params['excitation_start'])
+    except ValueError as exc:
+        raise ParameterError(f"parameter 'excitation' = {params['excitation']!r}: {exc}") \
+            from None
 
 
 class PlantNode(Node):
@@ -83,6 +111,7 @@ class PlantNode(Node):
             raise ParameterError(
                 f"parameter 'plant_step' = {step!r}: must divide the control period "
                 f'{period!r} s of the controller config')
+        excitation = excitation_of(params, period)
         model = build_beam_model(config.beam, stiffness_scale=params['stiffness_scale'],
                                  damping_scale=params['damping_scale'])
         self.plant = BeamPlant(model, sensor_noise_std=params['sensor_noise_std'],
@@ -99,7 +128,8 @@ class PlantNode(Node):
             wait_for_controller=params['wait_for_controller'],
             lockstep_timeout=params['lockstep_timeout'], publish_state=params['publish_state'],
             on_finished=self._on_finished, on_run_event=self._on_run_event,
-            disturbance_schedule=config.disturbance)
+            disturbance_schedule=config.disturbance, excitation=excitation,
+            wait_for_readers=self._wait_for_readers)
         install_runtime_validation(self, PARAMS, self._on_params)
 
         # A writer keeps each sample until every reader acknowledged it, within its depth:
@@ -110,6 +140,12 @@ class PlantNode(Node):
         self.pub_state = (self.create_publisher(Float64MultiArray, STATE, out_qos)
                           if params['publish_state'] else None)
         self.pub_clock = self.create_publisher(ClockMsg, CLOCK, clock_qos())
+        self.pub_applied = self.pub_sensor_steps = None
+        if excitation is not None:
+            self.pub_applied = self.create_publisher(Float64, APPLIED_VOLTAGE, out_qos)
+            if params['mode'] == 'lockstep':
+                self.pub_sensor_steps = self.create_publisher(
+                    Float64MultiArray, SENSOR_VOLTAGE_STEPS, out_qos)
         self.sub_cmd = self.create_subscription(Float64, ACTUATOR_VOLTAGE, self._on_command,
                                                 data_qos(PLANT_COMMAND_DEPTH))
         disturbances = self.loop.disturbances
@@ -147,7 +183,7 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ start-up
     def _missing_peer(self):
-        writers = [p for p in (self.pub_tip, self.pub_sensor, self.pub_state) if p is not None]
+        writers = self._data_writers()
         matched = {p.topic_name: p.get_subscription_count() for p in writers}
         matched[self.sub_cmd.topic_name] = self.sub_cmd.get_publisher_count()
         feedback = self.pub_state if self.pub_state is not None else self.pub_sensor
@@ -202,6 +238,14 @@ class PlantNode(Node):
         msg.clock.sec, msg.clock.nanosec = time_from_seconds(t_s)
         self.pub_clock.publish(msg)
 
+    def applied(self, voltage_V: float) -> None:
+        """Publish ``applied_voltage``."""
+        self.pub_applied.publish(Float64(data=voltage_V))
+
+    def sensor_steps(self, voltages_V) -> None:
+        """Publish ``sensor_voltage_steps``."""
+        self.pub_sensor_steps.publish(Float64MultiArray(data=list(voltages_V)))
+
     # ------------------------------------------------------------------ commands, end
     def _on_command(self, msg: Float64) -> None:
         self.loop.command(msg.data)
@@ -225,12 +269,20 @@ class PlantNode(Node):
         self.diag.publish_now()
         self.wants_exit = True
 
+    def _data_writers(self):
+        return [p for p in (self.pub_tip, self.pub_sensor, self.pub_state, self.pub_applied,
+                            self.pub_sensor_steps) if p is not None]
+
+    def _wait_for_readers(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        return all(pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+                   for pub in self._data_writers())
+
     def drain(self, executor) -> None:
         """Before exiting, let the subscribers acknowledge every sample (no lost tail)."""
-        for pub in (self.pub_tip, self.pub_sensor, self.pub_state, self.pub_clock,
-                    self.pub_event):
-            if pub is not None:
-                pub.wait_for_all_acked(Duration(seconds=5.0))
+        deadline = time.monotonic() + DRAIN_TIMEOUT_S
+        for pub in self._data_writers() + [self.pub_clock, self.pub_event]:
+            pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):

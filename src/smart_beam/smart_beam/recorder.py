@@ -32,8 +32,9 @@ from typing import Dict, List, Optional, Sequence, Tuple
 from mcap.writer import CompressionType, Writer as McapWriter
 import yaml
 
-from .interfaces import (ACTUATOR_VOLTAGE, RUN_EVENT, RUN_EVENT_END, RUN_EVENT_RELEASE, RUN_EVENTS,
-                         SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT)
+from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, RUN_EVENT, RUN_EVENT_END,
+                         RUN_EVENT_RELEASE, RUN_EVENTS, SENSOR_VOLTAGE, SENSOR_VOLTAGE_STEPS,
+                         SLIDING_VARIABLE, TIP_DISPLACEMENT)
 
 CSV_HEADER = ['stamp_s', 'wall_s', 'topic', 'value']
 
@@ -52,6 +53,12 @@ MSG_DEFINITIONS: Dict[str, str] = {
     'rosgraph_msgs/msg/Clock': (
         'builtin_interfaces/Time clock\n' + _SEP + 'MSG: builtin_interfaces/Time\n' + _TIME),
     'std_msgs/msg/String': 'string data\n',
+    'std_msgs/msg/Float64MultiArray': (
+        'std_msgs/MultiArrayLayout layout\nfloat64[] data\n'
+        + _SEP + 'MSG: std_msgs/MultiArrayLayout\n'
+        'std_msgs/MultiArrayDimension[] dim\nuint32 data_offset\n'
+        + _SEP + 'MSG: std_msgs/MultiArrayDimension\n'
+        'string label\nuint32 size\nuint32 stride\n'),
 }
 #: ROS type of the run events (``run_event``), registered in a bag at its first event.
 RUN_EVENT_TYPE = 'std_msgs/msg/String'
@@ -537,6 +544,8 @@ class Segment:
         summary.update({
             'gaps': self.gaps.gaps,
             'missing_samples': self.gaps.missing,
+            # What the plant's end announced and never came, by topic ({} = all in).
+            'missing_at_end': {t.rsplit('/', 1)[-1]: n for t, n in self.missing().items()},
             'expected_step_s': self.gaps.step,
             'bag_messages': self.bag.count,
             'csv_rows': self.csv.rows,
@@ -554,7 +563,9 @@ def expected_counts(event: dict, topic_of: Dict[str, str]) -> Dict[str, int]:
     ----------
     event : dict
         The ``end`` (:func:`smart_beam.interfaces.parse_run_event`): its ``messages`` are
-        the tips and sensor voltages the plant published and the commands it took.
+        the tips and sensor voltages the plant published (with an excitation also the
+        applied voltages and, in lock-step, the sensor voltages between control instants)
+        and the commands it took.
     topic_of : dict
         Full topic name of each relative one the logger records.
 
@@ -566,7 +577,8 @@ def expected_counts(event: dict, topic_of: Dict[str, str]) -> Dict[str, int]:
 
     """
     messages = event.get('messages') or {}
-    out = {topic_of[k]: int(messages[k]) for k in (TIP_DISPLACEMENT, SENSOR_VOLTAGE)
+    out = {topic_of[k]: int(messages[k])
+           for k in (TIP_DISPLACEMENT, SENSOR_VOLTAGE, APPLIED_VOLTAGE, SENSOR_VOLTAGE_STEPS)
            if k in messages and k in topic_of}
     if ACTUATOR_VOLTAGE in messages:
         answers = int(messages[ACTUATOR_VOLTAGE]) + (1 if event.get('answer_pending') else 0)

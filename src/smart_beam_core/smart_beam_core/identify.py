@@ -23,8 +23,10 @@ Resonances
 
 Inputs (``PATH``: a file, or a directory holding one)
     The logger's ``log.csv`` (``stamp_s,wall_s,topic,value``, long format: the sensor voltage
-    at every plant step in realtime, 2 kHz, or at every control instant in lock-step; the
-    actuator voltage at every control instant, held until the next one), or the CSV that
+    at every plant step, 2 kHz, in realtime, and in lock-step with the plant's excitation;
+    else at every control instant in lock-step; the voltage the plant applied,
+    ``applied_voltage``, with its excitation, else the command ``actuator_voltage``, at
+    every control instant, held until the next one), or the CSV that
     ``smart-beam simulate`` writes (:func:`~.experiment.write_csv`: every plant step). The
     voltages are put on the sensor's sample grid, the actuator's held (zero-order hold).
 
@@ -53,6 +55,8 @@ from .config import ConfigError, default_config_path, load_model_config
 LOGGER_HEADER = ['stamp_s', 'wall_s', 'topic', 'value']
 SIMULATE_COLUMNS = ('t_s', 'sensor_voltage_V', 'actuator_voltage_V')
 SENSOR_TOPIC, ACTUATOR_TOPIC = 'sensor_voltage', 'actuator_voltage'
+#: What the plant applied (command + excitation, clipped): the input, when a log has it.
+APPLIED_TOPIC = 'applied_voltage'
 #: Least prominence of a peak of |H1| taken for a resonance, dB (mode 3 of the model: 6.7 dB).
 MIN_PROMINENCE_DB = 3.0
 #: Least coherence at a peak taken for a resonance.
@@ -159,7 +163,7 @@ def read_record(path, t_start: float = 0.0) -> Record:
 
 
 def _read_logger_csv(file: Path):
-    series = {SENSOR_TOPIC: ([], []), ACTUATOR_TOPIC: ([], [])}
+    series = {SENSOR_TOPIC: ([], []), ACTUATOR_TOPIC: ([], []), APPLIED_TOPIC: ([], [])}
     with file.open(newline='') as f:
         reader = csv.reader(f)
         next(reader)
@@ -172,11 +176,14 @@ def _read_logger_csv(file: Path):
                 continue
             series[row[2]][0].append(t)
             series[row[2]][1].append(v)
+    # The plant's applied voltage is the beam's input; without an excitation of the plant
+    # there is none, and the command is (an excitation added offline is in the command).
+    input_topic = APPLIED_TOPIC if series[APPLIED_TOPIC][0] else ACTUATOR_TOPIC
     (t_y, y), (t_u, u) = (tuple(np.asarray(a, float) for a in series[k])
-                          for k in (SENSOR_TOPIC, ACTUATOR_TOPIC))
+                          for k in (SENSOR_TOPIC, input_topic))
     if not t_u.size:
-        raise IdentifyError(f'{file}: no actuator_voltage messages (an open-loop run without '
-                            'excitation holds 0 V): nothing to identify')
+        raise IdentifyError(f'{file}: no actuator_voltage or applied_voltage messages (an '
+                            'open-loop run without excitation holds 0 V): nothing to identify')
     return t_y, y, t_u, u
 
 
