@@ -380,6 +380,9 @@ def test_a_lockstep_sweep_over_ros_is_the_offline_one_and_identify_finds_the_bea
         np.testing.assert_allclose(log['applied_voltage']['value'], ref.u_control, rtol=0,
                                    atol=1e-12 * 200)
         np.testing.assert_allclose(log['applied_voltage']['t'], ref.t_control, rtol=0, atol=1e-9)
+        # The summary's voltage is the applied one (the open loop sent no command).
+        assert summary['u_rms_4_5_V'] == pytest.approx(ref.summary()['u_rms_4_5_V'], rel=1e-9)
+        assert summary['u_rms_4_5_V'] > 1.0
         t, y = (np.array(log['sensor_voltage'][k]) for k in ('t', 'value'))
         order = np.argsort(t, kind='stable')
         np.testing.assert_allclose(t[order], ref.t[:-1], rtol=0, atol=1e-9)  # every step

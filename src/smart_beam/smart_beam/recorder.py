@@ -616,7 +616,8 @@ def summarize_log(directory, voltage_limit_V: float) -> dict:
     data = read_csv(pathlib.Path(directory) / 'log.csv')
     empty = {'t': [], 'value': []}
     tip = data.get(TIP_DISPLACEMENT, empty)
-    u = data.get(ACTUATOR_VOLTAGE, empty)
+    # With the plant's excitation the beam got the applied voltage, not the command.
+    u = data.get(APPLIED_VOLTAGE) or data.get(ACTUATOR_VOLTAGE, empty)
     s = data.get(SLIDING_VARIABLE, empty)
     t_tip = np.asarray(tip['t'], dtype=float)
     out = {'samples': {k: len(v['t']) for k, v in data.items()}}
@@ -629,7 +630,7 @@ def summarize_log(directory, voltage_limit_V: float) -> dict:
     if t_tip.size:
         t_u = np.asarray(u['t'], dtype=float)
         u_v = np.asarray(u['value'], dtype=float)
-        if not t_u.size:  # open loop: the plant held 0 V throughout
+        if not t_u.size:  # open loop without excitation: the plant held 0 V throughout
             t_u, u_v = t_tip, np.zeros_like(t_tip)
         s_v = np.asarray(s['value'], dtype=float) if s['t'] else None
         summary = summarize(t_tip, np.asarray(tip['value'], dtype=float), t_u, u_v, s_v,
