@@ -1,20 +1,45 @@
 """
 Run events over ROS 2: release again through the service, the end of a run, the next run.
 
-Lock-step runs only (deterministic: each equals the offline simulation to 1e-9).
+Lock-step runs (deterministic: each equals the offline simulation to 1e-9), and one real-time
+release called from a process of its own, as ``ros2 service call`` does it.
 """
 import json
 import re
 import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
 from ros_harness import (domain_id, node_logs, offline_simulation, probe,  # noqa: F401
-                         requires_ros, supervisor)
+                         realtime_bar, requires_ros, supervisor)
 
 pytestmark = requires_ros
 
 LOCK = {'mode': 'lockstep'}
+
+#: ``ros2 service call /smart_beam/release std_srvs/srv/Trigger`` as ros2service's requester
+#: (jazzy) makes it: a process of its own, the default context from the environment, a plain
+#: node, ``wait_for_service()`` without a timeout, one ``call_async`` spun to completion.
+#: Prints one JSON line: the response and the wall times it took, s.
+ROS2CLI_LIKE_CALL = """
+import json, time
+started = time.monotonic()
+import rclpy
+from std_srvs.srv import Trigger
+rclpy.init()
+node = rclpy.create_node('_ros2cli_requester_std_srvs_Trigger')
+client = node.create_client(Trigger, '/smart_beam/release')
+client.wait_for_service()
+found = time.monotonic()
+future = client.call_async(Trigger.Request())
+rclpy.spin_until_future_complete(node, future)
+answered = time.monotonic()
+print(json.dumps({'success': future.result().success, 'message': future.result().message,
+                  'found_s': found - started, 'answered_s': answered - found}), flush=True)
+"""
 
 
 def _wait_for(probe, path, timeout):
@@ -165,3 +190,58 @@ def test_the_logger_closes_each_run_at_its_end_and_logs_the_next(supervisor, pro
     assert logger.wait(60.0) == 0, node_logs(supervisor)
     assert not (out / 'segment_2').exists()
     assert json.loads((out / 'segment_1' / 'summary.json').read_text()) == again
+
+
+@realtime_bar
+def test_a_realtime_release_called_from_a_process_of_its_own_is_answered(supervisor, probe,
+                                                                         tmp_path):
+    """
+    Check: a real-time release called from a process of its own is answered.
+
+    The way ``ros2 service call`` calls it (:data:`ROS2CLI_LIKE_CALL`, in the environment the
+    README exports: the run's domain and transport profile), against a real-time plant
+    under its full load (2 kHz steps and publishing): the call is answered before the run
+    ends, the plant releases at the sim time the response gives, says so on ``run_event``,
+    and the logger's summary lists the release.
+    """
+    from rosgraph_msgs.msg import Clock
+    from smart_beam.interfaces import parse_run_event, run_event_qos, seconds_from_stamp
+    from std_msgs.msg import String
+
+    # ros2cli took 1-7 s here to start and find the service (2 shared cores, loaded): a run
+    # long enough for the call to come while it goes on.
+    duration = 15.0
+    out = tmp_path / 'log'
+    supervisor.start('logger', {'output_dir': str(out), 'write_figures': False})
+    supervisor.start('controller')
+    events = []
+    probe.node.create_subscription(String, 'run_event',
+                                   lambda m: events.append(parse_run_event(m.data)),
+                                   run_event_qos())
+    clocks = probe.subscribe('/clock', Clock)
+    plant = supervisor.start('plant', {'duration': duration})
+    assert probe.spin_until(lambda: clocks and seconds_from_stamp(clocks[-1][1].clock) >= 1.0,
+                            60.0), node_logs(supervisor)
+    t_called = seconds_from_stamp(clocks[-1][1].clock)
+    caller = subprocess.Popen([sys.executable, '-c', ROS2CLI_LIKE_CALL], env=supervisor.env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60.0
+    while caller.poll() is None and time.monotonic() < deadline:
+        probe.spin_for(0.1)  # the probe keeps taking run events meanwhile
+    if caller.poll() is None:
+        caller.kill()
+    stdout, stderr = caller.communicate()
+    assert caller.returncode == 0, f'no answer in 60 s: {stdout}{stderr}\n{node_logs(supervisor)}'
+    answer = json.loads(stdout.strip().splitlines()[-1])
+    assert answer['success'], answer
+    t_said = float(re.fullmatch(r'released at t = (\S+) s \(sim time\)', answer['message'])[1])
+    assert t_called < t_said < duration, (t_called, answer)
+
+    assert plant.wait(120.0) == 0, node_logs(supervisor)
+    assert probe.spin_until(lambda: len(events) >= 2, 10.0), events
+    assert [e['event'] for e in events] == ['release', 'end'], events
+    assert events[0]['release'] == 1
+    assert abs(events[0]['t_s'] - t_said) <= 1e-6  # the response's six decimals
+    assert probe.spin_until((out / 'summary.json').exists, 60.0), node_logs(supervisor)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert [r['t_s'] for r in summary['releases']] == [0.0, events[0]['t_s']], summary
