@@ -111,15 +111,22 @@ def test_a_softer_beam_is_identified_as_softer(model_cfg, ctrl_cfg, model, tmp_p
                for e in result['errors_percent'][:3])
 
 
-def write_logger_csv(path, result, sensor_every_step=True):
-    """Return the long format of smart_beam.recorder: stamp_s,wall_s,topic,value."""
+def write_logger_csv(path, result, sensor_every_step=True, applied=False):
+    """
+    Write the long format of smart_beam.recorder: stamp_s,wall_s,topic,value.
+
+    ``applied``: as a plant with an excitation logs it, the voltage on ``applied_voltage``
+    and a command of its own (here: 0 V) on ``actuator_voltage``.
+    """
     with open(path, 'w') as f:
         f.write('stamp_s,wall_s,topic,value\n')
         step = 1 if sensor_every_step else 5
         for t, y in zip(result.t[::step], result.sensor_voltage[::step]):
             f.write(f'{float(t)!r},0.0,sensor_voltage,{float(y)!r}\n')
         for t, u in zip(result.t_control, result.u_control):
-            f.write(f'{float(t)!r},0.0,actuator_voltage,{float(u)!r}\n')
+            if applied:
+                f.write(f'{float(t)!r},0.0,applied_voltage,{float(u)!r}\n')
+            f.write(f'{float(t)!r},0.0,actuator_voltage,{0.0 if applied else float(u)!r}\n')
             f.write(f'{float(t)!r},0.0,tip_displacement,0.0\n')
         f.write('1e9,0.0,sensor_volt')  # a last line cut short by a killed logger
 
@@ -132,6 +139,13 @@ def test_a_logger_csv_reads_as_the_simulate_csv(nominal_dir, tmp_path):
     assert from_log.fs == pytest.approx(2000.0, rel=1e-9) and from_log.filled == 0
     assert np.array_equal(from_log.y, from_sim.y)
     assert np.array_equal(from_log.u, from_sim.u)  # the commands held at every plant step
+
+
+def test_the_applied_voltage_of_a_log_is_its_input_when_it_has_one(nominal_dir, tmp_path):
+    d, result = nominal_dir
+    write_logger_csv(tmp_path / 'log.csv', result, applied=True)
+    from_log = read_record(tmp_path)
+    assert np.array_equal(from_log.u, read_record(d / 'open_loop.csv').u)
 
 
 def test_a_log_sampled_at_the_control_rate_says_modes_fold(nominal_dir, tmp_path):

@@ -2,8 +2,10 @@
 Logger node: records a run to CSV and to a rosbag2-style MCAP bag, then summarises it.
 
 Subscribes ``tip_displacement``, ``sensor_voltage``, ``actuator_voltage``,
-``sliding_variable``, the disturbances ``tip_force`` and ``tip_impulse``, and ``run_event``
-(relative to the namespace). Files, in ``output_dir``:
+``sliding_variable``, the disturbances ``tip_force`` and ``tip_impulse``, ``run_event``,
+and, from a plant with an excitation, ``applied_voltage`` and ``sensor_voltage_steps``
+(written to the CSV as ``sensor_voltage`` rows at their plant steps), relative to the
+namespace. Files, in ``output_dir``:
 
 ``log.csv``
     every message, see :mod:`smart_beam.recorder`;

@@ -16,7 +16,11 @@ sim time, see :func:`smart_beam.interfaces.run_event_text`), ``/clock`` and
 at the tip, held until the next message) and ``tip_impulse`` (Float64, N s at the tip,
 applied at once; see :mod:`smart_beam.disturbance_input`); serves ``release``
 (std_srvs/Trigger: the beam back to its initial deflection, let go, sim time going on; the
-response's message gives the sim time).
+response's message gives the sim time). With an ``excitation`` (the parameters
+``excitation*``: added to each period's command, see :class:`smart_beam.plant_logic.PlantLoop`)
+it also publishes ``applied_voltage`` (Float64, V, once per control period) and, in
+lock-step, ``sensor_voltage_steps`` (Float64MultiArray, V: the sensor voltages between two
+control instants).
 
 Modes
 -----
