@@ -76,6 +76,31 @@ class Outputs:
         return sent
 
 
+class ValueRecorder:
+    """Record the values the loop publishes (a real beam behind it; state publishing off)."""
+
+    def __init__(self) -> None:
+        self.tips, self.samples, self.voltages, self.between = [], [], [], []
+
+    def tip(self, t_s, z_m):
+        self.tips.append(z_m)
+
+    def sensor(self, voltage_V):
+        self.samples.append(voltage_V)
+
+    def state(self, x):
+        raise AssertionError('state is off')
+
+    def clock(self, t_s):
+        pass
+
+    def applied(self, voltage_V):
+        self.voltages.append(voltage_V)
+
+    def sensor_steps(self, voltages_V):
+        self.between.append(list(voltages_V))
+
+
 def make_loop(lockstep=True, plant=None, outputs=None, **overrides):
     plant = plant if plant is not None else FakePlant()
     outputs = outputs if outputs is not None else Outputs(plant)
@@ -236,25 +261,8 @@ def test_lockstep_loop_with_the_core_controller_is_the_offline_simulation(model,
     from smart_beam_core.experiment import simulate
     from smart_beam_core.plant import BeamPlant
 
-    class Recorder:
-
-        def __init__(self):
-            self.tips, self.samples = [], []
-
-        def tip(self, t_s, z_m):
-            self.tips.append(z_m)
-
-        def sensor(self, voltage_V):
-            self.samples.append(voltage_V)
-
-        def state(self, x):
-            raise AssertionError('state is off')
-
-        def clock(self, t_s):
-            pass
-
     cfg = ctrl_cfg.replace(feedback='observer')
-    out = Recorder()
+    out = ValueRecorder()
     loop, *_ = make_loop(plant=BeamPlant(model), outputs=out, duration=0.5,
                          period=cfg.period)
     controller = build_controller(model, cfg)
@@ -283,32 +291,9 @@ def test_a_lockstep_loop_with_an_excitation_is_the_offline_simulation_with_it(
     from smart_beam_core.experiment import simulate
     from smart_beam_core.plant import BeamPlant
 
-    class Recorder:
-
-        def __init__(self):
-            self.tips, self.samples, self.voltages, self.between = [], [], [], []
-
-        def tip(self, t_s, z_m):
-            self.tips.append(z_m)
-
-        def sensor(self, voltage_V):
-            self.samples.append(voltage_V)
-
-        def state(self, x):
-            raise AssertionError('state is off')
-
-        def clock(self, t_s):
-            pass
-
-        def applied(self, voltage_V):
-            self.voltages.append(voltage_V)
-
-        def sensor_steps(self, voltages_V):
-            self.between.append(list(voltages_V))
-
     cfg = ctrl_cfg.replace(feedback='observer')
     excitation = Excitation('multisine', 150.0, (5.0, 195.0), cfg.period, 0.25, seed=4)
-    out = Recorder()
+    out = ValueRecorder()
     loop, *_ = make_loop(plant=BeamPlant(model), outputs=out, duration=0.5, period=cfg.period,
                          excitation=excitation, wait_for_controller=not open_loop)
     loop.start()
@@ -367,14 +352,19 @@ def test_realtime_tick_steps_one_period_behind_the_wall_clock_in_publishing_orde
     assert out.take() == [] and loop.tick_meter.total == 2  # nothing due yet
 
 
-def test_after_a_stall_the_backlog_runs_one_period_per_answer():
-    loop, plant, out, clock, _, _ = make_loop(lockstep=False)
+def closed_realtime_loop():
+    """Return a real-time loop one period in with a command taken, its plant, clock, start."""
+    loop, plant, _, clock, _, _ = make_loop(lockstep=False, catch_up_wait=0.002)
     t0 = clock.now
     loop.start()
     clock.now = t0 + 0.0049
     loop.tick()
     loop.command(1.0)  # the loop is closed
-    out.take()
+    return loop, plant, clock, t0
+
+
+def test_after_a_stall_the_backlog_runs_one_period_per_answer():
+    loop, plant, clock, t0 = closed_realtime_loop()
     clock.now = t0 + 0.0049 + 0.05  # a 50 ms stall: 20 periods behind
     loop.tick()
     assert loop.steps == 10 and loop.catch_up.in_backlog() and loop.pacer.overruns == 1
@@ -388,12 +378,7 @@ def test_after_a_stall_the_backlog_runs_one_period_per_answer():
 
 
 def test_an_answer_later_than_catch_up_wait_holds_its_period_and_the_catch_up_goes_on():
-    loop, plant, out, clock, _, _ = make_loop(lockstep=False, catch_up_wait=0.002)
-    t0 = clock.now
-    loop.start()
-    clock.now = t0 + 0.0049
-    loop.tick()
-    loop.command(1.0)
+    loop, plant, clock, t0 = closed_realtime_loop()
     clock.now = t0 + 0.0049 + 0.05  # a 50 ms stall: 20 periods behind
     loop.tick()
     assert loop.steps == 10 and loop.catch_up.in_backlog()
@@ -408,12 +393,7 @@ def test_an_answer_later_than_catch_up_wait_holds_its_period_and_the_catch_up_go
 
 
 def test_a_stall_of_the_plant_during_a_catch_up_starts_a_new_backlog():
-    loop, plant, out, clock, _, _ = make_loop(lockstep=False, catch_up_wait=0.002)
-    t0 = clock.now
-    loop.start()
-    clock.now = t0 + 0.0049
-    loop.tick()
-    loop.command(1.0)
+    loop, plant, clock, t0 = closed_realtime_loop()
     clock.now = t0 + 0.0049 + 0.005  # two periods behind: a small backlog
     loop.tick()
     assert loop.catch_up.in_backlog() and loop.catch_up.found == 2
