@@ -480,23 +480,9 @@ def test_a_lockstep_loop_with_a_schedule_is_the_offline_simulation_with_it(model
     from smart_beam_core.experiment import simulate
     from smart_beam_core.plant import BeamPlant
 
-    class Recorder(Outputs):
-
-        def __init__(self):
-            self.tips, self.samples = [], []
-
-        def tip(self, t_s, z_m):
-            self.tips.append(z_m)
-
-        def sensor(self, voltage_V):
-            self.samples.append(voltage_V)
-
-        def clock(self, t_s):
-            pass
-
     cfg = ctrl_cfg.replace(feedback='observer')
     schedule = _schedule()
-    out = Recorder()
+    out = ValueRecorder()
     loop, _, _, _, log, _ = make_loop(plant=BeamPlant(model), outputs=out, duration=0.4,
                                       period=cfg.period, disturbance_schedule=schedule)
     controller = build_controller(model, cfg)

@@ -10,7 +10,7 @@ from smart_beam.recorder import (expected_counts, read_csv, RUN_END_GIVE_UP_S, R
                                  Segment, summarize_log)
 from smart_beam_core.experiment import release_settling_times, SETTLE_HOLD_S, simulate, summarize
 from smart_beam_core.plant import BeamPlant
-from test_plant_logic import Clock, FakePlant, Log, Outputs, STEP
+from test_plant_logic import Clock, FakePlant, Log, Outputs, STEP, ValueRecorder
 
 TIP = '/smart_beam/tip_displacement'
 EVENT = '/smart_beam/run_event'
@@ -213,24 +213,9 @@ def test_a_lockstep_loop_released_mid_run_is_the_offline_run_with_that_release(m
     """
     from smart_beam_core.controller import build_controller
 
-    class Recorder(Outputs):
-
-        def __init__(self, plant):
-            super().__init__(plant)
-            self.tips, self.samples = [], []
-
-        def tip(self, t_s, z_m):
-            self.tips.append(z_m)
-
-        def sensor(self, voltage_V):
-            self.samples.append(voltage_V)
-
-        def clock(self, t_s):
-            pass
-
     cfg = ctrl_cfg.replace(feedback='observer')
     plant = BeamPlant(model)
-    out = Recorder(plant)
+    out = ValueRecorder()
     loop = PlantLoop(plant, out, Log(), period=cfg.period, plant_step=STEP,
                      voltage_limit=cfg.voltage_limit, lockstep=True, duration=0.8,
                      watchdog_periods=8.0, real_time_factor=1.0, max_catch_up=0.1,

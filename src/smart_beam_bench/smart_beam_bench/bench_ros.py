@@ -32,7 +32,7 @@ import signal
 import subprocess
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional
 
 from smart_beam.interfaces import ControllerStatus as C, PlantStatus as P
 
@@ -351,6 +351,36 @@ def _cpu_seconds(pid: int) -> float:
     return t.user + t.system
 
 
+def start_bare_loop(duration: float) -> subprocess.Popen:
+    """Start the bare-loop baseline (``--bare-loop``) beside a run, in a process of its own."""
+    return subprocess.Popen(
+        [sys.executable, '-m', 'smart_beam_bench.bench_ros', '--bare-loop', str(duration)],
+        stdout=subprocess.PIPE, text=True)
+
+
+def cpu_percent_while(running: Callable[[], bool], wait: Callable[[float], None],
+                      pids: Dict[str, int], timeout_s: float) -> Dict[str, float]:
+    """
+    Return each process's CPU use, % of one core, sampled until ``running()`` is False.
+
+    ``wait(0.2)`` passes the time between two samples (a probe spins there); the last
+    sample taken while every process was alive ends the interval.
+    """
+    cpu0 = {n: _cpu_seconds(pid) for n, pid in pids.items()}
+    w0 = w1 = time.monotonic()
+    cpu1 = cpu0
+    while running():
+        wait(0.2)
+        if time.monotonic() - w0 > timeout_s:
+            raise RuntimeError('the plant did not finish')
+        try:
+            cpu1 = {n: _cpu_seconds(pid) for n, pid in pids.items()}
+            w1 = time.monotonic()
+        except Exception:  # noqa: BLE001 - the plant exited between the checks
+            pass
+    return {n: 100.0 * (cpu1[n] - cpu0[n]) / max(w1 - w0, 1e-9) for n in pids}
+
+
 def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
               bare: bool = False, plant_step: Optional[float] = None) -> dict:
     """Run plant, controller and logger for ``duration`` s of sim time; return the measures."""
@@ -370,23 +400,11 @@ def run_suite(domain_id: int, out: pathlib.Path, mode: str, duration: float,
         while plant.running() and watch.get('plant', P.STARTED) != 'True':
             watch.spin(0.02)
         if bare:
-            bare_proc = subprocess.Popen(
-                [sys.executable, '-m', 'smart_beam_bench.bench_ros', '--bare-loop', str(duration)],
-                stdout=subprocess.PIPE, text=True)
+            bare_proc = start_bare_loop(duration)
         pids = {n: p.pid for n, p in sup.procs.items()}
-        cpu0 = {n: _cpu_seconds(pid) for n, pid in pids.items()}
-        w0 = time.monotonic()
-        while plant.running():
-            watch.spin(0.2)
-            if time.monotonic() - w0 > 5 * duration + 120:
-                raise RuntimeError('the plant did not finish')
-            try:
-                cpu1 = {n: _cpu_seconds(pid) for n, pid in pids.items()}
-                w1 = time.monotonic()
-            except Exception:  # noqa: BLE001 - the plant exited between the checks
-                pass
+        res['cpu_percent'] = cpu_percent_while(plant.running, watch.spin, pids,
+                                               5 * duration + 120)
         watch.spin(1.5)  # the plant's final status and the controller's next one
-        res['cpu_percent'] = {n: 100.0 * (cpu1[n] - cpu0[n]) / (w1 - w0) for n in pids}
         res['plant'] = dict(watch.latest.get('plant', {}))
         res['controller'] = dict(watch.latest.get('controller', {}))
         sup.stop_all(timeout=120.0)

@@ -29,7 +29,7 @@ import sys
 import time
 from typing import Optional
 
-from .bench_ros import _cpu_seconds, CONTROL_PERIOD_S, run_suite
+from .bench_ros import CONTROL_PERIOD_S, cpu_percent_while, run_suite, start_bare_loop
 
 
 def run_link_suite(domain_id: int, out: pathlib.Path, duration: float, pair,
@@ -60,24 +60,11 @@ def run_link_suite(domain_id: int, out: pathlib.Path, duration: float, pair,
             if tap.where('plant', lambda v: v['started'] == 'True', 120.0) is None:
                 raise RuntimeError('the plant did not start: ' + plant.output()[-2000:])
             if bare:
-                bare_proc = subprocess.Popen(
-                    [sys.executable, '-m', 'smart_beam_bench.bench_ros', '--bare-loop',
-                     str(duration)], stdout=subprocess.PIPE, text=True)
+                bare_proc = start_bare_loop(duration)
             pids = {n: p.pid for n, p in sup.procs.items()}
-            cpu0 = {n: _cpu_seconds(pid) for n, pid in pids.items()}
-            w0 = w1 = time.monotonic()
-            cpu1 = cpu0
-            while plant.running():
-                time.sleep(0.2)
-                if time.monotonic() - w0 > 5 * duration + 120:
-                    raise RuntimeError('the plant did not finish')
-                try:
-                    cpu1 = {n: _cpu_seconds(pid) for n, pid in pids.items()}
-                    w1 = time.monotonic()
-                except Exception:  # noqa: BLE001 - the plant exited between the checks
-                    pass
+            res['cpu_percent'] = cpu_percent_while(plant.running, time.sleep, pids,
+                                                   5 * duration + 120)
             time.sleep(1.5)  # the plant's final status and the controller's next one
-            res['cpu_percent'] = {n: 100.0 * (cpu1[n] - cpu0[n]) / (w1 - w0) for n in pids}
             res['plant'] = dict((tap.latest('plant') or {}).get('values', {}))
             res['controller'] = dict((tap.latest('controller') or {}).get('values', {}))
             sup.stop_all(timeout=120.0)
