@@ -243,7 +243,8 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
     specials = np.array([math.nan, math.inf, -math.inf, 1e9, -1e9])
     rejected = clamped = sent = 0
     before = status_where(probe, diag, 'plant', lambda v: True, 5.0)
-    wall0, sim0 = diag[-1][0], float(values(before)['sim_time_s'])
+    wall0 = next(w for w, s in reversed(diag) if s is before)
+    sim0 = float(values(before)['sim_time_s'])
     t0 = time.monotonic()
     while (elapsed := time.monotonic() - t0) < 3.0:
         due = int(elapsed * 10_000) - sent
@@ -259,7 +260,9 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
         probe.executor.spin_once(timeout_sec=0.0)
     rate = sent / (time.monotonic() - t0)
     assert rate > 8000, f'the test could only publish {rate:.0f} commands/s'
-    assert cmd.wait_for_all_acked(rclpy_duration(30.0))
+    # The probe spins while the plant acknowledges the tail (DDS asks for it at a heartbeat,
+    # up to seconds later): a status read only after that wait would carry a late receive time.
+    assert probe.spin_until(lambda: cmd.wait_for_all_acked(rclpy_duration(0.0)), 30.0)
     t_end = time.monotonic()
     st = status_where(probe, diag, 'plant',
                       lambda v: int(v['commands']) + int(v['commands_rejected']) >= sent,
@@ -277,12 +280,6 @@ def test_a_flood_of_garbage_commands_is_counted_and_changes_neither_state_nor_pa
     # times carry a delay of a few ms at most, against more than 3 s between them).
     wall1 = next(w for w, s in reversed(diag) if s is st)
     pace = (float(v['sim_time_s']) - sim0) / (wall1 - wall0)
-    if abs(pace - 1.0) >= 0.02 or abs(float(v['drift_s'])) >= 0.05:
-        # Known, kept visible: since the plant also subscribes tip_force and tip_impulse and
-        # serves release, the pace read from the statuses' receive times is about 0.78 under
-        # this flood (0.777-0.787 in five runs; within 0.02 without those entities) while
-        # the plant's own drift stays within a few ms. Not understood yet: to be fixed.
-        pytest.xfail(f'pace {pace:.3f}, drift {float(v["drift_s"]):.3f} s under the flood')
     assert abs(pace - 1.0) < 0.02, pace
     assert abs(float(v['drift_s'])) < 0.05, v
 
