@@ -30,6 +30,15 @@
         <maxInitialPeersRange>32</maxInitialPeersRange>
       </transport_descriptor>
     </transport_descriptors>
+    <!-- Every writer heartbeats every 0.1 s instead of Fast DDS's 3 s: a reader's
+         acknowledgements, and the resending of what it missed, follow the heartbeat, so
+         a wait_for_all_acked (the plant's exit, a lock-step open loop waiting for the
+         logger) took up to 2.6 s with the default and at most 0.11 s with this. -->
+    <data_writer profile_name="smart_beam_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+    </data_writer>
     <participant profile_name="smart_beam_udp_loopback" is_default_profile="true">
       <rtps>
         <userTransports><transport_id>smart_beam_udp_loopback</transport_id></userTransports>

@@ -42,9 +42,9 @@ CLAMP_FRAME = 'beam_clamp'
 # Depth 1 lost up to thousands of samples during this VM's stalls; a deep reliable
 # queue lets a subscriber that was descheduled for ~0.5 s catch up without loss.
 DATA_DEPTH = 1000
-# The plant's writers: acknowledgements come back about once per heartbeat period, so at
-# the lock-step rate (up to 10 k samples/s) a shallow history would overwrite samples not
-# yet acknowledged.
+# The plant's writers: acknowledgements come back about once per heartbeat period (0.1 s,
+# the Fast DDS profiles), so at the lock-step rate (up to 10 k samples/s) and through a
+# logger's stalls a shallow history would overwrite samples not yet acknowledged.
 PLANT_PUBLISH_DEPTH = 50_000
 # The controller's writers answer at the same rate in lock-step: with a depth of 1000 a
 # logger lagging behind a 7 s lock-step run lost 139 commands for good.

@@ -54,9 +54,9 @@ WAIT_REPORT_S = 10.0
 OPEN_LOOP_BATCH = 4
 #: Lock-step open loop: plant steps between two waits for the readers
 #: (``wait_for_readers``), so that the plant never runs further ahead of a slow logger
-#: than half its writers' history (the rest would be lost). A wait lasts up to a DDS
-#: heartbeat period (seconds), hence not more often.
-OPEN_LOOP_SYNC_STEPS = PLANT_PUBLISH_DEPTH // 2
+#: than a tenth of its writers' history (more would be lost). A wait lasts up to a DDS
+#: heartbeat period (0.1 s in the suite's profiles).
+OPEN_LOOP_SYNC_STEPS = PLANT_PUBLISH_DEPTH // 10
 
 
 class ReleaseRefused(RuntimeError):

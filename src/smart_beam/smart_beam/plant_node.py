@@ -67,8 +67,7 @@ from .runner import run_node
 #: Wall time between the start handshake's checks of the graph, s.
 START_POLL_S = 0.02
 #: Longest wall time the exit waits for the readers to take the tail of a run, s: a
-#: logger behind a lock-step open loop by half the writers' history (25000 tips) at
-#: about 2000 messages/s.
+#: logger can be seconds behind after a stall of its own (or a lock-step open loop).
 DRAIN_TIMEOUT_S = 30.0
 #: Lock-step with a controller: the timer only looks for a missing answer, s.
 LOCKSTEP_POLL_S = 0.1

@@ -66,8 +66,9 @@ RUN_EVENT_TYPE = 'std_msgs/msg/String'
 #: After the plant said ``end``: the run is closed once every message it announced is in
 #: and none came for this long (wall s) ...
 RUN_END_IDLE_S = 0.1
-#: ... or, when some never come, after this long without a message: longer than the 3 s
-#: after which Fast DDS's reliable writers resend what a reader missed (heartbeat period).
+#: ... or, when some never come, after this long without a message: far longer than the
+#: heartbeat period (0.1 s in the suite's profiles, 3 s Fast DDS's default) after which a
+#: reliable writer resends what a reader missed.
 RUN_END_GIVE_UP_S = 5.0
 
 
