@@ -31,7 +31,8 @@ class FoxgloveClient(threading.Thread):
     Connect (retrying until the server is up), subscribe to every channel, collect.
 
     ``messages[topic]`` gets ``(wall_s, log_time_ns, payload)`` of every messageData frame;
-    it stops after ``idle_s`` without a frame once frames came, or at ``deadline_s``.
+    it stops after ``idle_s`` without a frame once frames came, when the server closes
+    the connection after frames came (the run ended), or at ``deadline_s``.
     """
 
     def __init__(self, port: int, deadline_s: float, idle_s: float = 3.0) -> None:
@@ -71,6 +72,10 @@ class FoxgloveClient(threading.Thread):
                     frame = await asyncio.wait_for(ws.recv(), 0.5)
                 except asyncio.TimeoutError:
                     continue
+                except websockets.ConnectionClosedOK:
+                    if last is None:  # closed before a single frame: that is an error
+                        raise
+                    break  # the live view stops with the run: the stream is complete
                 if isinstance(frame, str):
                     msg = json.loads(frame)
                     if msg['op'] == 'serverInfo':
