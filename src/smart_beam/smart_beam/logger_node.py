@@ -159,8 +159,12 @@ class LoggerNode(Node):
 
     # ------------------------------------------------------------------ recording
     def _record(self, key: str, t_s: float, t_ns: int, value: float, msg) -> None:
+        self.seg.csv.write(t_s, wall_time(), key, value)
+        self._record_message(key, t_ns, msg)
+
+    def _record_message(self, key: str, t_ns: int, msg) -> None:
+        """Write ``msg`` of topic ``key`` to the bag at sim time ``t_ns`` and count it."""
         seg = self.seg
-        seg.csv.write(t_s, wall_time(), key, value)
         seg.bag.write(self.topic_of[key], serialize_message(msg), t_ns)
         seg.counts[self.topic_of[key]] += 1
         self.messages.tick()
@@ -251,10 +255,7 @@ class LoggerNode(Node):
         for i, value in enumerate(msg.data, start=1):
             stamp_ns = t_ns + i * self.plant_step_ns
             self.seg.csv.write(stamp_ns * 1e-9, wall, SENSOR_VOLTAGE, value)
-        self.seg.bag.write(self.topic_of[key], serialize_message(msg), t_ns)
-        self.seg.counts[self.topic_of[key]] += 1
-        self.messages.tick()
-        self.last_msg_wall = time.monotonic()
+        self._record_message(key, t_ns, msg)
 
     def _on_disturbance(self, key: str):
         # Not on a grid, so not stamped by count: stamped with this node's sim time when it

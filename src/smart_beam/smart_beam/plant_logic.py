@@ -285,6 +285,7 @@ class PlantLoop:
             raise ValueError(f'excitation period {excitation.period_s!r} s; the control '
                              f'period is {self.period!r} s')
         self.excitation = excitation
+        self.excitation_V = 0.0  # the excitation of the current control period, V
         self.wait_for_readers = wait_for_readers
         self.voltage_limit = float(voltage_limit)
         if excitation is not None:
@@ -422,7 +423,9 @@ class PlantLoop:
         voltage = self.commands.voltage
         if self.excitation is not None:
             k, sub_step = divmod(self.steps, self.steps_per_period)
-            voltage += self.excitation.sample(k)
+            if sub_step == 0:  # the excitation changes at control instants only
+                self.excitation_V = self.excitation.sample(k)
+            voltage += self.excitation_V
             if abs(voltage) > self.voltage_limit:
                 voltage = math.copysign(self.voltage_limit, voltage)
             if sub_step == 0:
