@@ -149,6 +149,44 @@ def test_a_lockstep_release_through_the_service_is_the_offline_release(superviso
     assert f'the run ended at t = {t_end:.4f} s' in text, text[-2000:]
 
 
+def test_a_release_asked_while_the_plant_drains_at_its_end_is_refused_not_lost(
+        supervisor, probe, tmp_path):
+    """
+    Check: a release asked after the end, while the plant still waits for its readers, is refused.
+
+    The logger is stopped (SIGSTOP) once the run has started, so that the plant, at its end,
+    waits for it to take the tail (until its 3 s lease runs out). A release asked in that
+    time gets the answer "not released: the run is over", not none (ros2cli would wait for
+    good); then the plant exits 0.
+    """
+    from ros_harness import call_service
+    from rosgraph_msgs.msg import Clock
+    from smart_beam.interfaces import parse_run_event, run_event_qos
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+
+    logger = supervisor.start('logger', dict(LOCK, output_dir=str(tmp_path / 'log')))
+    events = []
+    probe.node.create_subscription(String, 'run_event',
+                                   lambda m: events.append(parse_run_event(m.data)),
+                                   run_event_qos())
+    clocks = probe.subscribe('/clock', Clock)
+    plant = supervisor.start('plant', dict(LOCK, duration=1.0, wait_for_controller=False))
+    assert probe.spin_until(lambda: clocks, 120.0), node_logs(supervisor)
+    logger.send_signal(signal.SIGSTOP)
+    try:
+        assert probe.spin_until(lambda: any(e['event'] == 'end' for e in events), 60.0), \
+            node_logs(supervisor)
+        assert plant.running(), 'the plant waits for the stopped logger'
+        response = call_service(probe, Trigger, '/smart_beam/release', Trigger.Request())
+        assert response is not None and not response.success, response
+        assert re.fullmatch(r'not released: the run is over \(it ended at t = 1\.0000 s\)',
+                            response.message), response.message
+        assert plant.wait(60.0) == 0, node_logs(supervisor)
+    finally:
+        logger.send_signal(signal.SIGCONT)
+
+
 def test_the_logger_closes_each_run_at_its_end_and_logs_the_next(supervisor, probe, tmp_path):
     """
     Check: the logger closes each run at its end and logs the next.

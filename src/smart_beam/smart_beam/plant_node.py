@@ -69,6 +69,8 @@ START_POLL_S = 0.02
 #: Longest wall time the exit waits for the readers to take the tail of a run, s: a
 #: logger can be seconds behind after a stall of its own (or a lock-step open loop).
 DRAIN_TIMEOUT_S = 30.0
+#: Wall time between two turns of the executor while the exit drains, s.
+DRAIN_POLL_S = 0.05
 #: Lock-step with a controller: the timer only looks for a missing answer, s.
 LOCKSTEP_POLL_S = 0.1
 
@@ -282,10 +284,18 @@ class PlantNode(Node):
                    for pub in self._data_writers())
 
     def drain(self, executor) -> None:
-        """Before exiting, let the subscribers acknowledge every sample (no lost tail)."""
+        """
+        Before exiting, let the subscribers acknowledge every sample (no lost tail).
+
+        The executor goes on meanwhile, so that a request that comes now (a release after
+        the end) gets its answer, a refusal, instead of none.
+        """
         deadline = time.monotonic() + DRAIN_TIMEOUT_S
-        for pub in self._data_writers() + [self.pub_clock, self.pub_event]:
-            pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+        pending = self._data_writers() + [self.pub_clock, self.pub_event]
+        while pending and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.0)
+            pending = [pub for pub in pending
+                       if not pub.wait_for_all_acked(Duration(seconds=DRAIN_POLL_S))]
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
