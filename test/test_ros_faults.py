@@ -294,6 +294,25 @@ def rclpy_duration(seconds: float):
     return Duration(nanoseconds=int(seconds * 1e9))
 
 
+def _stall_the_plant(supervisor, probe, plant, seconds: float):
+    """
+    SIGSTOP the plant for ``seconds`` once sim time passed 1 s (a VM stall).
+
+    Return its status values before the stall, a second after the resume, and the
+    resume's system time (s since the epoch, as rcutils stamps log lines).
+    """
+    diag = probe.diagnostics()
+    before = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.0, 60.0)
+    assert before is not None, node_logs(supervisor)
+    os.kill(plant.pid, signal.SIGSTOP)
+    time.sleep(seconds)
+    os.kill(plant.pid, signal.SIGCONT)
+    resumed, resumed_epoch = time.monotonic(), time.time()
+    after = status_where(probe, diag, 'plant', lambda v: True, 10.0, after=resumed + 1.0)
+    assert after is not None, node_logs(supervisor, diag)
+    return values(before), values(after), resumed_epoch
+
+
 @realtime_bar
 @pytest.mark.parametrize('catch_up', ['answered', 'held'])
 def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
@@ -311,17 +330,7 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
     # periods without a command), which would trip it if counted in sim time alone.
     plant = supervisor.start('plant', {'wait_for_logger': False, 'catch_up': catch_up,
                                        'watchdog_periods': 20.0})
-    diag = probe.diagnostics()
-    before = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.0, 60.0)
-    assert before is not None, node_logs(supervisor)
-    v0 = values(before)
-    os.kill(plant.pid, signal.SIGSTOP)
-    time.sleep(0.3)
-    os.kill(plant.pid, signal.SIGCONT)
-    resumed, resumed_epoch = time.monotonic(), time.time()
-    after = status_where(probe, diag, 'plant', lambda v: True, 10.0, after=resumed + 1.0)
-    assert after is not None, node_logs(supervisor, diag)
-    v1 = values(after)
+    v0, v1, resumed_epoch = _stall_the_plant(supervisor, probe, plant, 0.3)
     answered = int(v1['caught_up_answered']) - int(v0['caught_up_answered'])
     held = int(v1['caught_up_held']) - int(v0['caught_up_held'])
     assert answered + held >= 100, (answered, held, v1)  # 0.3 s = 120 periods behind
@@ -354,17 +363,7 @@ def test_a_backlog_beyond_max_lag_is_given_up_as_a_slip(supervisor, probe):
     one period behind the clock less the slip, instead of catching up.
     """
     plant = supervisor.start('plant', dict(ALONE, max_lag=0.2))
-    diag = probe.diagnostics()
-    before = status_where(probe, diag, 'plant', lambda v: float(v['sim_time_s']) > 1.0, 60.0)
-    assert before is not None, node_logs(supervisor)
-    v0 = values(before)
-    os.kill(plant.pid, signal.SIGSTOP)
-    time.sleep(0.5)
-    os.kill(plant.pid, signal.SIGCONT)
-    after = status_where(probe, diag, 'plant', lambda v: True, 10.0,
-                         after=time.monotonic() + 1.0)
-    assert after is not None, node_logs(supervisor, diag)
-    v1 = values(after)
+    v0, v1, _ = _stall_the_plant(supervisor, probe, plant, 0.5)
     assert int(v1['slips']) - int(v0['slips']) == 1, (v0, v1)
     slipped = float(v1['slipped_s']) - float(v0['slipped_s'])
     # The 0.5 s stop less the period the plant runs behind, plus the delays of the stop and
