@@ -217,8 +217,9 @@ def test_lockstep_publishes_each_sample_waits_for_its_answer_then_steps_a_period
     loop.command(250.0)
     assert plant.applied == [200.0] * 5 and loop.commands.clamped == 1
     # The next sample first (the controller answers it while the plant publishes), then
-    # the period's five steps in one message and the control instant's tip.
-    assert out.take() == [('clock', 5), ('sensor', 5), ('samples', [1, 2, 3, 4, 5]),
+    # /clock (no restart: off the round trip), the period's five steps in one message and
+    # the control instant's tip.
+    assert out.take() == [('sensor', 5), ('clock', 5), ('samples', [1, 2, 3, 4, 5]),
                           ('tip', 5)]
     assert loop.latency.count == 1 and loop.latency.max_s == pytest.approx(0.004)
     loop.command(-3.0)  # the last period: its steps, then only /clock, and the run is over

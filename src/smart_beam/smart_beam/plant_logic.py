@@ -354,7 +354,7 @@ class PlantLoop:
         """Begin the run: publish the t = 0 tip and sample (lock-step: then wait for it)."""
         self.started = True
         self.wall_start = self.clock()
-        self._publish_period(self._read_step([]))
+        self._publish_period(self._read_step([]), clock_first=self.lockstep)
         if self.lockstep:
             self._await_answer()
 
@@ -370,7 +370,8 @@ class PlantLoop:
         rows += (plant.t, float(plant.tip_displacement), float(plant.sensor_voltage))
         return rows
 
-    def _publish_period(self, rows: list, sample: bool = True) -> None:
+    def _publish_period(self, rows: list, sample: bool = True,
+                        clock_first: bool = False) -> None:
         """
         Publish a period's plant steps, the tip of its last, and (``sample``) its sample.
 
@@ -382,27 +383,28 @@ class PlantLoop:
         self.outputs.tip(rows[-3], rows[-2])
         self.messages[TIP_DISPLACEMENT] += 1
         if sample:
-            self._publish_sample(rows[-1])
+            self._publish_sample(rows[-1], clock_first)
 
-    def _publish_sample(self, sensor_V: float) -> None:
+    def _publish_sample(self, sensor_V: float, clock_first: bool = False) -> None:
         """
         Publish the control-instant sample (state, sensor voltage) and ``/clock``.
 
-        Real time: sample first. The ``/clock`` message is what makes the controller
-        update, with the latest sample it holds: so that sample must be this instant's,
-        sent before it. Lock-step: ``/clock`` first. The controller answers the sample
-        itself and reads ``/clock`` only to see a restart (sim time going back), which must
-        reach it before the first sample of the new run: else that sample was answered by
-        the observer of the old run.
+        The sample goes first: in real time the ``/clock`` message is what makes the
+        controller update, with the latest sample it holds, so that sample must be this
+        instant's; in lock-step the controller answers the sample itself, and ``/clock``,
+        read by more nodes and so the dearest message, stays off the round trip.
+        ``clock_first``: the first sample of a lock-step run, whose ``/clock`` tells a
+        controller that outlived an earlier plant that sim time went back (a restart):
+        that must reach it before the sample, else the old run's observer answers it.
         """
-        if self.lockstep:
+        if clock_first:
             self.outputs.clock(self.plant.t)
         if self.publish_state:
             self.outputs.state(self.plant.x)
             self.messages[STATE] += 1
         self.outputs.sensor(sensor_V)
         self.messages[SENSOR_VOLTAGE] += 1
-        if not self.lockstep:
+        if not clock_first:
             self.outputs.clock(self.plant.t)
         if self.sample_wall is not None and not self.sample_answered:
             self.missed_commands += 1
