@@ -40,3 +40,18 @@ def test_a_closed_loop_run_reports_the_settling_time_of_the_offline_run(capsys, 
     # The same samples as offline (test_ros_nodes asserts them to 1e-9): the same time.
     assert summary['settling_time_0p2mm_s'] == pytest.approx(ref, abs=1e-9)
     assert f'settling to 0.2 mm : {ref:.3f} s' in printed.splitlines(), printed
+
+
+def test_a_second_run_in_the_same_directory_replaces_the_first_cleanly(capsys, domain_id,
+                                                                       tmp_path):
+    """A run that closed cleanly is replaced, never kept apart as one whose logger was killed."""
+    from smart_beam.bringup import main
+    out = tmp_path / 'again'
+    for duration in ('0.5', '0.75'):
+        code = main(['--mode', 'lockstep', '--duration', duration,
+                     '--domain-id', str(domain_id), '--out', str(out)])
+        assert code == 0, capsys.readouterr().out
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['duration_s'] == 0.75 and 'previous_run_interrupted' not in summary
+    assert not list(out.glob('interrupted_*'))
+    assert 'not closed' not in (out / 'logs' / 'logger.log').read_text()

@@ -238,7 +238,7 @@ def stop_together(sup: Supervisor, names: List[str], timeouts: Dict[str, float],
 
 
 def _supervise(args, lease, params_files, static_peers, nodes, user_params, managed,
-               law_text, loop, out):
+               law_text, loop, out, started_ns):
     """
     Start the nodes, wait for the run's end (or a signal), stop them; return the status.
 
@@ -251,7 +251,7 @@ def _supervise(args, lease, params_files, static_peers, nodes, user_params, mana
         say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
         try:
             status = _run_nodes(args, sup, lease, nodes, user_params, managed, law_text,
-                                loop, out, say)
+                                loop, out, say, started_ns)
         except KeyboardInterrupt:
             # Without a plant here, a signal is how the run ends (--nodes controller).
             if 'plant' in sup.procs:
@@ -274,7 +274,7 @@ def _supervise(args, lease, params_files, static_peers, nodes, user_params, mana
 
 
 def _run_nodes(args, sup, lease, nodes, user_params, managed, law_text, loop, out,
-               say) -> int:
+               say, started_ns) -> int:
     """Start the nodes and wait until the plant (and then the logger) is done; the status."""
     peers = sup.env.get('ROS_STATIC_PEERS', '')
     where = (f'network lan, ROS_STATIC_PEERS={peers!r}' if args.network == 'lan'
@@ -315,9 +315,23 @@ def _run_nodes(args, sup, lease, nodes, user_params, managed, law_text, loop, ou
     if plant.returncode == 0 and logger is not None:
         # The plant said `end` before it exited: the logger closes the run by itself
         # (summary.json is the last file it writes), with every message the end counted.
-        wait_until(lambda: (out / 'summary.json').exists() or not logger.running(),
+        wait_until(lambda: written_since(out / 'summary.json', started_ns)
+                   or not logger.running(),
                    LOGGER_CLOSE_TIMEOUT_S, interval=0.02)
     return 0
+
+
+def written_since(path: pathlib.Path, since_ns: int) -> bool:
+    """
+    Tell whether ``path`` was written at or after ``since_ns`` (wall clock, ns).
+
+    The summary of the directory's previous run stays until the logger replaces it: the
+    logger takes a run without one for a run whose logger was killed, and keeps it apart.
+    """
+    try:
+        return path.stat().st_mtime_ns >= since_ns
+    except FileNotFoundError:
+        return False
 
 
 def run(args: argparse.Namespace) -> int:
@@ -370,8 +384,6 @@ def _run(args: argparse.Namespace) -> int:
     loop = 'open' if args.open_loop else 'closed'
     out = pathlib.Path(args.out or f'out/ros_{args.mode}_{loop}').resolve()
     out.mkdir(parents=True, exist_ok=True)
-    for stale in ('summary.json',):
-        (out / stale).unlink(missing_ok=True)
     try:
         lease = allocate_domain_id(preferred)
     except (ValueError, RuntimeError) as exc:
@@ -388,13 +400,13 @@ def _run(args: argparse.Namespace) -> int:
     }
     record_parameters(out, nodes, params_files, user_params, managed)
     law_text = 'no feedback' if args.open_loop else f'law {law_name(ctrl_cfg)}, reads {reads}'
-    t_wall = time.monotonic()
+    t_wall, started_ns = time.monotonic(), time.time_ns()
     status, codes = _supervise(args, lease, params_files, static_peers, nodes, user_params,
-                               managed, law_text, loop, out)
+                               managed, law_text, loop, out, started_ns)
     if 'logger' not in nodes:
         return status
     summary_path = out / 'summary.json'
-    if not summary_path.exists():
+    if not written_since(summary_path, started_ns):
         print(f'smart-beam run: no summary written ({summary_path})', file=sys.stderr)
         return status or 1
     summary = json.loads(summary_path.read_text())
