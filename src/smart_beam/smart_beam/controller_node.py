@@ -36,7 +36,6 @@ lockstep
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 import numpy as np
@@ -52,7 +51,7 @@ from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, clock_qos, CONTROLLER_NODE,
 from .meters import LatencyHistogram, RateMeter
 from .node_config import CONTROLLER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation
-from .runner import run_node
+from .runner import exit_process, run_node
 
 
 class ControllerNode(Node):
@@ -275,7 +274,7 @@ class ControllerNode(Node):
 
 def main(argv=None) -> int:
     """Run the controller node (``ros2 run smart_beam controller``); return the exit code."""
-    sys.exit(run_node(lambda ctx: ControllerNode(context=ctx), CONTROLLER_NODE, argv))
+    exit_process(run_node(lambda ctx: ControllerNode(context=ctx), CONTROLLER_NODE, argv))
 
 
 if __name__ == '__main__':

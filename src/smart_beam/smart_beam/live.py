@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from typing import Dict, List, Tuple
 
 from .interfaces import (ACTUATOR_VOLTAGE, cdr_header_stamp_ns, NAMESPACE, SENSOR_VOLTAGE,
@@ -246,9 +245,9 @@ def make_node(context=None, cli_args=None):
 
 def main(argv=None) -> int:
     """Run the live node (``python -m smart_beam.live``); return the exit code."""
-    from .runner import run_node
+    from .runner import exit_process, run_node
 
-    sys.exit(run_node(lambda ctx: make_node(context=ctx), LIVE_NODE, argv))
+    exit_process(run_node(lambda ctx: make_node(context=ctx), LIVE_NODE, argv))
 
 
 if __name__ == '__main__':

@@ -51,7 +51,6 @@ from __future__ import annotations
 import collections
 import math
 import pathlib
-import sys
 import threading
 import time
 
@@ -73,7 +72,7 @@ from .node_config import load_node_config, LOGGER_PARAMS as PARAMS
 from .params import install_runtime_validation
 from .recorder import (expected_counts, preload_figure_modules, preserve_interrupted_run,
                        RUN_END_GIVE_UP_S, Segment, wall_time, write_figures)
-from .runner import run_node, StartupError
+from .runner import exit_process, run_node, StartupError
 
 # Draining stops after this much wall time without a message.
 DRAIN_IDLE_S = 0.3
@@ -416,7 +415,7 @@ class LoggerNode(Node):
 
 def main(argv=None) -> int:
     """Run the logger node (``ros2 run smart_beam logger``); return the exit code."""
-    sys.exit(run_node(lambda ctx: LoggerNode(context=ctx), LOGGER_NODE, argv))
+    exit_process(run_node(lambda ctx: LoggerNode(context=ctx), LOGGER_NODE, argv))
 
 
 if __name__ == '__main__':

@@ -42,7 +42,6 @@ lockstep
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 from geometry_msgs.msg import PointStamped
@@ -64,7 +63,7 @@ from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, BEAM_SAMPLES, beam_s
 from .node_config import load_node_config, PLANT_PARAMS as PARAMS
 from .params import install_runtime_validation, ParameterError
 from .plant_logic import missing_peer, PlantLoop, ReleaseRefused, StartHandshake
-from .runner import run_node
+from .runner import exit_process, run_node
 
 #: Wall time between the start handshake's checks of the graph, s.
 START_POLL_S = 0.02
@@ -379,7 +378,7 @@ class PlantNode(Node):
 
 def main(argv=None) -> int:
     """Run the plant node (``ros2 run smart_beam plant``); return the exit code."""
-    sys.exit(run_node(lambda ctx: PlantNode(context=ctx), PLANT_NODE, argv))
+    exit_process(run_node(lambda ctx: PlantNode(context=ctx), PLANT_NODE, argv))
 
 
 if __name__ == '__main__':

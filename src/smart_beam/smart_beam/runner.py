@@ -92,7 +92,7 @@ def run_node(make_node: Callable[[rclpy.context.Context], object], name: str,
         return EXIT_BAD_CONFIG
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    node = None
+    node = executor = None
     try:
         try:
             node = make_node(context)
@@ -118,6 +118,26 @@ def run_node(make_node: Callable[[rclpy.context.Context], object], name: str,
             node.close()
         return getattr(node, 'exit_code', EXIT_OK)
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+        # Now, not at the interpreter's exit: the DDS participant says goodbye to its peers.
+        context.destroy()
+
+
+def exit_process(code: int) -> None:
+    """
+    End a node's process with ``code`` once :func:`run_node` has returned.
+
+    Everything the node wrote is closed and its DDS participant destroyed by then, so the
+    interpreter's own teardown (a full garbage collection over every module loaded, up to
+    a second with matplotlib's) is skipped: stdio is flushed and the process exits.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # closed or a broken pipe: nothing left to save
+            pass
+    os._exit(code)
