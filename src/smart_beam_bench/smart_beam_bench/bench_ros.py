@@ -39,6 +39,8 @@ from smart_beam_bench.processes import (finish_live_client, free_port, start_cpu
                                         start_live_client)
 
 RATE_HZ = 400.0
+#: Lock-step throughput sought, as a fraction of the bare ping-pong of the same run.
+LOCKSTEP_GOAL_OF_CEILING = 0.8
 #: One lock-step round trip (plant -> controller -> plant) advances sim time by this, s.
 CONTROL_PERIOD_S = 1.0 / RATE_HZ
 
@@ -457,8 +459,7 @@ def _lockstep_row(ls: dict, label: str):
     cpu, p = ls['cpu_percent'], ls['plant']
     return (label, f'{rate:.2f} beam-s per wall-s',
             f"{ls['duration_s']:.0f} s of beam time in {float(p[P.WALL_ELAPSED_S]):.1f} s "
-            f'= {rate / CONTROL_PERIOD_S:.0f} control periods/s (goal >= 10 beam-s per wall-s, '
-            f'{10.0 / CONTROL_PERIOD_S:.0f}/s); round trip p50 '
+            f'= {rate / CONTROL_PERIOD_S:.0f} control periods/s; round trip p50 '
             f'{float(p[P.LATENCY_P50_MS]):.2f} ms, plant work per period p50 '
             f"{float(p[P.WORK_P50_MS]):.2f} ms; CPU plant {cpu['plant']:.0f} %, controller "
             f"{cpu['controller']:.0f} %, logger {cpu['logger']:.0f} %; "
@@ -466,8 +467,8 @@ def _lockstep_row(ls: dict, label: str):
 
 
 def _ping_pong_row(pp: dict, lockstep_runs: List[dict]):
-    reached = ', '.join(f'{100.0 * _lockstep_rate(ls) / pp["ceiling_beam_s_per_wall_s"]:.0f} %'
-                        for ls in lockstep_runs)
+    ceiling = pp['ceiling_beam_s_per_wall_s']
+    reached = ', '.join(f'{100.0 * _lockstep_rate(ls) / ceiling:.0f} %' for ls in lockstep_runs)
     return ('lock-step ceiling: bare ping-pong (2 processes, Float64, RELIABLE, '
             f"{pp['executor']} executor)",
             f"{pp['ceiling_beam_s_per_wall_s']:.2f} beam-s per wall-s",
@@ -475,7 +476,8 @@ def _ping_pong_row(pp: dict, lockstep_runs: List[dict]):
             f"same run, {pp['duration_s']:.0f} s; round trip p50 / p99 / max "
             f"{pp['rtt_p50_ms']:.2f} / {pp['rtt_p99_ms']:.2f} / {pp['rtt_max_ms']:.1f} ms; "
             f"CPU ping {pp['cpu_percent']:.0f} %, echo {pp['echo']['cpu_percent']:.0f} %; "
-            f"{pp['resent']} resent; the lock-step runs above reach {reached} of it")
+            f"{pp['resent']} resent; the lock-step runs above reach {reached} of it "
+            f'(goal >= {100.0 * LOCKSTEP_GOAL_OF_CEILING:.0f} %)')
 
 
 def _realtime_rows(rt: dict) -> list:
