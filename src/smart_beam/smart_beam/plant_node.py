@@ -33,10 +33,11 @@ realtime
     Each period's messages go out when it has been advanced: its plant steps, the tip and
     the sample of its control instant, ``/clock`` (2.5 ms of sim time).
 lockstep
-    The plant publishes the sample of control instant ``t_k`` (``/clock``, then ``state``
-    if enabled and ``sensor_voltage``), waits for the ``actuator_voltage`` message that
-    answers it, then advances one control period in ``period / plant_step`` sub-steps
-    (``beam_samples``). ``sensor_voltage`` goes out only at control instants, in both
+    The plant publishes the sample of control instant ``t_k`` (``state`` if enabled and
+    ``sensor_voltage``, then ``/clock``; ``/clock`` first at a run's start, so that a
+    restart reaches the controller before the sample), waits for the ``actuator_voltage``
+    message that answers it, then advances one control period in ``period / plant_step``
+    sub-steps (``beam_samples``). ``sensor_voltage`` goes out only at control instants, in both
     modes: a bare Float64 carries no stamp, so each message is one sample to answer.
 """
 from __future__ import annotations
