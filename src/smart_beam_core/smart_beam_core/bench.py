@@ -21,6 +21,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .cli_args import UsageError
 from .config import default_config_path, load_controller_config, load_model_config
 from .controller import build_controller
 from .experiment import simulate
@@ -136,16 +137,22 @@ def format_benchmark(r: dict) -> str:
     ] if 'batch_size' in r else []))
 
 
-def main(argv=None) -> int:
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``smart-beam bench`` and its options; return its parser."""
+    parser = subparsers.add_parser('bench', help='exact discretisation vs solve_ivp benchmark',
+                                   description=__doc__)
+    parser.add_argument('--duration', type=float, default=5.0, help='beam time, s (default 5)')
+    parser.add_argument('--batch', type=int, default=200,
+                        help='plants of the batched run (default 200; 0: none)')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    return parser
+
+
+def run(args) -> int:
     """``smart-beam bench``: print the benchmark table (``--json`` for the raw numbers)."""
-    ap = argparse.ArgumentParser(prog='smart-beam bench', description=__doc__)
-    ap.add_argument('--duration', type=float, default=5.0, help='beam time, s (default 5)')
-    ap.add_argument('--batch', type=int, default=200,
-                    help='plants of the batched run (default 200; 0: none)')
-    ap.add_argument('--json', action='store_true', help='print one JSON object')
-    args = ap.parse_args(argv)
     if args.batch < 0:
-        ap.error(f'--batch: {args.batch}; allowed >= 0')
+        raise UsageError(f'--batch: {args.batch}; allowed >= 0')
     r = run_benchmark(args.duration, batch=args.batch)
     print(json.dumps(r) if args.json else format_benchmark(r))
     return 0
+

@@ -808,34 +808,36 @@ def format_summary(s: dict) -> str:
     return '\n'.join(lines)
 
 
-def main(argv=None) -> int:
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``smart-beam campaign`` and its options; return its parser."""
+    parser = subparsers.add_parser('campaign',
+                                   help='Monte Carlo over manufacturing tolerances, every law',
+                                   description=__doc__.split('\n\n')[0])
+    add = parser.add_argument
+    add('--samples', type=int, default=100, help='plants sampled (default 100)')
+    add('--seed', type=int, default=0, help='campaign seed (default 0)')
+    add('--laws', help='comma-separated laws (default: every law, plug-ins too)')
+    add('--tolerances', metavar='FILE', help='tolerance file (default config/tolerances.yaml)')
+    add('--out', default='out/campaign', help='output directory (default '
+        'out/campaign); a rerun with the same seed continues it')
+    add('--scheduler', metavar='ADDRESS',
+        help='a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: an '
+             'embedded dask.distributed LocalCluster; inline: this process only)')
+    add('--workers', type=int,
+        help='worker processes of the embedded LocalCluster (default: CPU count)')
+    add('--beam', metavar='FILE', help='beam model (default config/beam.yaml)')
+    add('--controller', metavar='FILE', help='controller (default config/controller.yaml)')
+    add('--duration', type=float, default=DURATION, help='beam time of each run, s (default 10)')
+    add('--limit-samples', type=int, metavar='N',
+        help='the physical limit on the first N samples only (default all)')
+    add('--batch', type=int, default=BATCH, help=f'samples per run task (default {BATCH})')
+    add('--no-figures', action='store_true', help='no plots')
+    add('--json', action='store_true', help='print one JSON object')
+    return parser
+
+
+def run(args) -> int:
     """``smart-beam campaign``: see the module's docstring."""
-    ap = argparse.ArgumentParser(prog='smart-beam campaign',
-                                 description=__doc__.split('\n\n')[0])
-    ap.add_argument('--samples', type=int, default=100, help='plants sampled (default 100)')
-    ap.add_argument('--seed', type=int, default=0, help='campaign seed (default 0)')
-    ap.add_argument('--laws', help='comma-separated laws (default: every law, plug-ins too)')
-    ap.add_argument('--tolerances', metavar='FILE',
-                    help='tolerance file (default config/tolerances.yaml)')
-    ap.add_argument('--out', default='out/campaign', help='output directory (default '
-                    'out/campaign); a rerun with the same seed continues it')
-    ap.add_argument('--scheduler', metavar='ADDRESS',
-                    help='a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: an '
-                         'embedded dask.distributed LocalCluster; inline: this process only)')
-    ap.add_argument('--workers', type=int,
-                    help='worker processes of the embedded LocalCluster (default: CPU count)')
-    ap.add_argument('--beam', metavar='FILE', help='beam model (default config/beam.yaml)')
-    ap.add_argument('--controller', metavar='FILE',
-                    help='controller (default config/controller.yaml)')
-    ap.add_argument('--duration', type=float, default=DURATION,
-                    help='beam time of each run, s (default 10)')
-    ap.add_argument('--limit-samples', type=int, metavar='N',
-                    help='the physical limit on the first N samples only (default all)')
-    ap.add_argument('--batch', type=int, default=BATCH,
-                    help=f'samples per run task (default {BATCH})')
-    ap.add_argument('--no-figures', action='store_true', help='no plots')
-    ap.add_argument('--json', action='store_true', help='print one JSON object')
-    args = ap.parse_args(argv)
     laws = None if args.laws is None else [x.strip() for x in args.laws.split(',') if x.strip()]
     try:
         s = campaign(args.samples, args.seed, laws, tolerances_path=args.tolerances,

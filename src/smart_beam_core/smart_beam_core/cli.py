@@ -3,165 +3,34 @@
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
+from importlib import import_module
 import sys
 
-from .cli_args import number_argument
-from .config import (ConfigError, default_config_path, LAWS, load_controller_config,
-                     load_model_config)
+from .cli_args import PROG, run_command
+from .config import ConfigError
 
+#: The subcommands in the order ``smart-beam --help`` lists them: ``(name, module)``. A module
+#: offers ``add_parser(subparsers)`` and ``run(args)`` (:mod:`.cli_args`); ``None`` marks the
+#: commands that still parse their own options (``compare``, and ``run``, which another
+#: package registers), reached through :data:`PASSTHROUGH`.
+COMMANDS = (
+    ('design', 'smart_beam_core.cli_design'),
+    ('simulate', 'smart_beam_core.cli_simulate'),
+    ('bench', 'smart_beam_core.bench'),
+    ('robustness', 'smart_beam_core.robustness'),
+    ('limit', 'smart_beam_core.limit'),
+    ('compare', None),
+    ('campaign', 'smart_beam_core.campaign'),
+    ('identify', 'smart_beam_core.identify'),
+    ('score', 'smart_beam_core.score'),
+    ('run', None),
+)
 
-_positive_seconds = number_argument('seconds', 's')
-_positive_volts = number_argument('volts', 'V')
-
-
-def _load(args):
-    model_cfg = load_model_config(args.beam or default_config_path('beam.yaml'))
-    ctrl_cfg = load_controller_config(args.controller or default_config_path('controller.yaml'))
-    return model_cfg, ctrl_cfg
-
-
-def cmd_design(args) -> int:
-    from .controller import design_controller
-    from .model import build_beam_model
-    from .report import design_report, format_report
-
-    model_cfg, ctrl_cfg = _load(args)
-    model = build_beam_model(model_cfg)
-    if args.refit_G:
-        from .table4_fit import fit_g_to_table4, format_fit
-        fit = fit_g_to_table4(model)
-        print(json.dumps(fit.to_json()) if args.json else format_fit(fit))
-        return 0
-    design = design_controller(model, ctrl_cfg.replace(feedback='state'))
-    print(json.dumps(design_report(model, design)) if args.json else format_report(model, design))
-    return 0
-
-
-def cmd_simulate(args) -> int:
-    from .experiment import format_settling, simulate, write_csv
-    from .law_registry import law_name
-    from .model import build_beam_model
-
-    model_cfg, ctrl_cfg = _load(args)
-    changes = {k: v for k, v in (('feedback', args.feedback), ('switching', args.switching),
-                                 ('period', args.period), ('law', args.law)) if v is not None}
-    ctrl_cfg = ctrl_cfg.replace(**changes)
-    model = build_beam_model(model_cfg)
-    schedule = None
-    if args.force_sweep and args.disturbance:
-        raise ConfigError('--force-sweep and --disturbance: choose one')
-    if args.disturbance:
-        from .disturbance import load_disturbance_schedule
-
-        schedule = load_disturbance_schedule(args.disturbance)
-    excitation = None
-    if args.excitation:
-        from .excitation import Excitation
-
-        try:
-            excitation = Excitation(args.excitation, args.excitation_amplitude,
-                                    tuple(args.excitation_band), ctrl_cfg.period,
-                                    args.excitation_length, args.seed, args.excitation_start)
-        except ValueError as exc:
-            raise ConfigError(f'--excitation: {exc}') from None
-    plant_dt = (0.0005 if abs(round(ctrl_cfg.period / 0.0005) * 0.0005 - ctrl_cfg.period) < 1e-12
-                else ctrl_cfg.period)
-    if args.force_sweep:
-        from .force_response import force_sweep
-
-        try:
-            schedule = force_sweep(args.duration, plant_dt, args.force_sweep,
-                                   args.force_amplitude, tuple(args.force_band),
-                                   args.force_length, args.seed)
-        except ValueError as exc:
-            raise ConfigError(f'--force-sweep: {exc}') from None
-    n_steps = args.duration / plant_dt
-    show = n_steps > 2e5 and not args.quiet
-
-    def progress(frac):
-        print(f'\r  simulating {args.duration:g} s: {frac * 100:3.0f} %', end='', file=sys.stderr,
-              flush=True)
-
-    if not (args.sensor_noise >= 0 and args.sensor_noise < float('inf')):
-        raise ConfigError(f'--sensor-noise: {args.sensor_noise!r} V; allowed >= 0')
-    plant_model = (build_beam_model(load_model_config(args.plant_beam)) if args.plant_beam
-                   else model)
-
-    def plant():
-        import numpy as np
-
-        from .plant import BeamPlant
-
-        # A force sweep starts from rest: no release, the response is the force's alone.
-        x0 = np.zeros(plant_model.n_states) if args.force_sweep else None
-        return BeamPlant(plant_model, x0=x0, sensor_noise_std=args.sensor_noise,
-                         seed=args.noise_seed)
-
-    result = simulate(model, ctrl_cfg, args.duration, open_loop=args.open_loop, plant_dt=plant_dt,
-                      progress=progress if show else None, disturbance=schedule,
-                      excitation=excitation, plant=plant())
-    if show:
-        print(file=sys.stderr)
-    reference = None if args.open_loop else simulate(model, ctrl_cfg, args.duration, open_loop=True,
-                                                     plant_dt=plant_dt, disturbance=schedule,
-                                                     excitation=excitation, plant=plant())
-    summary = result.summary()
-    out = Path(args.out)
-    files = [write_csv(out / ('open_loop.csv' if args.open_loop else 'closed_loop.csv'), result)]
-    if reference is not None:
-        files.append(write_csv(out / 'open_loop.csv', reference))
-    if not args.no_figures:
-        from .controller import design_controller
-        from .figures import bode_full_vs_reduced, experiment_figures
-
-        design = design_controller(model, ctrl_cfg)
-        extra = () if design.observer_model is None else (design.observer_model,)
-        files.append(bode_full_vs_reduced(model, design.reduced, out / 'bode.png', extra))
-        files += experiment_figures(None if args.open_loop else result,
-                                    result if args.open_loop else reference, out)
-    summary.update({'feedback': None if args.open_loop else ctrl_cfg.feedback,
-                    'law': None if args.open_loop else law_name(ctrl_cfg),
-                    'switching': None if args.open_loop else ctrl_cfg.switching,
-                    'period_s': ctrl_cfg.period, 'open_loop': args.open_loop,
-                    'files': [str(f) for f in files]})
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        from .law_registry import describe_input
-
-        mode = ('open loop' if args.open_loop
-                else f'SMC, {ctrl_cfg.feedback} feedback, {ctrl_cfg.switching}'
-                if ctrl_cfg.law == 'smc'
-                else f'law {summary["law"]}, reads {describe_input(ctrl_cfg)}')
-        start = (f'at rest, force sweep {args.force_sweep} {args.force_amplitude * 1e3:g} mN'
-                 if args.force_sweep else
-                 f'release from {model_cfg.initial_tip_displacement * 1e3:g} mm')
-        print(f'{start}, {mode}, '
-              f'{ctrl_cfg.period * 1e3:g} ms hold, {args.duration:g} s')
-        for key in ('tip_peak_2p4_2p6_mm', 'settling_time_0p2mm_s', 'u_rms_4_5_V',
-                    'saturation_fraction'):
-            v = summary[key]
-            if key == 'settling_time_0p2mm_s':
-                text = format_settling(v, summary['duration_s'])
-            else:
-                text = 'n/a' if v is None else f'{v:.4g}'
-            print(f'  {key:24s} {text}')
-        print(f'  wrote {len(files)} files to {out}/')
-    return 0
-
-
-def cmd_bench(argv) -> int:
-    from .bench import main
-
-    return main(argv)
-
-
-def cmd_robustness(argv) -> int:
-    from .robustness import main
-
-    return main(argv)
+#: Help lines of the commands that parse their own options.
+PASSTHROUGH_HELP = {
+    'compare': 'every control law on mismatched plants, against the limit',
+    'run': 'the closed-loop experiment over ROS 2 (plant, controller, logger)',
+}
 
 
 def cmd_compare(argv) -> int:
@@ -170,10 +39,10 @@ def cmd_compare(argv) -> int:
     return main(argv)
 
 
-def cmd_identify(argv) -> int:
+def _run_identify(args) -> int:
+    """Run ``smart-beam identify`` with the module of its ``--input``."""
     from . import force_response, identify
 
-    args = identify.build_parser().parse_args(argv)
     return (force_response if args.input == 'tip_force' else identify).run(args)
 
 
@@ -204,106 +73,56 @@ def cmd_registered(name: str, argv) -> int:
     return main(argv)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog='smart-beam',
+#: The commands whose whole argument list goes to their own ``main(argv)``.
+PASSTHROUGH = {
+    'compare': cmd_compare,
+    'run': lambda argv: cmd_registered('run', argv),
+}
+
+
+def _run_function(name: str, module):
+    """Return the ``run(args)`` of the command ``name``."""
+    return _run_identify if name == 'identify' else module.run
+
+
+def build_parser(only: str | None = None):
+    """
+    Return the ``smart-beam`` parser and ``{name: subcommand parser}``.
+
+    Parameters
+    ----------
+    only : str, optional
+        Register this command's options alone: the other command modules stay unimported,
+        which keeps a command's start as quick as its own imports.
+    """
+    ap = argparse.ArgumentParser(prog=PROG,
                                  description='Piezoelectric smart beam with sliding mode control.')
     sub = ap.add_subparsers(dest='command', required=True)
-
-    def files(p):
-        p.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
-        p.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
-
-    d = sub.add_parser('design', help="the paper's Tables 2-4 beside the model's values")
-    files(d)
-    d.add_argument('--json', action='store_true', help='print one JSON object')
-    d.add_argument('--refit-G', action='store_true',
-                   help="refit G on this model to Table 4's A + BH eigenvalues (least squares)")
-    s = sub.add_parser('simulate', help='offline release experiment, CSV and figures')
-    files(s)
-    s.add_argument('--law', metavar='LAW',
-                   help=f'control law: {", ".join(LAWS)}, package.module:ClassName or an '
-                        'installed plug-in law (default: as in the controller file)')
-    s.add_argument('--feedback', choices=('state', 'observer'))
-    s.add_argument('--switching', choices=('sign', 'atan'))
-    s.add_argument('--period', type=_positive_seconds, help='control period, s')
-    s.add_argument('--duration', type=_positive_seconds, default=5.0,
-                   help='beam time, s (default 5)')
-    s.add_argument('--open-loop', action='store_true', help='no control (0 V)')
-    s.add_argument('--out', default='out/simulate', help='output directory (default out/simulate)')
-    s.add_argument('--no-figures', action='store_true', help='CSV only')
-    s.add_argument('--disturbance', metavar='FILE',
-                   help='tip force/impulse schedule, CSV or YAML (smart_beam_core.disturbance)')
-    s.add_argument('--excitation', choices=('multisine', 'chirp'),
-                   help='add an excitation voltage to the command (the whole voltage in open loop)')
-    s.add_argument('--excitation-amplitude', type=_positive_volts, default=20.0, metavar='V',
-                   help='peak excitation voltage, V (default 20)')
-    s.add_argument('--excitation-band', type=float, nargs=2, default=(5.0, 195.0),
-                   metavar=('LO', 'HI'), help='excited band, Hz (default 5 195)')
-    s.add_argument('--excitation-length', type=_positive_seconds, default=20.0, metavar='S',
-                   help='multisine period or chirp sweep, s (default 20)')
-    s.add_argument('--excitation-start', type=float, default=0.0, metavar='S',
-                   help='excitation from this time on, s (default 0)')
-    s.add_argument('--force-sweep', choices=('multisine', 'chirp'),
-                   help='a tip force changing every plant step, on the beam at rest (for '
-                   'identify --input tip_force); its own schedule, not with --disturbance')
-    s.add_argument('--force-amplitude', type=float, default=0.001, metavar='N',
-                   help='peak sweep force, N (default 0.001)')
-    s.add_argument('--force-band', type=float, nargs=2, default=(5.0, 195.0),
-                   metavar=('LOW', 'HIGH'), help='sweep band, Hz (default 5 195)')
-    s.add_argument('--force-length', type=_positive_seconds, default=40.0, metavar='S',
-                   help='multisine period or chirp duration, s (default 40)')
-    s.add_argument('--seed', type=int, default=0, help='excitation seed (default 0)')
-    s.add_argument('--plant-beam', metavar='FILE',
-                   help="the plant's beam model (default: that of --beam); the law is still "
-                        'designed on --beam, as on a rig built to other tolerances '
-                        '(smart-beam campaign writes such files)')
-    s.add_argument('--sensor-noise', type=float, default=0.0, metavar='V',
-                   help="std of the plant's sensor noise, V (default 0)")
-    s.add_argument('--noise-seed', type=int, default=0,
-                   help='seed of the sensor noise (default 0)')
-    s.add_argument('--quiet', action='store_true', help='no progress line')
-    s.add_argument('--json', action='store_true', help='print one JSON object')
-    sub.add_parser('bench', help='exact discretisation vs solve_ivp benchmark', add_help=False)
-    sub.add_parser('robustness', help='model mismatch and sensor noise table', add_help=False)
-    sub.add_parser('limit', help='the physical limit of a plant (linear programs)', add_help=False)
-    sub.add_parser('compare', help='every control law on mismatched plants, against the limit',
-                   add_help=False)
-    sub.add_parser('campaign', help='Monte Carlo over manufacturing tolerances, every law',
-                   add_help=False)
-    sub.add_parser('identify', help='resonances of a logged run with an excitation', add_help=False)
-    sub.add_parser('score', help="a run's log against the physical limit of its plant",
-                   add_help=False)
-    sub.add_parser('run', help='the closed-loop experiment over ROS 2 (plant, controller, logger)',
-                   add_help=False)
-    return ap
+    parsers = {}
+    for name, module in COMMANDS:
+        if only is not None and name != only:
+            continue
+        if module is None:
+            parsers[name] = sub.add_parser(name, help=PASSTHROUGH_HELP[name], add_help=False)
+        else:
+            parsers[name] = import_module(module).add_parser(sub)
+    return ap, parsers
 
 
 def main(argv=None) -> int:
     """Entry point of the ``smart-beam`` console script."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    # bench and run parse their own options.
-    if argv and argv[0] == 'bench':
-        return cmd_bench(argv[1:])
-    if argv and argv[0] == 'run':
-        return cmd_registered('run', argv[1:])
-    if argv and argv[0] == 'robustness':
-        return cmd_robustness(argv[1:])
-    if argv and argv[0] == 'limit':
-        from .limit import main as limit_main
-        return limit_main(argv[1:])
-    if argv and argv[0] == 'compare':
-        return cmd_compare(argv[1:])
-    if argv and argv[0] == 'campaign':
-        from .campaign import main as campaign_main
-        return campaign_main(argv[1:])
-    if argv and argv[0] == 'identify':
-        return cmd_identify(argv[1:])
-    if argv and argv[0] == 'score':
-        from .score import main as score_main
-        return score_main(argv[1:])
-    args = build_parser().parse_args(argv)
+    if argv and argv[0] in PASSTHROUGH:
+        return PASSTHROUGH[argv[0]](argv[1:])
+    known = {name for name, _ in COMMANDS}
+    ap, parsers = build_parser(argv[0] if argv and argv[0] in known else None)
+    args, unknown = ap.parse_known_args(argv)
+    parser = parsers[args.command]
+    if unknown:
+        parser.error(f'unrecognized arguments: {" ".join(unknown)}')
+    module = dict(COMMANDS)[args.command]
     try:
-        return {'design': cmd_design, 'simulate': cmd_simulate}[args.command](args)
+        return run_command(parser, _run_function(args.command, import_module(module)), args)
     except ConfigError as exc:
         print(f'smart-beam {args.command}: error: {exc}', file=sys.stderr)
         return 2

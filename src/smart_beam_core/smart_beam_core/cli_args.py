@@ -1,7 +1,56 @@
-"""Command-line argument types shared by the ``smart-beam`` subcommands."""
+"""
+The one shape of a ``smart-beam`` subcommand, and the argument types the subcommands share.
+
+A command module offers ``add_parser(subparsers)``, which registers its subcommand with its
+options and returns the parser, and ``run(args) -> int``, which does the work and returns the
+exit status; :mod:`.cli` registers every command and dispatches. A module that is also run
+alone (``python -m``, tests) builds its ``main(argv)`` from the same two with
+:func:`command_main`, so that both ways parse, help and fail alike.
+"""
 
 import argparse
 import math
+import sys
+
+
+class UsageError(Exception):
+    """A bad combination of options found after parsing: a usage error, exit status 2."""
+
+
+#: The name the subcommands' usage lines start with.
+PROG = 'smart-beam'
+
+
+def command_main(add_parser, run, argv=None) -> int:
+    """
+    Parse ``argv`` as the options of the one subcommand ``add_parser`` registers, then run it.
+
+    Parameters
+    ----------
+    add_parser : callable
+        The command module's ``add_parser(subparsers)``.
+    run : callable
+        The command module's ``run(args) -> int``.
+    argv : list of str, optional
+        The subcommand's arguments, without its name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        ``run``'s exit status, or 2 after a :class:`UsageError`.
+    """
+    root = argparse.ArgumentParser(prog=PROG)
+    parser = add_parser(root.add_subparsers(dest='command', required=True))
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    return run_command(parser, run, args)
+
+
+def run_command(parser: argparse.ArgumentParser, run, args: argparse.Namespace) -> int:
+    """Return ``run(args)``; a :class:`UsageError` goes to ``parser.error`` (usage, status 2)."""
+    try:
+        return run(args)
+    except UsageError as exc:
+        parser.error(str(exc))
 
 
 def number_argument(unit_name: str = '', unit: str = '', zero_allowed: bool = False):
@@ -21,3 +70,18 @@ def number_argument(unit_name: str = '', unit: str = '', zero_allowed: bool = Fa
                 f'{text!r}{" " + unit if unit else ""}; allowed {">=" if zero_allowed else ">"} 0')
         return v
     return parse
+
+
+def model_file_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--beam`` and ``--controller``, the model and law files of the offline commands."""
+    parser.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
+    parser.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
+
+
+def load_model_files(args: argparse.Namespace):
+    """Return ``(model config, controller config)`` of ``--beam`` and ``--controller``."""
+    from .config import default_config_path, load_controller_config, load_model_config
+
+    model_cfg = load_model_config(args.beam or default_config_path('beam.yaml'))
+    ctrl_cfg = load_controller_config(args.controller or default_config_path('controller.yaml'))
+    return model_cfg, ctrl_cfg

@@ -247,7 +247,7 @@ def format_result(result: dict) -> str:
 
 
 def run(args) -> int:
-    """Run ``smart-beam identify --input tip_force`` (parsed by :func:`~.identify.build_parser`)."""
+    """Run ``smart-beam identify --input tip_force`` (options: :func:`~.identify.add_parser`)."""
     import sys
 
     try:

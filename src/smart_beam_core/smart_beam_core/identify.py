@@ -575,10 +575,15 @@ def format_result(result: dict) -> str:
     return '\n'.join(lines)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the parser of ``smart-beam identify`` (both inputs)."""
-    ap = argparse.ArgumentParser(prog='smart-beam identify',
-                                 description=__doc__.split('\n\n')[0])
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """
+    Register ``smart-beam identify`` and its options (both inputs); return its parser.
+
+    :func:`run` serves ``--input actuator_voltage``, :func:`.force_response.run`
+    ``--input tip_force``; the CLI picks by ``args.input``.
+    """
+    ap = subparsers.add_parser('identify', help='resonances of a logged run with an excitation',
+                               description=__doc__.split('\n\n')[0])
     ap.add_argument('path', metavar='LOGDIR',
                     help='log directory (log.csv) or CSV file of a run with an excitation')
     ap.add_argument('--json', action='store_true', help='print one JSON object')

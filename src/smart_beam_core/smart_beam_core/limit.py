@@ -542,13 +542,6 @@ def _solve_limit(model, *, period, voltage_limit, duration, plant_step, window, 
             'inputs': inputs}
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line on stderr, exit status 2."""
-
-    def error(self, message):
-        self.exit(2, f'{self.prog}: error: {message}\n')
-
-
 def _number(text: str) -> float:
     try:
         v = float(text)
@@ -589,27 +582,48 @@ def format_limit(result: PhysicalLimit) -> str:
     return '\n'.join(lines)
 
 
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``smart-beam limit`` and its options; return its parser."""
+    parser = subparsers.add_parser(
+        'limit', help='the physical limit of a plant (linear programs)',
+        description='The best any input held every period with |u| <= the voltage limit could '
+                    'do on the plant, with perfect knowledge.')
+
+    def one_line_error(message):
+        # A usage error is one line on stderr, exit status 2, as a bad value found later is.
+        parser.exit(2, f'{parser.prog}: error: {message}\n')
+
+    parser.error = one_line_error
+    parser.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
+    parser.add_argument('--stiffness-scale', type=_number, default=1.0,
+                        help='factor on K (default 1)')
+    parser.add_argument('--damping-scale', type=_number, default=1.0,
+                        help='factor on D (default 1)')
+    parser.add_argument('--actuator-gain-scale', type=_number, default=1.0,
+                        help='factor on the actuator gain B (default 1)')
+    parser.add_argument('--duration', type=_number, default=10.0,
+                        help='run length, s (default 10)')
+    parser.add_argument('--voltage-limit', type=_number, default=200.0, help='V (default 200)')
+    parser.add_argument('--period', type=_number, default=0.0025,
+                        help='hold period, s (default 0.0025)')
+    parser.add_argument('--no-cache', action='store_true',
+                        help=f'solve again, do not read or write {default_cache_dir()}')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    return parser
+
+
 def main(argv=None) -> int:
-    """``smart-beam limit``: the physical limit of one plant (``--json`` for one object)."""
-    ap = _OneLineParser(prog='smart-beam limit',
-                        description='The best any input held every period with |u| <= the '
-                                    'voltage limit could do on the plant, with perfect knowledge.')
-    ap.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
-    ap.add_argument('--stiffness-scale', type=_number, default=1.0, help='factor on K (default 1)')
-    ap.add_argument('--damping-scale', type=_number, default=1.0, help='factor on D (default 1)')
-    ap.add_argument('--actuator-gain-scale', type=_number, default=1.0,
-                    help='factor on the actuator gain B (default 1)')
-    ap.add_argument('--duration', type=_number, default=10.0, help='run length, s (default 10)')
-    ap.add_argument('--voltage-limit', type=_number, default=200.0, help='V (default 200)')
-    ap.add_argument('--period', type=_number, default=0.0025,
-                    help='hold period, s (default 0.0025)')
-    ap.add_argument('--no-cache', action='store_true',
-                    help=f'solve again, do not read or write {default_cache_dir()}')
-    ap.add_argument('--json', action='store_true', help='print one JSON object')
+    """``smart-beam limit`` on ``argv``; a usage error returns 2 (``--help`` 0), not raises."""
+    from .cli_args import command_main
+
     try:
-        args = ap.parse_args(argv)
-    except SystemExit as exc:  # usage errors (status 2, one line) and --help (0)
+        return command_main(add_parser, run, argv)
+    except SystemExit as exc:
         return exc.code
+
+
+def run(args) -> int:
+    """``smart-beam limit``: the physical limit of one plant (``--json`` for one object)."""
     from .config import ConfigError, default_config_path, load_model_config
     from .model import build_beam_model
 

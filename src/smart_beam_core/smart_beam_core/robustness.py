@@ -135,14 +135,19 @@ def format_table(result: dict) -> str:
     return '\n'.join(lines)
 
 
-def main(argv=None) -> int:
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``smart-beam robustness`` and its options; return its parser."""
+    parser = subparsers.add_parser('robustness', help='model mismatch and sensor noise table',
+                                   description=__doc__)
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
+    parser.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
+    parser.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
+    return parser
+
+
+def run(args) -> int:
     """``smart-beam robustness``: print the table (``--json`` for the rows)."""
-    ap = argparse.ArgumentParser(prog='smart-beam robustness', description=__doc__)
-    ap.add_argument('--json', action='store_true', help='print one JSON object')
-    ap.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
-    ap.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
-    ap.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
-    args = ap.parse_args(argv)
     try:
         result = robustness_table(seed=args.seed, controller_path=args.controller,
                                   beam_path=args.beam)

@@ -360,16 +360,23 @@ def format_score(record: dict) -> str:
     return '\n'.join(lines)
 
 
-def main(argv=None) -> int:
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``smart-beam score LOGDIR`` and its options; return its parser."""
+    parser = subparsers.add_parser('score',
+                                   help="a run's log against the physical limit of its plant",
+                                   description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('logdir', help='run directory (log.csv, logs/) or a log.csv')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--beam', help="beam model YAML instead of the run's")
+    parser.add_argument('--controller', help="controller YAML instead of the run's")
+    parser.add_argument('--no-limit', action='store_true',
+                        help='no physical limit (null columns)')
+    return parser
+
+
+def run(args) -> int:
     """``smart-beam score LOGDIR [--json]``."""
-    ap = argparse.ArgumentParser(prog='smart-beam score', description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('logdir', help='run directory (log.csv, logs/) or a log.csv')
-    ap.add_argument('--json', action='store_true', help='print one JSON object')
-    ap.add_argument('--beam', help="beam model YAML instead of the run's")
-    ap.add_argument('--controller', help="controller YAML instead of the run's")
-    ap.add_argument('--no-limit', action='store_true', help='no physical limit (null columns)')
-    args = ap.parse_args(argv)
     try:
         record = score_run(args.logdir, beam_path=args.beam, controller_path=args.controller,
                            use_limit=not args.no_limit)
