@@ -155,4 +155,3 @@ def run(args) -> int:
     r = run_benchmark(args.duration, batch=args.batch)
     print(json.dumps(r) if args.json else format_benchmark(r))
     return 0
-
