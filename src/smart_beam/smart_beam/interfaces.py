@@ -16,7 +16,8 @@ SLIDING_VARIABLE = 'sliding_variable'  # std_msgs/Float64, s
 APPLIED_VOLTAGE = 'applied_voltage'    # std_msgs/Float64, V, only with an excitation
 #: std_msgs/Float64MultiArray, once per control period: every plant step of the period
 #: (the run's first message: t = 0 alone), one row each, columns :data:`BEAM_SAMPLE_FIELDS`.
-#: One message per period instead of two per plant step is most of the real-time budget.
+#: One message a period rather than two a plant step, because publishing is most of the
+#: plant's real-time budget.
 BEAM_SAMPLES = 'beam_samples'
 #: Columns of a ``beam_samples`` row: sim time, s; tip deflection, m; sensor voltage, V.
 BEAM_SAMPLE_FIELDS = ('t_s', 'tip_displacement_m', 'sensor_voltage_V')
@@ -41,15 +42,15 @@ LOGGER_NODE = 'logger'
 #: Frame of the tip position: origin at the clamp, x along the undeformed beam.
 CLAMP_FRAME = 'beam_clamp'
 
-# Depth 1 lost up to thousands of samples during this VM's stalls; a deep reliable
-# queue lets a subscriber that was descheduled for ~0.5 s catch up without loss.
+# Data readers keep a deep reliable queue, so that a subscriber descheduled for about
+# 0.5 s catches up without loss: a keep-last queue drops its oldest samples once full.
 DATA_DEPTH = 1000
 # The plant's writers: acknowledgements come back about once per heartbeat period (0.1 s,
 # the Fast DDS profiles), so at the lock-step rate (up to 10 k samples/s) and through a
 # logger's stalls a shallow history would overwrite samples not yet acknowledged.
 PLANT_PUBLISH_DEPTH = 50_000
-# The controller's writers answer at the same rate in lock-step: with a depth of 1000 a
-# logger lagging behind a 7 s lock-step run lost 139 commands for good.
+# The controller's writers answer at the same rate in lock-step, so they keep as deep a
+# history: a logger lagging seconds behind a lock-step run must still get every command.
 CONTROLLER_PUBLISH_DEPTH = 50_000
 # The plant's command reader: commands queued while the plant is busy or descheduled
 # (10 kHz for a 100 ms stall = 1000); every command of a flood is taken and counted.

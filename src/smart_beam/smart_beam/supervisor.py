@@ -1,5 +1,11 @@
 """
-A small process supervisor for the nodes (ros2 launch is not available here).
+A small process supervisor for the nodes, for ``smart-beam run`` and the tests.
+
+It runs where ``ros2 launch`` is not installed (the PyPI wheels of ``make setup`` have no
+launch_ros), and gives what a launch file does not: a free ROS domain, the transport profile,
+per-node logs, and a stop that escalates and always reaps. On a full ROS 2 install the
+shipped launch file runs the same three nodes (``ros2 launch smart_beam
+smart_beam.launch.yaml``).
 
 Each node runs as ``sys.executable -m smart_beam.<node>_node --ros-args ...`` in its own
 session (so a signal to the supervisor's terminal does not reach it twice), with its
@@ -274,14 +280,12 @@ def _child_setup(parent_pid: int, nice: int = 0):
     """
     Return a ``preexec_fn`` that ties the child to its parent and sets its nice value.
 
-    Return a ``preexec_fn`` that has the child get SIGINT when its parent dies (Linux),
-    and sets its nice value (best effort).
-
-    Nodes run in sessions of their own, so a supervisor killed without its clean-up (a
-    SIGKILL, a SIGTERM to pytest) used to leave them running: three orphans once took
-    1.2 cores for 35 minutes and failed every later realtime test on the machine. SIGINT,
-    not SIGKILL: the logger still closes its files. The kernel ties this to the *thread*
-    that started the child: start nodes from a thread that outlives them (the main one).
+    The child gets SIGINT when its parent dies (Linux ``PR_SET_PDEATHSIG``); its nice value
+    is set best effort. Nodes run in sessions of their own, so nothing else stops them when
+    a supervisor is killed without its clean-up (a SIGKILL, a SIGTERM to pytest): an orphan
+    would keep its cores and its ROS domain. SIGINT, not SIGKILL, so that the logger still
+    closes its files. The kernel ties this to the *thread* that started the child: start
+    nodes from a thread that outlives them (the main one).
     """
     def preexec() -> None:
         if nice:

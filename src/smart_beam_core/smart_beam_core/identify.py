@@ -384,8 +384,9 @@ def fit_modes(f, H, fs: float, initial, weight=None, n_residual: int = RESIDUAL_
         return As @ coef - rhs
 
     x0 = np.log(np.asarray(initial, float)).ravel()
-    # lm's default budget with a numerical Jacobian, 100 n (n + 1) calls, took minutes on
-    # noisy data with spurious starts; 40 iterations are plenty where it converges.
+    # At most 40 iterations (40 (n + 1) calls with the numerical Jacobian): a fit that
+    # converges does so well within them, and lm's default budget, 100 n (n + 1) calls,
+    # spends minutes on a spurious start in noisy data before it can be dropped.
     sol = least_squares(misfit, x0, method='lm', x_scale='jac', max_nfev=40 * (x0.size + 1))
     lam = np.log(poles(sol.x)) * fs
     cost = float(np.sum(sol.fun**2))
