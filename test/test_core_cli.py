@@ -185,7 +185,7 @@ def test_bench_runs_and_its_exact_loop_matches_lsoda():
     """
     ``smart-beam bench`` (a benchmark: its timings are not asserted, only that it runs).
 
-    Its exact-discretisation loop against LSODA restarted per hold (rtol 1e-8): the README
+    Its exact-discretisation loop against LSODA restarted per hold (rtol 1e-8): benchmarks.md
     quotes 2.9e-9 m over 5 s; 1e-7 m (1e-5 of the 15 mm release) leaves a margin of 30 and
     fails any integrator or hold off by a step (millimetres).
     """

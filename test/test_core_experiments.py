@@ -18,9 +18,9 @@ def runs(model, ctrl_cfg):
                                                                               ol) in cases.items()}
 
 
-# The README's table of this experiment as printed: tip peak over 2.4-2.6 s (mm), settling
-# to 0.2 mm (s; None: still above it when the 5 s run ends, "> 5 s"), rms command over
-# 4-5 s (V), each with the significant digits printed.
+# The table of this experiment as the docs print it (benchmarks.md, observer_and_robustness.md):
+# tip peak over 2.4-2.6 s (mm), settling to 0.2 mm (s; None: still above it when the 5 s run
+# ends, "> 5 s"), rms command over 4-5 s (V), each with the significant digits printed.
 README_EXPERIMENTS = {
     'open': ((3.49, 3), None, (0.0, 1)),
     'state_sign': ((0.225, 3), (2.43, 3), (200.0, 3)),

@@ -106,7 +106,7 @@ def test_mode_one_is_damped_by_rate_feedback_and_mode_two_is_not():
     Check that rate feedback damps mode 1 and not mode 2.
 
     The actuator (eq. 35 as printed) and the rate sensor are not collocated: b_i c_i changes
-    sign between modes 1 and 2, which is why DVF's gain is bounded (README: controllers).
+    sign between modes 1 and 2, which is why DVF's gain is bounded (doc/controllers.md).
     """
     from smart_beam_core.config import load_model_config
     m = build_beam_model(load_model_config(CONFIG_DIR / 'beam.yaml'))

@@ -67,7 +67,8 @@ def issue_grid(model):
 
 def test_default_observer_loop_is_stable_over_the_robustness_grid(model, ctrl_cfg, issue_grid):
     # The per-mode process noise (mode 2 above all) keeps every linearised loop of the table
-    # stable, with margin (README: max 0.9927 at x1.1 stiffness, x0.5 damping).
+    # stable, with margin (observer_and_robustness.md: max 0.9927 at x1.1 stiffness,
+    # x0.5 damping).
     ctl = build_controller(model, ctrl_cfg)
     assert ctrl_cfg.G == (4.5552, -2.5701)  # the paper's surface: only the filter is retuned
     rho = {kd: spectral_radius(p, ctl) for kd, p in issue_grid.items()}

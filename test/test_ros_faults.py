@@ -525,7 +525,7 @@ def test_every_invalid_parameter_or_config_file_stops_the_node_with_one_line(sup
                        cwd=str(tmp_path))
     procs.append(('plant', "'watchdog_periods'", other.start('plant', ALONE,
                                                              name='plant_typo')))
-    assert len(procs) == 21  # the README's Faults table: "(21 cases)"
+    assert len(procs) == 21  # nodes.md's Faults table: "21 invalid parameters"
     for node, expect, proc in procs:
         probe.spin_until(lambda: proc.returncode is not None, 90.0)  # and take any message
         code = proc.returncode
@@ -567,7 +567,7 @@ def test_a_killed_logger_loses_at_most_a_flush_period_and_the_next_run_recovers_
     log = read_csv(out / 'log.csv')  # parses (a cut last line is skipped)
     t = np.array(log['tip_displacement']['t'])
     assert t[0] == 0.0 and np.allclose(np.diff(t), 0.0005, atol=1e-9), 'no row lost before'
-    # The README: "CSV kept up to the last flush (0.5 s)". Every row received before the
+    # nodes.md: "every row up to the last flush (0.5 s)". Every row received before the
     # last flush is kept, and the flushes come every 0.5 s of wall time: the newest kept row
     # was received at most 0.5 s before the kill, plus the lateness of the flush timer,
     # which shares the logger's executor with 4 kHz of messages (0.1 s: 200 samples'

@@ -665,7 +665,7 @@ def test_every_parameter_description_states_its_unit(loop):
                                                  text)
 
 
-#: Keys of each node's /diagnostics status that the README names (rates, overruns, latency,
+#: Keys of each node's /diagnostics status that doc/nodes.md names (rates, overruns, latency,
 #: clamped and rejected commands, watchdog, catch-up and slips, gaps): all numbers but
 #: ``watchdog``.
 DOCUMENTED_KEYS = {

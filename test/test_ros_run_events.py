@@ -108,7 +108,7 @@ def test_a_lockstep_release_through_the_service_is_the_offline_release(superviso
     response = call_service(probe, Trigger, '/smart_beam/release', Trigger.Request())
     assert response.success, response.message
     t_said = float(re.fullmatch(r'released at t = (\S+) s \(sim time\)', response.message)[1])
-    # The README: run_event is reliable and transient local. A reader that joins after the
+    # doc/run_events.md: run_event is reliable and transient local. A reader that joins after the
     # release, while the plant runs, still gets it from the plant's history; the graph
     # shows the plant's writer with that QoS.
     late = []
