@@ -34,6 +34,7 @@ PASSTHROUGH_HELP = {
 
 
 def cmd_compare(argv) -> int:
+    """Run ``smart-beam compare``, which parses its own options."""
     from .compare import main
 
     return main(argv)
@@ -80,11 +81,6 @@ PASSTHROUGH = {
 }
 
 
-def _run_function(name: str, module):
-    """Return the ``run(args)`` of the command ``name``."""
-    return _run_identify if name == 'identify' else module.run
-
-
 def build_parser(only: str | None = None):
     """
     Return the ``smart-beam`` parser and ``{name: subcommand parser}``.
@@ -94,6 +90,7 @@ def build_parser(only: str | None = None):
     only : str, optional
         Register this command's options alone: the other command modules stay unimported,
         which keeps a command's start as quick as its own imports.
+
     """
     ap = argparse.ArgumentParser(prog=PROG,
                                  description='Piezoelectric smart beam with sliding mode control.')
@@ -120,9 +117,10 @@ def main(argv=None) -> int:
     parser = parsers[args.command]
     if unknown:
         parser.error(f'unrecognized arguments: {" ".join(unknown)}')
-    module = dict(COMMANDS)[args.command]
+    run = (_run_identify if args.command == 'identify'
+           else import_module(dict(COMMANDS)[args.command]).run)
     try:
-        return run_command(parser, _run_function(args.command, import_module(module)), args)
+        return run_command(parser, run, args)
     except ConfigError as exc:
         print(f'smart-beam {args.command}: error: {exc}', file=sys.stderr)
         return 2

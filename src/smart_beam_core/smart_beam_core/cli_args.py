@@ -38,6 +38,7 @@ def command_main(add_parser, run, argv=None) -> int:
     -------
     int
         ``run``'s exit status, or 2 after a :class:`UsageError`.
+
     """
     root = argparse.ArgumentParser(prog=PROG)
     parser = add_parser(root.add_subparsers(dest='command', required=True))
