@@ -139,8 +139,7 @@ def format_benchmark(r: dict) -> str:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``smart-beam bench`` and its options; return its parser."""
-    parser = subparsers.add_parser('bench', help='exact discretisation vs solve_ivp benchmark',
-                                   description=__doc__)
+    parser = subparsers.add_parser('bench', description=__doc__)
     parser.add_argument('--duration', type=float, default=5.0, help='beam time, s (default 5)')
     parser.add_argument('--batch', type=int, default=200,
                         help='plants of the batched run (default 200; 0: none)')

@@ -810,9 +810,7 @@ def format_summary(s: dict) -> str:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``smart-beam campaign`` and its options; return its parser."""
-    parser = subparsers.add_parser('campaign',
-                                   help='Monte Carlo over manufacturing tolerances, every law',
-                                   description=__doc__.split('\n\n')[0])
+    parser = subparsers.add_parser('campaign', description=__doc__.split('\n\n')[0])
     add = parser.add_argument
     add('--samples', type=int, default=100, help='plants sampled (default 100)')
     add('--seed', type=int, default=0, help='campaign seed (default 0)')

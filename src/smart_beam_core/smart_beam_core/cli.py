@@ -9,28 +9,24 @@ import sys
 from .cli_args import PROG, run_command
 from .config import ConfigError
 
-#: The subcommands in the order ``smart-beam --help`` lists them: ``(name, module)``. A module
-#: offers ``add_parser(subparsers)`` and ``run(args)`` (:mod:`.cli_args`); ``None`` marks the
-#: commands that still parse their own options (``compare``, and ``run``, which another
-#: package registers), reached through :data:`PASSTHROUGH`.
+#: The index of the subcommands, in the order ``smart-beam --help`` lists them:
+#: ``(name, module, one-line help)``. A module offers ``add_parser(subparsers)`` and
+#: ``run(args)`` (:mod:`.cli_args`); ``None`` marks the commands that parse their own options
+#: (``compare``, and ``run``, which another package registers), reached through
+#: :data:`PASSTHROUGH`. The help lines live here so that the list needs no command module.
 COMMANDS = (
-    ('design', 'smart_beam_core.cli_design'),
-    ('simulate', 'smart_beam_core.cli_simulate'),
-    ('bench', 'smart_beam_core.bench'),
-    ('robustness', 'smart_beam_core.robustness'),
-    ('limit', 'smart_beam_core.limit'),
-    ('compare', None),
-    ('campaign', 'smart_beam_core.campaign'),
-    ('identify', 'smart_beam_core.identify'),
-    ('score', 'smart_beam_core.score'),
-    ('run', None),
+    ('design', 'smart_beam_core.cli_design', "the paper's Tables 2-4 beside the model's values"),
+    ('simulate', 'smart_beam_core.cli_simulate', 'offline release experiment, CSV and figures'),
+    ('bench', 'smart_beam_core.bench', 'exact discretisation vs solve_ivp benchmark'),
+    ('robustness', 'smart_beam_core.robustness', 'model mismatch and sensor noise table'),
+    ('limit', 'smart_beam_core.limit', 'the physical limit of a plant (linear programs)'),
+    ('compare', None, 'every control law on mismatched plants, against the limit'),
+    ('campaign', 'smart_beam_core.campaign',
+     'Monte Carlo over manufacturing tolerances, every law'),
+    ('identify', 'smart_beam_core.identify', 'resonances of a logged run with an excitation'),
+    ('score', 'smart_beam_core.score', "a run's log against the physical limit of its plant"),
+    ('run', None, 'the closed-loop experiment over ROS 2 (plant, controller, logger)'),
 )
-
-#: Help lines of the commands that parse their own options.
-PASSTHROUGH_HELP = {
-    'compare': 'every control law on mismatched plants, against the limit',
-    'run': 'the closed-loop experiment over ROS 2 (plant, controller, logger)',
-}
 
 
 def cmd_compare(argv) -> int:
@@ -74,6 +70,9 @@ def cmd_registered(name: str, argv) -> int:
     return main(argv)
 
 
+#: The module of each command that registers its own options.
+MODULES = {name: module for name, module, _ in COMMANDS if module is not None}
+
 #: The commands whose whole argument list goes to their own ``main(argv)``.
 PASSTHROUGH = {
     'compare': cmd_compare,
@@ -81,27 +80,27 @@ PASSTHROUGH = {
 }
 
 
-def build_parser(only: str | None = None):
+def build_parser(command: str | None = None):
     """
     Return the ``smart-beam`` parser and ``{name: subcommand parser}``.
 
     Parameters
     ----------
-    only : str, optional
-        Register this command's options alone: the other command modules stay unimported,
-        which keeps a command's start as quick as its own imports.
+    command : str, optional
+        The command given: its module registers its options, the other modules stay
+        unimported, which keeps a command's start as quick as its own imports. Without it
+        (``smart-beam --help``, no or an unknown command) every command is listed by name
+        and help line alone.
 
     """
     ap = argparse.ArgumentParser(prog=PROG,
                                  description='Piezoelectric smart beam with sliding mode control.')
     sub = ap.add_subparsers(dest='command', required=True)
     parsers = {}
-    for name, module in COMMANDS:
-        if only is not None and name != only:
-            continue
-        if module is None:
-            parsers[name] = sub.add_parser(name, help=PASSTHROUGH_HELP[name], add_help=False)
-        else:
+    for name, module, help_line in COMMANDS:
+        if command is None:
+            parsers[name] = sub.add_parser(name, help=help_line, add_help=False)
+        elif name == command:
             parsers[name] = import_module(module).add_parser(sub)
     return ap, parsers
 
@@ -111,14 +110,17 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in PASSTHROUGH:
         return PASSTHROUGH[argv[0]](argv[1:])
-    known = {name for name, _ in COMMANDS}
-    ap, parsers = build_parser(argv[0] if argv and argv[0] in known else None)
+    command = argv[0] if argv and argv[0] in MODULES else None
+    ap, parsers = build_parser(command)
     args, unknown = ap.parse_known_args(argv)
+    if command is None:  # the command after other words (``--``): parse again with its options
+        ap, parsers = build_parser(args.command)
+        args, unknown = ap.parse_known_args(argv)
     parser = parsers[args.command]
     if unknown:
         parser.error(f'unrecognized arguments: {" ".join(unknown)}')
     run = (_run_identify if args.command == 'identify'
-           else import_module(dict(COMMANDS)[args.command]).run)
+           else import_module(MODULES[args.command]).run)
     try:
         return run_command(parser, run, args)
     except ConfigError as exc:

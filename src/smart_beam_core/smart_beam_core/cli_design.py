@@ -9,7 +9,7 @@ from .cli_args import load_model_files, model_file_options
 
 def add_parser(subparsers):
     """Register ``smart-beam design`` and its options; return its parser."""
-    p = subparsers.add_parser('design', help="the paper's Tables 2-4 beside the model's values")
+    p = subparsers.add_parser('design')
     model_file_options(p)
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p.add_argument('--refit-G', action='store_true',

@@ -16,7 +16,7 @@ _positive_volts = number_argument('volts', 'V')
 
 def add_parser(subparsers):
     """Register ``smart-beam simulate`` and its options; return its parser."""
-    p = subparsers.add_parser('simulate', help='offline release experiment, CSV and figures')
+    p = subparsers.add_parser('simulate')
     model_file_options(p)
     p.add_argument('--law', metavar='LAW',
                    help=f'control law: {", ".join(LAWS)}, package.module:ClassName or an '

@@ -583,8 +583,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     :func:`run` serves ``--input actuator_voltage``, :func:`.force_response.run`
     ``--input tip_force``; the CLI picks by ``args.input``.
     """
-    ap = subparsers.add_parser('identify', help='resonances of a logged run with an excitation',
-                               description=__doc__.split('\n\n')[0])
+    ap = subparsers.add_parser('identify', description=__doc__.split('\n\n')[0])
     ap.add_argument('path', metavar='LOGDIR',
                     help='log directory (log.csv) or CSV file of a run with an excitation')
     ap.add_argument('--json', action='store_true', help='print one JSON object')

@@ -585,8 +585,7 @@ def format_limit(result: PhysicalLimit) -> str:
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``smart-beam limit`` and its options; return its parser."""
     parser = subparsers.add_parser(
-        'limit', help='the physical limit of a plant (linear programs)',
-        description='The best any input held every period with |u| <= the voltage limit could '
+        'limit', description='The best any input held every period with |u| <= the voltage limit could '
                     'do on the plant, with perfect knowledge.')
 
     def one_line_error(message):

@@ -137,8 +137,7 @@ def format_table(result: dict) -> str:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``smart-beam robustness`` and its options; return its parser."""
-    parser = subparsers.add_parser('robustness', help='model mismatch and sensor noise table',
-                                   description=__doc__)
+    parser = subparsers.add_parser('robustness', description=__doc__)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
     parser.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')

@@ -362,9 +362,7 @@ def format_score(record: dict) -> str:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``smart-beam score LOGDIR`` and its options; return its parser."""
-    parser = subparsers.add_parser('score',
-                                   help="a run's log against the physical limit of its plant",
-                                   description=__doc__,
+    parser = subparsers.add_parser('score', description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('logdir', help='run directory (log.csv, logs/) or a log.csv')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
