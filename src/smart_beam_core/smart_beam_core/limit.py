@@ -585,8 +585,8 @@ def format_limit(result: PhysicalLimit) -> str:
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``smart-beam limit`` and its options; return its parser."""
     parser = subparsers.add_parser(
-        'limit', description='The best any input held every period with |u| <= the voltage limit could '
-                    'do on the plant, with perfect knowledge.')
+        'limit', description='The best any input held every period with |u| <= the voltage '
+                             'limit could do on the plant, with perfect knowledge.')
 
     def one_line_error(message):
         # A usage error is one line on stderr, exit status 2, as a bad value found later is.
