@@ -4,7 +4,7 @@ Benchmark: exact-discretisation closed loop against scipy's solve_ivp, in the sa
 5 s of beam time at a 2.5 ms hold with the observer-based SMC. The baseline is how a user
 would write it without exact discretisation: ``solve_ivp(method="LSODA")`` restarted at every
 hold with the held voltage. Prints wall times, their ratio, the real-time factor and the cost
-of one plant step; the figures of record go in the README.
+of one plant step; the figures of record go in src/smart_beam/doc/benchmarks.md.
 
 Beside it the batched run (:mod:`.batch`): ``batch`` plants (stiffness x0.9-1.1, damping
 x0.5-2, one law designed on the nominal model) released together on the 0.5 ms plant-step grid

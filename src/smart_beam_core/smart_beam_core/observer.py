@@ -3,7 +3,7 @@ Steady-state discrete Kalman filter on a balanced model, driven by the sensor vo
 
 The paper's controller reads the reduced states straight from the simulation; a rig only has
 the sensor voltage. A filter on the 3-state model fails (its third state is half of the mode-4
-pair, see README), so the filter runs on ``order`` >= 12 balanced states and the SMC takes the
+pair, see doc/observer_and_robustness.md), so the filter runs on ``order`` >= 12 balanced states and the SMC takes the
 first 3 of them, which are the same coordinates as the 3-state truncation's.
 
 The filter's process noise is a fictitious disturbance entering like the actuator voltage
@@ -11,7 +11,7 @@ The filter's process noise is a fictitious disturbance entering like the actuato
 filter's model, entering like the actuator voltage projected on that mode
 (``mode_process_noise``). The per-mode terms widen the filter's bandwidth on chosen modes
 only, which keeps the loop stable when the plant's frequencies differ from the model's (see
-README, Robustness).
+doc/observer_and_robustness.md, Robustness).
 """
 
 from __future__ import annotations
