@@ -3,8 +3,9 @@ Steady-state discrete Kalman filter on a balanced model, driven by the sensor vo
 
 The paper's controller reads the reduced states straight from the simulation; a rig only has
 the sensor voltage. A filter on the 3-state model fails (its third state is half of the mode-4
-pair, see doc/observer_and_robustness.md), so the filter runs on ``order`` >= 12 balanced states and the SMC takes the
-first 3 of them, which are the same coordinates as the 3-state truncation's.
+pair, see doc/observer_and_robustness.md), so the filter runs on ``order`` >= 12 balanced
+states and the SMC takes the first 3 of them, which are the same coordinates as the 3-state
+truncation's.
 
 The filter's process noise is a fictitious disturbance entering like the actuator voltage
 (``process_noise``), optionally plus one independent disturbance per vibration mode of the
