@@ -727,12 +727,14 @@ def test_the_control_loop_nodes_run_at_a_higher_priority_than_the_logger(supervi
     """
     Check the priorities of the nodes under a CPU hog.
 
-    Plant and controller at nice -10 (best effort), the logger at 0: with a CPU hog
-    beside a 3 s realtime run, 0.36-0.42 mm at 2.4-2.6 s against 0.46-1.93 mm without.
+    Plant and controller at nice -10 (best effort), the logger at the supervisor's own
+    nice value (0 unless the tests run under ``nice``): with a CPU hog beside a 3 s realtime
+    run, 0.36-0.42 mm at 2.4-2.6 s against 0.46-1.93 mm without.
     """
     if os.geteuid() != 0:
         pytest.skip('lowering the nice value needs root (CAP_SYS_NICE) here')
     procs = {n: supervisor.start(n) for n in ('logger', 'controller', 'plant')}
     time.sleep(1.0)
+    inherited = os.getpriority(os.PRIO_PROCESS, 0)
     assert {n: os.getpriority(os.PRIO_PROCESS, p.pid) for n, p in procs.items()} == \
-        {'logger': 0, 'controller': -10, 'plant': -10}
+        {'logger': inherited, 'controller': -10, 'plant': -10}
