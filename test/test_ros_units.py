@@ -1,4 +1,4 @@
-"""Unit tests of the ROS package's pure-Python parts: recorder, gap counter, parameters."""
+"""Unit tests of the ROS package's pure-Python parts: CSV, bag, gap counter, parameters."""
 import json
 import math
 import os
@@ -9,12 +9,12 @@ from ros_harness import requires_ros, ROS_AVAILABLE
 
 pytestmark = requires_ros  # without ROS: an error under make test (CI), else a skip
 if ROS_AVAILABLE:
-    from smart_beam import meters, params, recorder
+    from smart_beam import bag_writer, meters, params, run_csv, sample_timing
     from smart_beam.supervisor import node_command, write_override_file
 
 
 def test_gap_counter_counts_gaps_missing_samples_and_restarts():
-    g = recorder.GapCounter(0.0005)
+    g = sample_timing.GapCounter(0.0005)
     stamps = [0.0, 0.0005, 0.0010, 0.0025, 0.0030]  # 0.0015 and 0.0020 missing
     assert not any(g.add(t) for t in stamps)
     assert (g.gaps, g.missing, g.count) == (1, 2, 5)
@@ -22,14 +22,14 @@ def test_gap_counter_counts_gaps_missing_samples_and_restarts():
 
 
 def test_csv_round_trips_floats_bit_for_bit_and_skips_a_cut_line(tmp_path):
-    log = recorder.CsvLog(tmp_path / 'log.csv')
+    log = run_csv.CsvLog(tmp_path / 'log.csv')
     values = [0.1 + 0.2, -1e-300, 1.2345678901234567e-5, 15e-3]
     for i, v in enumerate(values):
         log.write(i * 0.0005, 1700000000.0 + i, 'tip_displacement', v)
     log.close()
     with open(tmp_path / 'log.csv', 'a') as f:
         f.write('0.002,17000')  # what a killed writer leaves
-    data = recorder.read_csv(tmp_path / 'log.csv')
+    data = run_csv.read_csv(tmp_path / 'log.csv')
     assert data['tip_displacement']['value'] == values
     assert data['tip_displacement']['t'] == [i * 0.0005 for i in range(4)]
 
@@ -40,7 +40,7 @@ def test_bag_is_readable_by_rosbags_with_matching_counts(tmp_path):
     from rosbags.highlevel import AnyReader
     from std_msgs.msg import Float64
 
-    bag = recorder.BagWriter(tmp_path / 'bag')
+    bag = bag_writer.BagWriter(tmp_path / 'bag')
     bag.add_topic('/smart_beam/tip_displacement', 'geometry_msgs/msg/PointStamped')
     bag.add_topic('/smart_beam/actuator_voltage', 'std_msgs/msg/Float64')
     for i in range(300):
@@ -67,9 +67,9 @@ def test_sim_wall_drift_ignores_receive_delays_and_sees_a_real_drift():
     wall = [i * 0.001 for i in range(3000)]
     delays = [0.05 if i % 97 == 0 else 0.0003 for i in range(3000)]  # stalls of 50 ms
     sim = list(wall)
-    drift, elapsed = recorder.sim_wall_drift(sim, [w + d for w, d in zip(wall, delays)])
+    drift, elapsed = sample_timing.sim_wall_drift(sim, [w + d for w, d in zip(wall, delays)])
     assert abs(drift) < 1e-6 and elapsed == pytest.approx(2.5, abs=0.06)
-    drift, _ = recorder.sim_wall_drift([0.99 * w for w in wall], wall)
+    drift, _ = sample_timing.sim_wall_drift([0.99 * w for w in wall], wall)
     assert drift == pytest.approx(-0.01 * 2.5, rel=0.05)
 
 
@@ -136,8 +136,8 @@ def _killed_run(directory: pathlib.Path, n_flushed: int, n_after: int):
     from geometry_msgs.msg import PointStamped
     from rclpy.serialization import serialize_message
     directory.mkdir(parents=True, exist_ok=True)
-    csv_log = recorder.CsvLog(directory / 'log.csv')
-    bag = recorder.BagWriter(directory / 'bag')
+    csv_log = run_csv.CsvLog(directory / 'log.csv')
+    bag = bag_writer.BagWriter(directory / 'bag')
     bag.add_topic('/smart_beam/tip_displacement', 'geometry_msgs/msg/PointStamped')
     sizes = None
     for i in range(n_flushed + n_after):
@@ -163,20 +163,20 @@ def test_recover_bag_keeps_every_flushed_message_of_a_killed_writer(tmp_path):
     from rosbags.highlevel import AnyReader, AnyReaderError
     _killed_run(tmp_path / 'run', 400, 250)
     bag_dir = tmp_path / 'run' / 'bag'
-    assert not recorder.bag_is_closed(bag_dir)
+    assert not bag_writer.bag_is_closed(bag_dir)
     with pytest.raises(AnyReaderError, match='end magic'):  # the cut file has no footer
         with AnyReader([bag_dir]) as reader:
             list(reader.messages())
-    report = recorder.recover_bag(bag_dir)
+    report = bag_writer.recover_bag(bag_dir)
     assert report['messages'] == 400 and report['bytes_total'] > 0
-    assert recorder.bag_is_closed(bag_dir)
+    assert bag_writer.bag_is_closed(bag_dir)
     with AnyReader([bag_dir]) as reader:
         stamps = [t for _, t, _ in reader.messages()]
     assert stamps == [i * 500_000 for i in range(400)]
 
 
 def test_the_next_logger_moves_a_killed_run_aside_and_reports_it(tmp_path):
-    from smart_beam.recorder import preserve_interrupted_run
+    from smart_beam.segments import preserve_interrupted_run
     out = tmp_path / 'log'
     _killed_run(out, 6000, 100)  # 3 s of tips flushed, then the kill
     report = preserve_interrupted_run(out, 200.0)
@@ -212,7 +212,7 @@ def test_bag_split_by_message_time_reads_as_one_bag_and_recovers_after_a_kill(tm
     from std_msgs.msg import Float64
 
     def write(directory, close):
-        bag = recorder.BagWriter(directory, split_duration_s=1.0)
+        bag = bag_writer.BagWriter(directory, split_duration_s=1.0)
         bag.add_topic('/smart_beam/sensor_voltage', 'std_msgs/msg/Float64')
         for i in range(6400):
             bag.write('/smart_beam/sensor_voltage', serialize_message(Float64(data=i * 1.0)),
@@ -235,7 +235,7 @@ def test_bag_split_by_message_time_reads_as_one_bag_and_recovers_after_a_kill(tm
     assert t == [i * 500_000 for i in range(6400)] and bag.count == 6400
 
     write(tmp_path / 'cut', close=False)
-    report = recorder.recover_bag(tmp_path / 'cut')
+    report = bag_writer.recover_bag(tmp_path / 'cut')
     assert report['messages'] == 6200
     with AnyReader([tmp_path / 'cut']) as reader:
         values = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()]

@@ -70,9 +70,10 @@ from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, beam_sample_rows, BE
 from .meters import RateMeter
 from .node_config import load_node_config, LOGGER_PARAMS as PARAMS
 from .params import install_runtime_validation
-from .recorder import (expected_counts, preload_figure_modules, preserve_interrupted_run,
-                       RUN_END_GIVE_UP_S, Segment, wall_time, write_figures)
+from .run_csv import wall_time
+from .run_summary import preload_figure_modules, write_figures
 from .runner import exit_process, run_node, StartupError
+from .segments import expected_counts, preserve_interrupted_run, RUN_END_GIVE_UP_S, Segment
 
 # Draining stops after this much wall time without a message.
 DRAIN_IDLE_S = 0.3

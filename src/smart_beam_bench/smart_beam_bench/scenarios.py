@@ -82,7 +82,7 @@ def messages_per_period(res: dict) -> Dict[str, str]:
 
 def release_run(out: pathlib.Path, live: bool, load: bool) -> dict:
     """One ``smart-beam run --duration 5`` as typed; its summary and start/end figures."""
-    from smart_beam.recorder import read_csv
+    from smart_beam.run_csv import read_csv
     from smart_beam_bench.processes import (finish_live_client, free_port, start_cpu_hog,
                                             start_live_client)
     cmd = [sys.executable, '-m', 'smart_beam.bringup', '--duration', '5', '--out', str(out),

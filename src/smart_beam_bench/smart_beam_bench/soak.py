@@ -16,7 +16,7 @@ At the end it prints a markdown table: per node the RSS after the warm-up (``--w
 10 s), its maximum, its end value, the growth (MB, end minus start) and the growth rate
 (MB/min, slope of a least-squares line through the post-warm-up samples), and the mean CPU;
 then the run's drift (the plant's own ``max_abs_drift_s`` and the drift of the logged tip
-series, :func:`smart_beam.recorder.sim_wall_drift`, also minute by minute), the gaps in the
+series, :func:`smart_beam.sample_timing.sim_wall_drift`, also minute by minute), the gaps in the
 logged tip series (the logger's ``summary.json``) and the tip peak. MB here is 10^6 bytes.
 ``soak.json`` (every sample) and ``soak.md`` (the table) are written to ``--out``.
 """
@@ -118,12 +118,13 @@ def log_analysis(directory: pathlib.Path, every_s: float = 60.0) -> dict:
     """
     Drift of the logged tip series against wall time, overall and every ``every_s``; tip peaks.
 
-    :func:`smart_beam.recorder.sim_wall_drift` compares the least-delayed samples of the
+    :func:`smart_beam.sample_timing.sim_wall_drift` compares the least-delayed samples of the
     first and the last half second; applied to the series up to each checkpoint it gives
     the drift accumulated by then, so a slow walk shows as a trend.
     """
     import numpy as np
-    from smart_beam.recorder import read_csv, sim_wall_drift
+    from smart_beam.run_csv import read_csv
+    from smart_beam.sample_timing import sim_wall_drift
     tip = read_csv(directory / 'log.csv').get('tip_displacement')
     if not tip or len(tip['t']) < 2:
         return {'error': 'no tip series in the log'}
