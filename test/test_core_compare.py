@@ -346,8 +346,17 @@ def test_compare_calls_the_limit_once_per_plant_as_its_contract_says(monkeypatch
 @pytest.mark.parametrize('law,noise,delay', [('smc', 0.0, 0), ('smc_state', 0.0, 1),
                                              ('modal_smc', 0.025, 0), ('lqg', 0.025, 1)])
 def test_the_period_stepper_is_simulate(model, ctrl_cfg, law, noise, delay):
-    """``compare`` steps the plant a period at a time: the same run as simulate() to round-off."""
-    from smart_beam_core.compare import PeriodStepper
+    """
+    ``compare``'s runs are simulate() on a plant with noise of its own, to round-off.
+
+    compare steps the plant a period at a time and draws the noise as ``BeamPlant`` does;
+    simulate() on a plant with sensor noise steps it one plant step at a time.
+    Tolerance: ``Phi^5 x`` against five products by ``Phi`` round differently (about 1e-13
+    of the peak tip); the laws amplify what they read (observer and switching gains) to
+    about 1e-10 of the voltage limit, so 1e-9 of the peak tip and 1e-7 V.
+    """
+    from smart_beam_core.closed_loop import PeriodStepper, run_closed_loop
+    from smart_beam_core.compare import sensor_noise
     from smart_beam_core.control_law import DelayedLaw
     from smart_beam_core.controller import build_controller
     from smart_beam_core.experiment import simulate
@@ -357,12 +366,12 @@ def test_the_period_stepper_is_simulate(model, ctrl_cfg, law, noise, delay):
     ctl = DelayedLaw(ctl, delay) if delay else ctl
     ref = simulate(model, cfg, 3.0, plant_dt=5e-4, controller=ctl,
                    plant=BeamPlant(plant_model, sensor_noise_std=noise, seed=3))
-    t, tip, t_u, u = PeriodStepper(plant_model, 0.0025, 5e-4).run(ctl, 3.0, noise, 3)
-    np.testing.assert_array_equal(t, ref.t)   # the same floats: windows select the same samples
-    np.testing.assert_array_equal(t_u, ref.t_control)
-    # Phi^5 x against five steps of Phi: round-off, amplified a little by the switching.
-    assert np.max(np.abs(tip - ref.tip)) <= 1e-9 * np.max(np.abs(ref.tip))
-    np.testing.assert_allclose(u, ref.u_control, rtol=0, atol=1e-7)
+    stepper = PeriodStepper(plant_model, 0.0025, 5e-4)
+    run = run_closed_loop(stepper, ctl, 3.0, sensor_noise=sensor_noise(stepper, 3.0, noise, 3))
+    np.testing.assert_array_equal(run.t, ref.t)   # the same floats: windows select the same
+    np.testing.assert_array_equal(run.t_control, ref.t_control)
+    assert np.max(np.abs(run.tip - ref.tip)) <= 1e-9 * np.max(np.abs(ref.tip))
+    np.testing.assert_allclose(run.u_control, ref.u_control, rtol=0, atol=1e-7)
 
 
 def build_beam_model_soft(model):

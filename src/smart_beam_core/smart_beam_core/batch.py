@@ -7,7 +7,7 @@ sampled plants. Run one after the other, each costs a Python loop over the contr
 step together, one numpy operation per period over the whole batch, so the cost of the
 interpreter is shared by the batch.
 
-The plant of each member is :class:`~.compare.PeriodStepper`'s (the exact plant step of
+The plant of each member is :class:`~.closed_loop.PeriodStepper`'s (the exact plant step of
 :class:`~.plant.BeamPlant`, a whole control period at a time), the law a vectorised copy of
 the scalar one built from the same design (:func:`batch_law`): every built-in law
 (``smc`` with observer or state feedback, ``dvf``, ``ppf``, ``lqg``, ``modal_smc``,
@@ -28,7 +28,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .compare import PeriodStepper
+from .closed_loop import PeriodStepper
 from .control_law import ControlLaw
 from .model import BeamModel
 
@@ -88,11 +88,11 @@ class BatchPlants:
         self.size = len(models)
         self.period, self.plant_step = float(period), float(plant_step)
         self.n_sub = steppers[0].n_sub
-        self.Phi = np.stack([s.Phi_period for s in steppers])          # (B, n, n)
-        self.Gamma = np.stack([s.Gamma_period for s in steppers])      # (B, n)
+        self.Phi = np.stack([s.Phi for s in steppers])          # (B, n, n)
+        self.Gamma = np.stack([s.Gamma for s in steppers])      # (B, n)
         self.tip_rows = np.stack([s.tip_rows for s in steppers])       # (B, n_sub, n)
-        self.tip_u = np.stack([s.tip_u for s in steppers])             # (B, n_sub)
-        self.C = np.stack([s.c for s in steppers])                     # (B, n)
+        self.tip_u = np.stack([s.tip_inputs for s in steppers])             # (B, n_sub)
+        self.C = np.stack([s.sensor_row for s in steppers])                     # (B, n)
         self.x0 = np.stack([np.asarray(m.x0, float) for m in models])  # (B, n)
         self.tip0 = np.array([float(m.tip_row @ m.x0) for m in models])
 

@@ -6,7 +6,7 @@ stiffness x0.8 ... x1.2 by damping x0.5, x1, x2, and on the nominal beam 1 % sen
 (of the peak open-loop sensor voltage), one extra control period of delay, and the actuator
 gain x0.8 and x1.2. Every case is the 15 mm release offline, 10 s, the plant stepped exactly
 every 0.5 ms (the loop of :func:`~.experiment.simulate` and of the nodes, a period at a time:
-:class:`PeriodStepper`). Per case: the tip peak
+:class:`~.closed_loop.PeriodStepper`). Per case: the tip peak
 over 2.4-2.6 s, the settling time to 0.2 mm (the last time |tip| >= 0.2 mm; null when the run
 ends above it), its ratio to the physical limit of the same plant (:mod:`.limit`: the
 earliest settling any input held every period within +-200 V could give), the rms voltage
@@ -29,10 +29,10 @@ import time
 
 import numpy as np
 
+from .closed_loop import PeriodStepper, run_closed_loop
 from .config import ConfigError, default_config_path, load_controller_config, load_model_config
 from .control_law import DelayedLaw, NotLinearisable
 from .controller import build_controller
-from .discretize import zoh
 from .experiment import simulate, summarize
 from .linear_loop import spectral_radius
 from .model import BeamModel, build_beam_model
@@ -169,70 +169,18 @@ def _limit_task(plant_key: tuple[float, float, float]):
     return plant_key, result.to_json()
 
 
-class PeriodStepper:
+def sensor_noise(stepper: PeriodStepper, duration: float, std: float,
+                 seed: int | None) -> np.ndarray | None:
     """
-    The plant of :func:`~.experiment.simulate` stepped a whole control period at a time.
+    Return the sensor noise of a run (V, one normal per plant sample), or None without noise.
 
-    Within a period the held voltage is constant, so the state at the next control instant
-    and the tip at the ``n`` plant steps in between are ``Phi^n x + Gamma_n u`` and
-    ``P x + g u`` with matrices formed once from the same exact plant step (``BeamPlant``'s
-    ZOH): the same samples as ``simulate`` to round-off, a few times faster (one product per
-    period instead of ``n`` steps and reads).
-
-    Parameters
-    ----------
-    model : BeamModel
-        The plant.
-    period, plant_step : float
-        s; ``plant_step`` divides ``period``.
-
+    Drawn as ``BeamPlant(..., sensor_noise_std=std, seed=seed)`` draws it, so a seed gives
+    the noise of :func:`~.experiment.simulate` on that plant.
     """
-
-    def __init__(self, model: BeamModel, period: float, plant_step: float):
-        self.model = model
-        self.n_sub = round(period / plant_step)
-        self.plant_step = plant_step
-        Phi, Gamma = zoh(model.A, model.B, plant_step)   # what BeamPlant steps with
-        g = Gamma[:, 0]
-        P, G = np.eye(model.n_states), np.zeros(model.n_states)
-        tips, tip_u = [], []
-        for _ in range(self.n_sub):
-            P, G = Phi @ P, Phi @ G + g
-            tips.append(model.tip_row @ P)
-            tip_u.append(float(model.tip_row @ G))
-        self.Phi_period, self.Gamma_period = P, G
-        self.tip_rows, self.tip_u = np.array(tips), np.array(tip_u)
-        self.c = model.C[0]
-
-    def run(self, controller, duration: float, noise_std: float = 0.0, seed: int | None = None):
-        """
-        Return the release under ``controller``: ``(t, tip, t_control, u_control)``.
-
-        The sensor noise is drawn as ``BeamPlant`` draws it (one normal per plant sample, the
-        controller seeing those of the control instants), so a seed gives the same noise.
-        """
-        n_periods = math.ceil(duration / (self.n_sub * self.plant_step) - 1e-9)
-        n = n_periods * self.n_sub + 1
-        t = np.concatenate([[0.0], np.cumsum(np.full(n - 1, self.plant_step))])
-        noise = (noise_std * np.random.default_rng(seed).standard_normal(n) if noise_std
-                 else np.zeros(n))
-        tip = np.empty(n)
-        u_c = np.empty(n_periods)
-        x = self.model.x0.astype(float).copy()
-        tip[0] = self.model.tip_row @ x
-        controller.reset()
-        sensor_only = controller.sensor_only
-        for k in range(n_periods):
-            i = k * self.n_sub
-            if sensor_only:
-                out = controller.update(sensor_voltage=float(self.c @ x) + noise[i])
-            else:
-                out = controller.update(state=x.copy())
-            u = out.voltage
-            u_c[k] = u
-            tip[i + 1:i + 1 + self.n_sub] = self.tip_rows @ x + self.tip_u * u
-            x = self.Phi_period @ x + self.Gamma_period * u
-        return t, tip, t[:-1:self.n_sub], u_c
+    if not std:
+        return None
+    n = stepper.n_periods(duration) * stepper.n_sub + 1
+    return std * np.random.default_rng(seed).standard_normal(n)
 
 
 def settling_time(t: np.ndarray, tip: np.ndarray, band: float = 2e-4) -> float | None:
@@ -265,8 +213,12 @@ def _run_task(task: tuple[str, Case]):
     key = ('stepper', case.stiffness_scale, case.damping_scale, case.actuator_gain_scale)
     if key not in _CACHE:
         _CACHE[key] = PeriodStepper(plant_model, law.period, PLANT_STEP)
-    t, tip, t_u, u = _CACHE[key].run(controller, duration,
-                                     case.noise_fraction * _CONTEXT['y_peak'], _CONTEXT['seed'])
+    stepper = _CACHE[key]
+    run = run_closed_loop(stepper, controller, duration,
+                          sensor_noise=sensor_noise(stepper, duration,
+                                                    case.noise_fraction * _CONTEXT['y_peak'],
+                                                    _CONTEXT['seed']))
+    t, tip, t_u, u = run.t, run.tip, run.t_control, run.u_control
     finite = bool(np.all(np.isfinite(tip)))
     settling = settling_time(t, tip)
     last = t >= duration - 1.0 - 1e-9

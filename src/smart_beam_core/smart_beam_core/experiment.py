@@ -11,6 +11,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .closed_loop import (control_command, PeriodStepper, RELEASE_TOLERANCE_S, run_closed_loop,
+                          steps_per_period)
 from .config import ControllerConfig
 from .control_law import ControlLaw
 from .controller import build_controller
@@ -103,7 +105,10 @@ def simulate(
     plant_dt : float, optional
         Plant step, s; must divide the control period. Default: the control period.
     plant : BeamPlant, optional
-        A plant of its own (model mismatch, sensor noise).
+        A plant of its own (model mismatch, sensor noise). A noise-free ``BeamPlant`` at its
+        start is only read (its model and initial state) and left as it is: the run is
+        :func:`~.closed_loop.run_closed_loop`'s, stepwise (the same floats), as every run
+        without a disturbance schedule; any other plant is stepped itself.
     progress : callable, optional
         Called with the fraction done, about every 5 %.
     disturbance : DisturbanceSchedule, optional
@@ -127,11 +132,8 @@ def simulate(
         raise ValueError(f'duration: {duration!r} s; allowed > 0')
     period = cfg.period
     plant_dt = period if plant_dt is None else plant_dt
-    n_sub = round(period / plant_dt)
-    if n_sub < 1 or abs(n_sub * plant_dt - period) > 1e-9 * period:
-        raise ValueError(f'plant_dt: {plant_dt!r} s must divide the control period {period!r} s')
+    n_sub = steps_per_period(period, plant_dt, 'plant_dt')
     n_periods = math.ceil(duration / period - 1e-9)
-    plant = plant if plant is not None else BeamPlant(model)
     if open_loop:
         controller = None
     elif controller is None:
@@ -141,30 +143,64 @@ def simulate(
             raise ValueError(f"controller.period: {controller.period!r} s; the run's period is "
                              f'{period!r} s')
         controller.reset()
-    state_feedback = controller is not None and not controller.sensor_only
+    pending_releases = _release_times(releases)
+    if disturbance is None and _fresh_noiseless(plant):
+        # Stepwise: the plant node's loop steps BeamPlant one plant step at a time, and its
+        # lock-step runs are held equal to these to 1e-12.
+        stepper = PeriodStepper(model if plant is None else plant.model, period, plant_dt,
+                                stepwise=True)
+        run = run_closed_loop(stepper, controller, duration,
+                              x0=None if plant is None else plant.x, excitation=excitation,
+                              voltage_limit=cfg.voltage_limit, releases=pending_releases,
+                              progress=progress)
+        held = np.repeat(np.arange(n_periods), n_sub)
+        held = np.append(held, n_periods - 1)
+        return SimulationResult(run.t, run.tip, run.sensor_voltage, run.u_control[held],
+                                run.s_control[held], run.t_control, run.u_control,
+                                run.s_control, run.saturated, cfg.voltage_limit)
+    plant = plant if plant is not None else BeamPlant(model)
+    return _simulate_by_plant_steps(plant, controller, cfg, n_periods, n_sub, plant_dt,
+                                    progress, disturbance, excitation, pending_releases)
 
+
+def _fresh_noiseless(plant: BeamPlant | None) -> bool:
+    """
+    Whether a run on ``plant`` can be stepped by :class:`~.closed_loop.PeriodStepper`.
+
+    None (the design model's plant), or a :class:`~.plant.BeamPlant` itself (not a subclass,
+    which may step otherwise) at its start: t = 0, no tip force held, no release yet, and no
+    sensor noise (its generator is the plant's own, drawn one sample at a time).
+    """
+    if plant is None:
+        return True
+    return (type(plant) is BeamPlant and plant.steps == 0 and plant.t == 0.0
+            and plant.tip_force == 0.0 and not plant.release_times
+            and plant.sensor_noise_std == 0.0)
+
+
+def _simulate_by_plant_steps(plant: BeamPlant, controller, cfg: ControllerConfig,
+                             n_periods: int, n_sub: int, plant_dt: float, progress,
+                             disturbance: DisturbanceSchedule | None, excitation,
+                             pending_releases: list) -> SimulationResult:
+    """
+    :func:`simulate` with a :class:`~.plant.BeamPlant` object stepped.
+
+    For a disturbance schedule (rows due between control instants, applied to the plant)
+    and for a plant with sensor noise or history of its own; the same floats as
+    :class:`~.closed_loop.PeriodStepper` stepwise otherwise.
+    """
     n = n_periods * n_sub + 1
     t, tip, y, u_s, s_s = (np.empty(n) for _ in range(5))
     t_c, u_c, s_c = (np.empty(n_periods) for _ in range(3))
     sat = np.zeros(n_periods, dtype=bool)
     player = disturbance.player() if disturbance is not None else None
-    pending_releases = _release_times(releases)
     force = np.zeros(n) if player is not None else None
     t[0], tip[0], y[0] = plant.t, plant.tip_displacement, plant.sensor_voltage
     i = 0
     report_every = max(1, n_periods // 20)
     for k in range(n_periods):
-        yk = y[i]
-        if controller is None:
-            u, s, saturated = 0.0, math.nan, False
-        else:
-            out = (controller.update(state=plant.x) if state_feedback
-                   else controller.update(sensor_voltage=yk))
-            u, s, saturated = out.voltage, out.sliding_variable, out.saturated
-        if excitation is not None:
-            u += excitation.sample(k)
-            if abs(u) > cfg.voltage_limit:
-                u, saturated = math.copysign(cfg.voltage_limit, u), True
+        u, s, saturated = control_command(controller, k, y[i], plant.x, excitation,
+                                          cfg.voltage_limit)
         t_c[k], u_c[k], s_c[k], sat[k] = t[i], u, s, saturated
         for _ in range(n_sub):
             u_s[i], s_s[i] = u, s
@@ -183,10 +219,6 @@ def simulate(
     if force is not None:
         force[-1] = force[-2] if n > 1 else plant.tip_force
     return SimulationResult(t, tip, y, u_s, s_s, t_c, u_c, s_c, sat, cfg.voltage_limit, force)
-
-
-#: A release is due at a plant step instant this close after its time, s (float times).
-RELEASE_TOLERANCE_S = 1e-9
 
 
 def _release_times(releases: Sequence[float]) -> list:

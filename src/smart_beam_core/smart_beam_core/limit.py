@@ -47,7 +47,7 @@ import numpy as np
 from scipy.optimize import linprog
 import scipy.sparse as sp
 
-from .discretize import zoh
+from .closed_loop import PeriodStepper, sample_times, steps_per_period
 from .model import BeamModel
 
 # mm per m: every LP row is in millimetres of tip, every input scaled to [-1, 1].
@@ -128,9 +128,7 @@ class LimitProblem:
         _check('voltage_limit', voltage_limit, voltage_limit >= 0 and fin(voltage_limit), '>= 0 V')
         _check('actuator_gain_scale', actuator_gain_scale,
                actuator_gain_scale > 0 and fin(actuator_gain_scale), '> 0')
-        n_sub = round(period / plant_step)
-        if n_sub < 1 or abs(n_sub * plant_step - period) > 1e-9 * period:
-            raise ValueError(f'plant_step: {plant_step!r} s must divide the period {period!r} s')
+        n_sub = steps_per_period(period, plant_step)
         self.model = model
         self.period, self.plant_step, self.n_sub = float(period), float(plant_step), n_sub
         self.voltage_limit = float(voltage_limit)
@@ -139,16 +137,14 @@ class LimitProblem:
         # The LP's inputs are u / v_scale in [-bound, bound] (bound 0 for a zero voltage limit).
         self.v_scale = self.voltage_limit if self.voltage_limit > 0 else 1.0
         self.v_bound = self.voltage_limit / self.v_scale
-        self.Phi, Gamma = zoh(model.A, model.B * actuator_gain_scale, plant_step)
-        self.Gamma = Gamma[:, 0]
+        # The period map and the samples of a period: the stepper simulate() runs on.
+        self.stepper = PeriodStepper(model, period, plant_step, actuator_gain_scale)
+        self.Phi = self.stepper.Phi_step
+        self.Phi_p, self.Gamma_p = self.stepper.Phi, self.stepper.Gamma
         N = self.n_samples
         # Sample times accumulated as BeamPlant.t is, so that windows and settling instants
         # are the very floats summarize() sees for a simulated run.
-        self.t = np.empty(N)
-        tk = 0.0
-        for i in range(N):
-            self.t[i] = tk
-            tk += plant_step
+        self.t = sample_times(N, plant_step)
         row = model.tip_row * _MM
         n = model.n_states
         # r[m] = tip row after m free steps (in chunks of _CHUNK products); every response below
@@ -163,17 +159,11 @@ class LimitProblem:
             chunk = base @ powers
             self.r[i0:i0 + _CHUNK] = chunk[:N - i0]
             base = chunk[-1] @ self.Phi
-        # The first period of a unit held input, sample by sample (g[m], m <= n_sub), then the
-        # period map x_{k+1} = Phi_p x_k + Gamma_p u_k.
-        x = np.zeros(n)
-        first = [0.0]
-        for m in range(n_sub):
-            x = self.Phi @ x + self.Gamma
-            first.append(row @ x)
-        self.Gamma_p = x
-        self.Phi_p = powers[n_sub] if n_sub < _CHUNK else np.linalg.matrix_power(self.Phi, n_sub)
         self.free = self.r @ model.x0
+        # g[m]: the tip after m plant steps of a unit input held from t = 0 (the first period
+        # from the stepper's sample map, later ones the free response of the state it leaves).
         self.g = np.zeros(N)
+        first = np.concatenate([[0.0], self.stepper.tip_inputs * _MM])
         self.g[:n_sub + 1] = first[:N]
         self.g[n_sub + 1:] = self.r[1:N - n_sub] @ self.Gamma_p
         # States at the control instants: free from x0, and after one unit period at k = 0.
@@ -205,14 +195,7 @@ class LimitProblem:
         u_all = np.zeros(self.n_periods)
         u = np.asarray(u, float)[:self.n_periods]
         u_all[:u.size] = u
-        n_sub = self.n_sub
-        X = np.empty((self.n_periods, self.model.n_states))
-        x = self.model.x0.astype(float).copy()
-        for k in range(self.n_periods):
-            X[k] = x
-            x = self.Phi_p @ x + self.Gamma_p * u_all[k]
-        inside = X @ self.r[:n_sub].T + u_all[:, None] * self.g[:n_sub][None, :]
-        return np.concatenate([inside.ravel(), [self.model.tip_row @ x * _MM]])
+        return self.stepper.held_response(u_all) * _MM
 
     # -- LP blocks -------------------------------------------------------------------------
 
