@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 from smart_beam_core.batch import batch_law, BatchPlants, is_vectorised, run_batch
-from smart_beam_core.compare import LAWS
+from smart_beam_core.compare_runner import LAWS
 from smart_beam_core.controller import build_controller
 from smart_beam_core.experiment import simulate
 from smart_beam_core.model import build_beam_model

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from scipy.stats import rankdata
 from smart_beam_core.campaign import campaign, resolve_campaign_laws
-from smart_beam_core.compare import LAWS
+from smart_beam_core.compare_runner import LAWS
 from smart_beam_core.config import ConfigError
 from smart_beam_core.controller import build_controller
 from smart_beam_core.experiment import simulate

@@ -8,9 +8,9 @@ import sys
 
 import numpy as np
 import pytest
-from smart_beam_core.compare import (all_cases, BAR, bar_verdicts, compare, grid_case_name, LAWS,
-                                     limit_available, NOMINAL, RECORD_KEYS, settling_time,
-                                     with_actuator_gain)
+from smart_beam_core.compare_runner import (all_cases, BAR, bar_verdicts, compare,
+                                            grid_case_name, LAWS, limit_available, NOMINAL,
+                                            RECORD_KEYS, settling_time, with_actuator_gain)
 from smart_beam_core.plant import BeamPlant
 
 REPO = Path(__file__).resolve().parent.parent
@@ -356,7 +356,7 @@ def test_the_period_stepper_is_simulate(model, ctrl_cfg, law, noise, delay):
     about 1e-10 of the voltage limit, so 1e-9 of the peak tip and 1e-7 V.
     """
     from smart_beam_core.closed_loop import PeriodStepper, run_closed_loop
-    from smart_beam_core.compare import sensor_noise
+    from smart_beam_core.compare_runner import sensor_noise
     from smart_beam_core.control_law import DelayedLaw
     from smart_beam_core.controller import build_controller
     from smart_beam_core.experiment import simulate

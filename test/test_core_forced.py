@@ -94,7 +94,7 @@ def test_every_figure_of_the_beam_laws_against_the_lqr_reference(model, ctrl_cfg
 
 
 def test_compare_forced_puts_the_figures_in_its_records_beside_the_reference(model, ctrl_cfg):
-    from smart_beam_core.compare import all_cases, compare, FORCED_RECORD_KEYS, NOMINAL
+    from smart_beam_core.compare_runner import all_cases, compare, FORCED_RECORD_KEYS, NOMINAL
     nominal = [c for c in all_cases() if c.name == NOMINAL]
     result = compare(['modal_smc'], nominal, duration=3.0, jobs=1, use_limit=False, forced=True)
     record, = result['records']

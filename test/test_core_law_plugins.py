@@ -8,7 +8,7 @@ import textwrap
 from conftest import CONFIG_DIR
 import numpy as np
 import pytest
-from smart_beam_core.compare import all_cases, compare, NOMINAL, resolve_laws
+from smart_beam_core.compare_runner import all_cases, compare, NOMINAL, resolve_laws
 from smart_beam_core.config import ConfigError, load_controller_config
 from smart_beam_core.control_law import ControlLaw
 from smart_beam_core.controller import build_controller

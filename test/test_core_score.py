@@ -8,7 +8,7 @@ import sys
 from conftest import CONFIG_DIR
 import numpy as np
 import pytest
-from smart_beam_core.compare import all_cases, compare, RECORD_KEYS
+from smart_beam_core.compare_runner import all_cases, compare, RECORD_KEYS
 from smart_beam_core.config import load_controller_config
 from smart_beam_core.experiment import simulate
 from smart_beam_core.model import build_beam_model

@@ -282,10 +282,10 @@ def resolve_campaign_laws(laws, ctrl_cfg) -> dict:
     """
     Return ``{name: changes to the controller file}`` of ``--laws``.
 
-    Default: every law of :data:`~.compare.LAWS`, the controller file's plug-in law and every
+    Default: every law of :data:`~.compare_runner.LAWS`, the controller file's plug-in law and every
     installed plug-in law (:func:`~.law_registry.installed_laws`).
     """
-    from .compare import LAWS, resolve_laws
+    from .compare_runner import LAWS, resolve_laws
     from .law_registry import installed_laws, is_builtin, law_class
 
     if laws is None:

@@ -4,672 +4,43 @@
 Each law keeps its nominal design (``config/controller.yaml``) while the plant changes:
 stiffness x0.8 ... x1.2 by damping x0.5, x1, x2, and on the nominal beam 1 % sensor noise
 (of the peak open-loop sensor voltage), one extra control period of delay, and the actuator
-gain x0.8 and x1.2. Every case is the 15 mm release offline, 10 s, the plant stepped exactly
-every 0.5 ms (the loop of :func:`~.experiment.simulate` and of the nodes, a period at a time:
-:class:`~.closed_loop.PeriodStepper`). Per case: the tip peak
-over 2.4-2.6 s, the settling time to 0.2 mm (the last time |tip| >= 0.2 mm; null when the run
-ends above it), its ratio to the physical limit of the same plant (:mod:`.limit`: the
-earliest settling any input held every period within +-200 V could give), the rms voltage
-and the tip peak over the last second (a limit cycle shows there), and the spectral radius of
-the loop linearised at rest (:mod:`.linear_loop`; null for a law with none).
+gain x0.8 and x1.2; every case is the 15 mm release, 10 s, the plant stepped exactly every
+0.5 ms. Printed: the bar per law, then per metric a table of laws by cases (settling time to
+0.2 mm and its ratio to the physical limit of the same plant, tip peaks over 2.4-2.6 s and
+over the last second, rms voltage over the last second, spectral radius of the loop
+linearised at rest). Written to --out: compare.json, compare.md and one heat map per metric.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-from dataclasses import dataclass
 import json
-import math
-import multiprocessing
-import os
 from pathlib import Path
 import sys
-import time
 
-import numpy as np
-
-from .closed_loop import PeriodStepper, run_closed_loop
-from .config import ConfigError, default_config_path, load_controller_config, load_model_config
-from .control_law import DelayedLaw, NotLinearisable
-from .controller import build_controller
-from .experiment import simulate, summarize
-from .linear_loop import spectral_radius
-from .model import BeamModel, build_beam_model
-from .robustness import classify_ending
-
-STIFFNESS = (0.8, 0.9, 1.0, 1.1, 1.2)
-DAMPING = (0.5, 1.0, 2.0)
-PLANT_STEP = 0.0005
-DURATION = 10.0
-
-#: The laws compared: name -> changes to ``controller.yaml``.
-LAWS = {
-    'smc': {'law': 'smc', 'feedback': 'observer'},
-    'smc_state': {'law': 'smc', 'feedback': 'state'},
-    'dvf': {'law': 'dvf'},
-    'ppf': {'law': 'ppf'},
-    'lqg': {'law': 'lqg'},
-    'modal_smc': {'law': 'modal_smc'},
-    'super_twisting': {'law': 'super_twisting'},
-}
-
-#: Keys of one JSON record, in order.
-RECORD_KEYS = ('law', 'sensor_only', 'case', 'stiffness_scale', 'damping_scale', 'noise_fraction',
-               'extra_delay_periods', 'actuator_gain_scale', 'tip_peak_2p4_2p6_mm',
-               'settling_time_0p2mm_s', 'limit_settling_time_0p2mm_s', 'limit_ratio',
-               'u_rms_last_s_V', 'late_peak_mm', 'spectral_radius', 'attenuation_mode1_dB',
-               'attenuation_mode2_dB', 'random_tip_rms_ratio')
-#: The forced-vibration keys (:mod:`.forced`): null unless ``compare(..., forced=True)``.
-FORCED_RECORD_KEYS = RECORD_KEYS[-3:]
-
-#: The bar of issue 7 for a sensor-only law.
-BAR = {'limit_ratio': 1.5, 'late_peak_mm': 0.05, 'nominal_tip_peak_mm': 0.25}
+from .cli_args import number_argument
+from .compare_report import format_tables, heat_maps
+from .compare_runner import compare, DURATION, LAWS, limit_available
+from .config import ConfigError
 
 
-@dataclass(frozen=True)
-class Case:
-    """One plant and run condition; the law keeps its nominal design."""
-
-    name: str
-    stiffness_scale: float = 1.0
-    damping_scale: float = 1.0
-    noise_fraction: float = 0.0
-    extra_delay_periods: int = 0
-    actuator_gain_scale: float = 1.0
-
-    @property
-    def on_grid(self) -> bool:
-        """Return a point of the stiffness x damping grid (nominal noise, delay and gain)."""
-        return (self.noise_fraction == 0 and self.extra_delay_periods == 0
-                and self.actuator_gain_scale == 1.0)
-
-    @property
-    def plant_key(self) -> tuple[float, float, float]:
-        """Return what the physical limit depends on: the plant's three scale factors."""
-        return (self.stiffness_scale, self.damping_scale, self.actuator_gain_scale)
-
-
-def grid_case_name(stiffness: float, damping: float) -> str:
-    """``k0.9_d0.5`` for stiffness x0.9, damping x0.5."""
-    return f'k{stiffness:g}_d{damping:g}'
-
-
-NOMINAL = grid_case_name(1.0, 1.0)
-
-
-def all_cases() -> list[Case]:
-    """Return the 15 grid points, then noise, delay and the two actuator gains."""
-    cases = [Case(grid_case_name(k, d), k, d) for k in STIFFNESS for d in DAMPING]
-    return cases + [Case('noise_1pct', noise_fraction=0.01),
-                    Case('delay_1', extra_delay_periods=1),
-                    Case('gain_0.8', actuator_gain_scale=0.8),
-                    Case('gain_1.2', actuator_gain_scale=1.2)]
-
-
-def with_actuator_gain(model: BeamModel, scale: float) -> BeamModel:
-    """Return the same beam with its actuator ``scale`` times as strong (B and h scaled)."""
-    if scale == 1.0:
-        return model
-    return dataclasses.replace(model, B=model.B * scale, h=model.h * scale)
-
-
-# ------------------------------------------------------------------------------ the workers
-# Each worker process keeps the models, steppers and laws it has built (a run resets its law).
-
-_CONTEXT: dict = {}
-_CACHE: dict = {}
-
-
-def _init_worker(context: dict) -> None:
-    _CONTEXT.clear()
-    _CONTEXT.update(context)
-    _CACHE.clear()
-
-
-def _nominal() -> BeamModel:
-    if 'nominal' not in _CACHE:
-        _CACHE['nominal'] = build_beam_model(_CONTEXT['model_cfg'])
-    return _CACHE['nominal']
-
-
-def _law_config(law: str):
-    return _CONTEXT['ctrl_cfg'].replace(**_CONTEXT['law_changes'][law])
-
-
-def _law(law: str):
-    key = ('law', law)
-    if key not in _CACHE:
-        _CACHE[key] = build_controller(_nominal(), _law_config(law))
-    return _CACHE[key]
-
-
-def _plant_model(stiffness: float, damping: float) -> BeamModel:
-    key = ('plant', stiffness, damping)
-    if key not in _CACHE:
-        _CACHE[key] = build_beam_model(_CONTEXT['model_cfg'], stiffness_scale=stiffness,
-                                       damping_scale=damping)
-    return _CACHE[key]
-
-
-def _limit_task(plant_key: tuple[float, float, float]):
-    """Return the physical limit of one plant (JSON of :class:`~.limit.PhysicalLimit`), or None."""
+def _worker_count(text: str) -> int:
+    """Return ``--jobs`` as a whole number >= 1 (argparse ``type``)."""
     try:
-        from .limit import physical_limit
-    except ImportError:
-        return plant_key, None
-    ks, ds, g = plant_key
-    cfg = _CONTEXT['ctrl_cfg']
-    extra = {}
-    if _CONTEXT.get('limit_cache_dir') is not None:
-        extra['cache_dir'] = _CONTEXT['limit_cache_dir']
-    result = physical_limit(_plant_model(ks, ds), period=cfg.period,
-                            voltage_limit=cfg.voltage_limit, duration=_CONTEXT['duration'],
-                            plant_step=PLANT_STEP, actuator_gain_scale=g, **extra)
-    return plant_key, result.to_json()
+        jobs = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a whole number') from None
+    if jobs < 1:
+        raise argparse.ArgumentTypeError(f'{jobs}; allowed >= 1')
+    return jobs
 
 
-def sensor_noise(stepper: PeriodStepper, duration: float, std: float,
-                 seed: int | None) -> np.ndarray | None:
-    """
-    Return the sensor noise of a run (V, one normal per plant sample), or None without noise.
-
-    Drawn as ``BeamPlant(..., sensor_noise_std=std, seed=seed)`` draws it, so a seed gives
-    the noise of :func:`~.experiment.simulate` on that plant.
-    """
-    if not std:
-        return None
-    n = stepper.n_periods(duration) * stepper.n_sub + 1
-    return std * np.random.default_rng(seed).standard_normal(n)
-
-
-def settling_time(t: np.ndarray, tip: np.ndarray, band: float = 2e-4) -> float | None:
-    """
-    Return the last sample time with ``|tip| >= band`` (0 if none); None if the run ends there.
-
-    As :func:`~.experiment.summarize` counts it, except that a run whose last sample is still
-    outside the band has not settled (None), and a NaN counts as outside.
-    """
-    above = np.nonzero(~(np.abs(tip) < band))[0]
-    if not above.size:
-        return 0.0
-    if above[-1] == tip.size - 1:
-        return None
-    return float(t[above[-1]])
-
-
-def _run_task(task: tuple[str, Case]):
-    """One law on one case: the record (limit columns left to the caller) and the ending."""
-    law_name, case = task
-    duration = _CONTEXT['duration']
-    law = _law(law_name)
-    controller = DelayedLaw(law, case.extra_delay_periods) if case.extra_delay_periods else law
-    plant_model = with_actuator_gain(_plant_model(case.stiffness_scale, case.damping_scale),
-                                     case.actuator_gain_scale)
-    try:
-        rho = spectral_radius(plant_model, controller)
-    except NotLinearisable:
-        rho = None
-    key = ('stepper', case.stiffness_scale, case.damping_scale, case.actuator_gain_scale)
-    if key not in _CACHE:
-        _CACHE[key] = PeriodStepper(plant_model, law.period, PLANT_STEP)
-    stepper = _CACHE[key]
-    run = run_closed_loop(stepper, controller, duration,
-                          sensor_noise=sensor_noise(stepper, duration,
-                                                    case.noise_fraction * _CONTEXT['y_peak'],
-                                                    _CONTEXT['seed']))
-    t, tip, t_u, u = run.t, run.tip, run.t_control, run.u_control
-    finite = bool(np.all(np.isfinite(tip)))
-    settling = settling_time(t, tip)
-    last = t >= duration - 1.0 - 1e-9
-    last_u = t_u >= duration - 1.0 - 1e-9
-    summary = summarize(t, tip, t_u, u, voltage_limit=law.voltage_limit)
-    record = {
-        'law': law_name,
-        'sensor_only': bool(law.sensor_only),
-        'case': case.name,
-        'stiffness_scale': case.stiffness_scale,
-        'damping_scale': case.damping_scale,
-        'noise_fraction': case.noise_fraction,
-        'extra_delay_periods': case.extra_delay_periods,
-        'actuator_gain_scale': case.actuator_gain_scale,
-        'tip_peak_2p4_2p6_mm': summary['tip_peak_2p4_2p6_mm'] if finite else None,
-        'settling_time_0p2mm_s': settling,
-        'limit_settling_time_0p2mm_s': None,
-        'limit_ratio': None,
-        'u_rms_last_s_V': float(np.sqrt(np.mean(u[last_u] ** 2))),
-        'late_peak_mm': float(np.max(np.abs(tip[last]))) * 1e3 if finite else None,
-        'spectral_radius': rho,
-        **(forced_figures(controller, plant_model, law.period) if _CONTEXT.get('forced')
-           else dict.fromkeys(FORCED_RECORD_KEYS)),
-    }
-    ending = classify_ending(t, tip, math.inf if rho is None else rho) if duration >= 5 else None
-    return record, ending
-
-
-def forced_figures(controller, plant_model: BeamModel, period: float) -> dict:
-    """Return the forced-vibration keys of one law on one plant (:mod:`.forced`)."""
-    from .forced import forced_metrics, ForcedPlant
-
-    m = forced_metrics(ForcedPlant.from_model(plant_model), controller, period, PLANT_STEP)
-    return {k: m[k] for k in FORCED_RECORD_KEYS}
-
-
-def _reference_task(case: Case):
-    """Return the full-state LQR reference on the plant of ``case`` (forced vibration)."""
-    from .forced import ForcedPlant, LqrReference
-
-    cfg = _CONTEXT['ctrl_cfg']
-    plant_model = with_actuator_gain(_plant_model(case.stiffness_scale, case.damping_scale),
-                                     case.actuator_gain_scale)
-    law = LqrReference(ForcedPlant.from_model(plant_model), cfg.period, cfg.voltage_limit,
-                       cfg.lqg.tip_weight)
-    return {'case': case.name, **forced_figures(law, plant_model, cfg.period)}
-
-
-# ------------------------------------------------------------------------------ the driver
-
-
-class _Progress:
-    """A one-line progress bar on stderr, drawn only when stderr is a terminal."""
-
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.done, self.enabled = total, 0, enabled
-        self.t0 = time.monotonic()
-
-    def step(self) -> None:
-        self.done += 1
-        if self.enabled:
-            width = 30
-            full = round(width * self.done / self.total)
-            print(f'\r  compare [{"#" * full}{"." * (width - full)}] {self.done}/{self.total} '
-                  f'{time.monotonic() - self.t0:5.1f} s', end='', file=sys.stderr, flush=True)
-
-    def close(self) -> None:
-        if self.enabled:
-            print(file=sys.stderr)
-
-
-def peak_sensor_voltage(model: BeamModel, cfg) -> float:
-    """Peak |sensor voltage| of the open-loop release over 5 s (the noise's reference), V."""
-    return float(np.max(np.abs(simulate(model, cfg, 5.0, open_loop=True,
-                                        plant_dt=PLANT_STEP).sensor_voltage)))
-
-
-def limit_available() -> bool:
-    """Whether :mod:`.limit` (the physical limit) is installed."""
-    try:
-        from . import limit  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-def resolve_laws(laws, ctrl_cfg) -> dict:
-    """
-    Return ``{name: changes to the controller file}`` of the laws of ``--laws``.
-
-    Each entry is a name of :data:`LAWS`, the name of the controller file's plug-in law, or a
-    plug-in law (``package.module:ClassName`` or an installed one), which is named by its
-    ``name`` in the records. None: every law of :data:`LAWS`, and the file's plug-in law.
-    """
-    from .law_registry import installed_laws, is_builtin, law_class
-
-    file_plugin = None if is_builtin(ctrl_cfg.law) else law_class(ctrl_cfg.law).name
-    if laws is None:
-        laws = list(LAWS) + ([ctrl_cfg.law] if file_plugin else [])
-    changes = {}
-    for entry in laws:
-        if entry in LAWS:
-            changes[entry] = LAWS[entry]
-        elif entry == file_plugin:
-            changes[entry] = {'law': ctrl_cfg.law}
-        elif ':' not in entry and entry not in installed_laws():
-            raise ConfigError(f'--laws: {entry!r} is not a law; allowed: {", ".join(LAWS)}, '
-                              'package.module:ClassName or an installed plug-in law '
-                              f'({", ".join(installed_laws()) or "none installed"})')
-        else:
-            try:
-                name = law_class(entry).name
-            except ConfigError as exc:
-                raise ConfigError(f'--laws: {exc}') from None
-            if name in changes:
-                raise ConfigError(f'--laws: {entry!r} is the law {name!r} a second time')
-            changes[name] = {'law': entry}
-    return changes
-
-
-def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
-            duration: float = DURATION, seed: int = 0, jobs: int | None = None,
-            progress: bool = False, use_limit: bool = True, limit_cache_dir=None,
-            forced: bool = False) -> dict:
-    """
-    Run every law on every case; return ``{"records": [...], ...}``.
-
-    Parameters
-    ----------
-    laws : sequence of str, optional
-        Names from :data:`LAWS` or plug-in laws (:func:`resolve_laws`; default all).
-    cases : sequence of Case, optional
-        Default :func:`all_cases`.
-    controller_path, beam_path : path-like, optional
-        Default ``config/controller.yaml`` and ``config/beam.yaml``.
-    duration : float
-        Beam time of each run, s (the bar is defined on 10 s).
-    seed : int
-        Seed of the sensor noise.
-    jobs : int, optional
-        Worker processes (default: the CPU count); 1 runs in this process.
-    progress : bool
-        Draw a progress bar on stderr.
-    use_limit : bool
-        Compute the physical limit of every plant (when :mod:`.limit` is installed).
-    limit_cache_dir : path-like, optional
-        Where :func:`~.limit.physical_limit` keeps its results between runs (keyed by the
-        plant and every argument); None: solved in this run, once per plant.
-    forced : bool
-        Also measure forced vibration (:mod:`.forced`, about 1 s per run): the records'
-        ``attenuation_mode1_dB``, ``attenuation_mode2_dB``, ``random_tip_rms_ratio`` (else
-        null), and ``forced_reference``, the full-state LQR per case (sensor noise is not
-        applied to the forced runs).
-
-    Returns
-    -------
-    dict
-        ``records`` (one per law and case, keys :data:`RECORD_KEYS`), ``limits`` (one per
-        plant), ``limit_available``, ``bar`` (per sensor-only law, see :func:`bar_verdicts`),
-        ``notes``, ``wall_time_s``, ``duration_s``, ``peak_sensor_voltage_V``.
-
-    """
-    t0 = time.monotonic()
-    cases = all_cases() if cases is None else list(cases)
-    model_cfg = load_model_config(beam_path or default_config_path('beam.yaml'))
-    ctrl_cfg = load_controller_config(controller_path or default_config_path('controller.yaml'))
-    law_changes = resolve_laws(laws, ctrl_cfg)
-    laws = list(law_changes)
-    nominal = build_beam_model(model_cfg)
-    for name in laws:          # bad law keys fail here, with the file's one-line message
-        try:
-            build_controller(nominal, ctrl_cfg.replace(**law_changes[name]))
-        except ConfigError as exc:
-            path = Path(controller_path or default_config_path('controller.yaml'))
-            raise ConfigError(f'{path.name}: {exc}') from None
-    context = {'model_cfg': model_cfg, 'ctrl_cfg': ctrl_cfg, 'duration': float(duration),
-               'law_changes': law_changes, 'forced': forced,
-               'seed': seed, 'y_peak': peak_sensor_voltage(nominal, ctrl_cfg),
-               'limit_cache_dir': None if limit_cache_dir is None else str(limit_cache_dir)}
-    have_limit = use_limit and limit_available()
-    plant_keys = sorted({c.plant_key for c in cases}) if have_limit else []
-    tasks = [(name, c) for name in laws for c in cases]
-    bar = _Progress(len(plant_keys) + len(tasks), progress)
-    limits: dict = {}
-    results = []
-    references = []
-    ref_cases = cases if forced else []
-    jobs = jobs or os.cpu_count() or 1
-    if jobs <= 1:
-        _init_worker(context)
-        for key in plant_keys:
-            limits.update([_limit_task(key)])
-            bar.step()
-        for task in tasks:
-            results.append(_run_task(task))
-            bar.step()
-        references = [_reference_task(c) for c in ref_cases]
-    else:
-        # fork: the workers start at once with the core imported (Linux).
-        ctx = multiprocessing.get_context('fork')
-        with ctx.Pool(min(jobs, len(plant_keys) + len(tasks)), _init_worker, (context,)) as pool:
-            # The limits first: they are the longest tasks.
-            pending_limits = [pool.apply_async(_limit_task, (key,)) for key in plant_keys]
-            pending_runs = [pool.apply_async(_run_task, (task,)) for task in tasks]
-            pending_refs = [pool.apply_async(_reference_task, (c,)) for c in ref_cases]
-            for p in pending_limits:
-                limits.update([p.get()])
-                bar.step()
-            for p in pending_runs:
-                results.append(p.get())
-                bar.step()
-            references = [p.get() for p in pending_refs]
-    bar.close()
-
-    records, endings = [], {}
-    for record, ending in results:
-        key = (record['stiffness_scale'], record['damping_scale'], record['actuator_gain_scale'])
-        lim = limits.get(key)
-        t_lim = None if lim is None else lim.get('min_settling_time_0p2mm_s')
-        record['limit_settling_time_0p2mm_s'] = t_lim
-        if t_lim is not None and t_lim > 0 and record['settling_time_0p2mm_s'] is not None:
-            record['limit_ratio'] = record['settling_time_0p2mm_s'] / t_lim
-        records.append(record)
-        endings[record['law'], record['case']] = ending
-    notes = []
-    if not use_limit:
-        notes.append('the physical limit was not asked for (--no-limit): the limit columns '
-                     'are null')
-    elif not have_limit:
-        notes.append('smart_beam_core.limit is not installed: the limit columns are null '
-                     '(no physical limit was computed)')
-    elif limit_cache_dir is not None:
-        notes.append(f'physical limits kept in {limit_cache_dir} between runs '
-                     '(--no-limit-cache solves them again)')
-    result = {
-        'records': records,
-        'limits': [{'stiffness_scale': k[0], 'damping_scale': k[1], 'actuator_gain_scale': k[2],
-                    **({} if v is None else v)} for k, v in sorted(limits.items())],
-        'limit_available': have_limit,
-        'duration_s': float(duration),
-        'peak_sensor_voltage_V': context['y_peak'],
-        'forced_reference': references,
-        'notes': notes,
-    }
-    result['bar'] = bar_verdicts(records, endings, cases)
-    result['wall_time_s'] = round(time.monotonic() - t0, 2)
-    return result
-
-
-def bar_verdicts(records: list[dict], endings: dict, cases) -> dict:
-    """
-    Issue 7's bar per sensor-only law, from the records of a full comparison.
-
-    Per law: ``worst_grid_ratio`` (largest settling ratio to the limit over the grid, null if
-    a point has none) and its case, ``max_grid_late_peak_mm``, ``nominal_tip_peak_mm``,
-    ``extra_cases_bounded`` (no growing run among noise, delay and gain), and ``meets``
-    (null when the limit or a case is missing, and for a law that is not sensor-only).
-    """
-    by_law: dict = {}
-    for r in records:
-        by_law.setdefault(r['law'], []).append(r)
-    case_by_name = {c.name: c for c in cases}
-    verdicts = {}
-    for law, rows in by_law.items():
-        grid = [r for r in rows if case_by_name[r['case']].on_grid]
-        extra = [r for r in rows if not case_by_name[r['case']].on_grid]
-        ratios = [r['limit_ratio'] for r in grid]
-        have_all = (len(grid) == len(STIFFNESS) * len(DAMPING)
-                    and all(x is not None for x in ratios))
-        never = [r['case'] for r in grid if r['settling_time_0p2mm_s'] is None]
-        worst = max(grid, key=lambda r: r['limit_ratio']) if have_all else None
-        late = [r['late_peak_mm'] for r in grid]
-        nominal = [r for r in grid if r['case'] == NOMINAL]
-        nominal_peak = nominal[0]['tip_peak_2p4_2p6_mm'] if nominal else None
-        bounded = [endings.get((law, r['case'])) not in ('grows', None)
-                   and r['late_peak_mm'] is not None for r in extra]
-        v = {
-            'sensor_only': rows[0]['sensor_only'],
-            'worst_grid_ratio': worst['limit_ratio'] if worst else None,
-            'worst_grid_case': worst['case'] if worst else None,
-            'grid_cases_never_settled': never,
-            'max_grid_late_peak_mm': max(late) if late and None not in late else None,
-            'nominal_tip_peak_mm': nominal_peak,
-            'extra_cases_bounded': all(bounded) if len(extra) == 4 else None,
-        }
-        complete = (worst is not None and nominal_peak is not None and len(extra) == 4
-                    and v['max_grid_late_peak_mm'] is not None)
-        # The bar is for sensor-only laws: the state-feedback reference gets null.
-        v['meets'] = (v['worst_grid_ratio'] <= BAR['limit_ratio']
-                      and v['max_grid_late_peak_mm'] <= BAR['late_peak_mm']
-                      and nominal_peak <= BAR['nominal_tip_peak_mm']
-                      and v['extra_cases_bounded']) if complete and v['sensor_only'] else None
-        verdicts[law] = v
-    return verdicts
-
-
-# ------------------------------------------------------------------------------ output
-
-#: Per metric: (record key, title, unit, format).
-METRICS = (
-    ('settling_time_0p2mm_s', 'settling time to 0.2 mm', 's', '{:.2f}'),
-    ('limit_ratio', 'settling time / physical limit', '', '{:.2f}'),
-    ('tip_peak_2p4_2p6_mm', 'tip peak over 2.4-2.6 s', 'mm', '{:.3f}'),
-    ('late_peak_mm', 'tip peak over the last second', 'mm', '{:.3g}'),
-    ('u_rms_last_s_V', 'rms voltage over the last second', 'V', '{:.3g}'),
-    ('spectral_radius', 'spectral radius of the linearised loop', '', '{:.4f}'),
-    ('attenuation_mode1_dB', 'attenuation of a harmonic tip force at mode 1', 'dB', '{:.1f}'),
-    ('attenuation_mode2_dB', 'attenuation of a harmonic tip force at mode 2', 'dB', '{:.1f}'),
-    ('random_tip_rms_ratio', 'tip rms under the random tip force, closed / open loop', '',
-     '{:.3f}'),
-)
-
-
-def _metrics(result: dict):
-    """Return the metrics of :data:`METRICS` the result has (forced ones only if measured)."""
-    measured = any(r.get(FORCED_RECORD_KEYS[0]) is not None for r in result['records'])
-    return [m for m in METRICS if measured or m[0] not in FORCED_RECORD_KEYS]
-
-
-#: Log-scale heat maps and the value below which a cell gets the lowest colour.
-LOG_FLOORS = {'tip_peak_2p4_2p6_mm': 1e-2, 'late_peak_mm': 1e-4, 'u_rms_last_s_V': 1e-2}
-
-
-def _cell(record: dict, key: str, fmt: str, duration: float) -> str:
-    v = record[key]
-    if v is not None:
-        return fmt.format(v)
-    if key == 'settling_time_0p2mm_s':
-        return f'> {duration:g}'
-    return 'n/a'
-
-
-def format_tables(result: dict) -> str:
-    """Markdown: the bar per law, then one table per metric (laws by cases)."""
-    records = result['records']
-    laws = list(dict.fromkeys(r['law'] for r in records))
-    cases = list(dict.fromkeys(r['case'] for r in records))
-    at = {(r['law'], r['case']): r for r in records}
-    duration = result['duration_s']
-    lines = ['| law | sensor only | worst ratio to the limit over the grid (case) | nominal '
-             'settling, s (limit) | nominal peak 2.4-2.6 s, mm | max late peak on the grid, '
-             'mm | noise, delay, gain bounded | meets the bar |', '|' + ' --- |' * 8]
-    for law in laws:
-        v = result['bar'][law]
-        nom = at.get((law, NOMINAL))
-        worst = ('n/a' if v['worst_grid_ratio'] is None
-                 else f"{v['worst_grid_ratio']:.3f} ({v['worst_grid_case']})")
-        if v['grid_cases_never_settled']:
-            worst += f" (never settled: {', '.join(v['grid_cases_never_settled'])})"
-        if nom is not None:
-            lim = nom['limit_settling_time_0p2mm_s']
-            nominal = (_cell(nom, 'settling_time_0p2mm_s', '{:.3f}', duration)
-                       + (f' ({lim:.3f})' if lim is not None else ' (n/a)'))
-            peak = _cell(nom, 'tip_peak_2p4_2p6_mm', '{:.3f}', duration)
-        else:
-            nominal = peak = 'n/a'
-        late = 'n/a' if v['max_grid_late_peak_mm'] is None else f"{v['max_grid_late_peak_mm']:.3g}"
-        bounded = {True: 'yes', False: 'NO', None: 'n/a'}[v['extra_cases_bounded']]
-        meets = {True: 'yes', False: 'no', None: 'n/a'}[v['meets']]
-        if not v['sensor_only']:
-            meets = 'reference (state feedback)'
-        lines.append(f"| {law} | {'yes' if v['sensor_only'] else 'no'} | {worst} | {nominal} | "
-                     f'{peak} | {late} | {bounded} | {meets} |')
-    for key, title, unit, fmt in _metrics(result):
-        lines += ['', f"{title}{', ' + unit if unit else ''}:", '',
-                  '| law | ' + ' | '.join(cases) + ' |', '|' + ' --- |' * (len(cases) + 1)]
-        for law in laws:
-            cells = [_cell(at[law, c], key, fmt, duration) if (law, c) in at else ''
-                     for c in cases]
-            lines.append(f'| {law} | ' + ' | '.join(cells) + ' |')
-    limit_row = {(r['stiffness_scale'], r['damping_scale'], r['actuator_gain_scale']): r
-                 for r in result['limits']}
-    if limit_row:
-        lines += ['', 'physical limit per plant (earliest settling to 0.2 mm, s; smallest peak '
-                  'over 2.4-2.6 s, mm):', '',
-                  '| stiffness | damping | actuator gain | settling | peak |',
-                  '| --- | --- | --- | --- | --- |']
-        for (k, d, g), r in sorted(limit_row.items()):
-            t_s = r.get('min_settling_time_0p2mm_s')
-            p = r.get('min_tip_peak_2p4_2p6_mm')
-            t_text = 'n/a' if t_s is None else f'{t_s:.3f}'
-            p_text = 'n/a' if p is None else f'{p:.4f}'
-            lines.append(f'| x{k:g} | x{d:g} | x{g:g} | {t_text} | {p_text} |')
-    if result.get('forced_reference'):
-        lines += ['', 'forced vibration, full-state LQR reference on each plant (attenuation '
-                  'mode 1, mode 2, dB; random tip rms ratio):', '',
-                  '| case | mode 1 | mode 2 | random |', '| --- | --- | --- | --- |']
-        for r in result['forced_reference']:
-            lines.append(f"| {r['case']} | {r['attenuation_mode1_dB']:.1f} | "
-                         f"{r['attenuation_mode2_dB']:.1f} | {r['random_tip_rms_ratio']:.3f} |")
-    lines += ['', f"{duration:g} s runs; noise std {0.01 * result['peak_sensor_voltage_V']:.4f} "
-              f'V (1 % of the peak open-loop sensor voltage); wall time '
-              f"{result['wall_time_s']:.1f} s."]
-    lines += [f'Note: {n}.' for n in result['notes']]
-    return '\n'.join(lines)
-
-
-def heat_maps(result: dict, out_dir) -> list[Path]:
-    """One PNG per metric, laws by cases, each cell annotated with its value."""
-    from .figures import _pyplot, _save
-
-    plt = _pyplot()
-    records = result['records']
-    laws = list(dict.fromkeys(r['law'] for r in records))
-    cases = list(dict.fromkeys(r['case'] for r in records))
-    at = {(r['law'], r['case']): r for r in records}
-    paths = []
-    for key, title, unit, fmt in _metrics(result):
-        values = np.full((len(laws), len(cases)), np.nan)
-        for i, law in enumerate(laws):
-            for j, c in enumerate(cases):
-                v = at.get((law, c), {}).get(key)
-                if v is not None:
-                    values[i, j] = v
-        fig, ax = plt.subplots(figsize=(1.0 + 0.62 * len(cases), 1.2 + 0.45 * len(laws)))
-        shown = np.ma.masked_invalid(values)
-        if key == 'limit_ratio':
-            im = ax.imshow(shown, cmap='RdYlGn_r', vmin=1.0, vmax=2.0, aspect='auto')
-        elif key in LOG_FLOORS:
-            from matplotlib.colors import LogNorm
-
-            # Below the floor is as good as nothing: one colour, so the scale shows the rest.
-            lo = LOG_FLOORS[key]
-            hi = max(float(np.nanmax(values)) if np.isfinite(values).any() else 1.0, lo * 10)
-            im = ax.imshow(np.ma.masked_invalid(np.clip(values, lo, None)), cmap='YlOrRd',
-                           norm=LogNorm(vmin=lo, vmax=hi), aspect='auto')
-        else:
-            im = ax.imshow(shown, cmap='YlOrRd', aspect='auto')
-        ax.set_facecolor('0.85')   # no value (never settled, no limit, not linearisable)
-        for i in range(len(laws)):
-            for j in range(len(cases)):
-                text = _cell(at[laws[i], cases[j]], key, fmt, result['duration_s']) \
-                    if (laws[i], cases[j]) in at else ''
-                dark = False
-                if np.isfinite(values[i, j]):
-                    r, g, b, _ = im.cmap(im.norm(values[i, j]))
-                    dark = 0.3 * r + 0.6 * g + 0.1 * b < 0.5
-                ax.text(j, i, text, ha='center', va='center', fontsize=6,
-                        color='white' if dark else 'black')
-        ax.set_xticks(range(len(cases)), cases, rotation=60, ha='right', fontsize=7)
-        ax.set_yticks(range(len(laws)), laws, fontsize=8)
-        fig.colorbar(im, ax=ax, label=unit or None)
-        ax.set_title(title + (' (grey: none)' if np.isnan(values).any() else ''), fontsize=9)
-        paths.append(_save(fig, Path(out_dir) / f'heatmap_{key}.png'))
-    return paths
-
-
-def main(argv=None) -> int:
-    """``smart-beam compare``: print the tables (``--json``: the JSON), write files to --out."""
-    ap = argparse.ArgumentParser(prog='smart-beam compare', description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``compare`` subcommand and its options on ``subparsers``; return it."""
+    ap = subparsers.add_parser('compare', description=__doc__,
+                               help='every control law on mismatched plants, against the '
+                                    'physical limit',
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--laws', help=f'comma-separated laws (default all: {",".join(LAWS)}, and '
                                    "the controller file's plug-in law); a plug-in law as "
                                    'package.module:ClassName or its installed name')
@@ -680,7 +51,7 @@ def main(argv=None) -> int:
     ap.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
     ap.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
     ap.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
-    ap.add_argument('--jobs', type=int, default=None,
+    ap.add_argument('--jobs', type=_worker_count, default=None,
                     help='worker processes (default: the CPU count)')
     ap.add_argument('--no-limit', action='store_true',
                     help='do not compute the physical limit (its columns are null)')
@@ -690,13 +61,13 @@ def main(argv=None) -> int:
     ap.add_argument('--forced', action='store_true',
                     help='also measure forced vibration (smart_beam_core.forced): attenuation '
                          'at modes 1 and 2, random tip rms ratio, and the LQR reference')
-    ap.add_argument('--duration', type=float, default=DURATION,
+    ap.add_argument('--duration', type=number_argument('seconds', 's'), default=DURATION,
                     help='beam time of each run, s (default 10; the bar is defined on 10 s)')
-    args = ap.parse_args(argv)
-    if not (args.duration > 0 and math.isfinite(args.duration)):
-        ap.error(f'--duration: {args.duration!r} s; allowed > 0')
-    if args.jobs is not None and args.jobs < 1:
-        ap.error(f'--jobs: {args.jobs}; allowed >= 1')
+    return ap
+
+
+def run(args) -> int:
+    """Run the comparison of ``args``: print the tables (``--json``: the JSON), write --out."""
     laws = None if not args.laws else [s.strip() for s in args.laws.split(',') if s.strip()]
     cache = None
     if not (args.no_limit or args.no_limit_cache) and limit_available():
@@ -720,3 +91,11 @@ def main(argv=None) -> int:
     print(f"smart-beam compare: {len(result['records'])} runs in {result['wall_time_s']:.1f} s "
           f'wall; files in {out}/', file=sys.stderr)
     return 0
+
+
+def main(argv=None) -> int:
+    """``smart-beam compare`` on its own: parse ``argv`` with :func:`add_parser`, :func:`run`."""
+    ap = argparse.ArgumentParser(prog='smart-beam')
+    subparsers = ap.add_subparsers(dest='command', required=True)
+    add_parser(subparsers)
+    return run(ap.parse_args(['compare', *(sys.argv[1:] if argv is None else argv)]))

@@ -33,7 +33,7 @@ TIP, ACTUATOR, RUN_EVENT = 'tip_displacement', 'actuator_voltage', 'run_event'
 LOG_HEADER = ['stamp_s', 'wall_s', 'topic', 'value']
 #: The file ``smart-beam run`` writes with every node's parameters (``logs/`` of the run).
 PARAMETERS_FILE = Path('logs') / 'parameters.json'
-#: Extra keys of a score, after :data:`~.compare.RECORD_KEYS`.
+#: Extra keys of a score, after :data:`~.compare_runner.RECORD_KEYS`.
 EXTRA_KEYS = ('saturation_fraction', 'sensor_noise_std_V', 'duration_s', 'releases',
               'parameters_from', 'notes')
 
@@ -148,11 +148,11 @@ def score_series(t, tip, t_u, u, *, model_cfg, ctrl_cfg, stiffness_scale: float 
     Returns
     -------
     dict
-        The keys of :data:`~.compare.RECORD_KEYS`, then ``saturation_fraction``,
+        The keys of :data:`~.compare_runner.RECORD_KEYS`, then ``saturation_fraction``,
         ``sensor_noise_std_V``, ``duration_s`` and ``notes``.
 
     """
-    from .compare import grid_case_name, peak_sensor_voltage, RECORD_KEYS, settling_time
+    from .compare_runner import grid_case_name, peak_sensor_voltage, RECORD_KEYS, settling_time
     from .experiment import summarize
     from .model import build_beam_model
 
@@ -238,7 +238,7 @@ def warm_up(run_dir, duration: float) -> None:
     goes on, so that scoring at its end takes a fraction of a second. Errors are left to
     :func:`score_run`, which reports them.
     """
-    from . import compare, linear_loop  # noqa: F401 - imported for later
+    from . import compare_runner, linear_loop  # noqa: F401 - imported for later
     from .limit import default_cache_dir
     from .model import build_beam_model
 
@@ -338,7 +338,7 @@ def score_run(logdir, *, beam_path=None, controller_path=None, use_limit: bool =
                             'limit_ratio': r['limit_ratio']})
     if law is None and plant_p:
         record['sensor_only'] = not plant_p.get('publish_state', False)
-    from .compare import RECORD_KEYS
+    from .compare_runner import RECORD_KEYS
 
     record.update(releases=per_release, parameters_from=source, notes=notes + record['notes'])
     return {k: record[k] for k in RECORD_KEYS + EXTRA_KEYS}
