@@ -146,6 +146,32 @@ def test_more_voltage_does_better_and_a_huge_limit_cancels_the_peak(model_cfg):
     assert r_big.min_settling_time_0p2mm_s < 0.5 * r200.min_settling_time_0p2mm_s
 
 
+@pytest.mark.parametrize('gain', [1.0, 1.2])
+def test_the_limits_responses_are_a_simulated_run(model, model_cfg, ctrl_cfg, gain):
+    """
+    ``tip_mm`` and the LP's tables (``free``, ``g``) against simulate() of the same voltages.
+
+    The limit steps on the core's PeriodStepper, period matrices (``Phi^5`` formed once),
+    simulate() on five plant steps a period: the same exact ZOH rounded otherwise, a few ulp
+    of the release per period that a stable plant does not grow. Tolerance 1e-12 of the
+    15 mm release (measured: 1.4e-13 for tip_mm, 4e-14 for the tables).
+    """
+    plant_model = build_beam_model(model_cfg, stiffness_scale=0.9)
+    plant_model = dataclasses.replace(plant_model, B=plant_model.B * gain,
+                                      h=plant_model.h * gain)
+    run = simulate(model, ctrl_cfg, 2.0, plant=BeamPlant(plant_model), plant_dt=DT)
+    prob = limit.LimitProblem(build_beam_model(model_cfg, stiffness_scale=0.9), duration=2.0,
+                              actuator_gain_scale=gain)
+    scale = 1e-12 * np.max(np.abs(run.tip)) * 1e3
+    np.testing.assert_array_equal(prob.t, run.t)
+    np.testing.assert_allclose(prob.tip_mm(run.u_control), run.tip * 1e3, rtol=0, atol=scale)
+    # The LP's form of the same run: the free response plus each held period's response.
+    held = np.zeros(prob.n_samples)
+    held[:-1:prob.n_sub] = run.u_control   # each voltage at its control instant
+    lp_tip = prob.free + np.convolve(held, prob.g)[:prob.n_samples]
+    np.testing.assert_allclose(lp_tip, run.tip * 1e3, rtol=0, atol=scale)
+
+
 @pytest.mark.parametrize('scales', [(1.0, 1.0), (0.9, 0.5)], ids=['nominal', 'soft_half_damped'])
 @pytest.mark.parametrize('feedback', ['state', 'observer'])
 def test_limit_is_never_above_the_smc(model, model_cfg, ctrl_cfg, scales, feedback, nominal_limit):
