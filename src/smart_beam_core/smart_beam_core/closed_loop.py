@@ -82,11 +82,16 @@ class PeriodStepper:
         s; ``plant_step`` divides ``period``.
     actuator_gain_scale : float
         Factor on the actuator input B (1: the model's).
+    stepwise : bool
+        Step each period by the ``n_sub`` one-step products of ``BeamPlant`` (its floats bit
+        for bit) instead of the period matrices (the same physics to round-off, faster).
 
     Attributes
     ----------
     n_sub : int
         Plant steps per period.
+    Phi_step, Gamma_step : ndarray, (n, n) and (n,)
+        One plant step: ``BeamPlant``'s zero-order hold.
     Phi, Gamma : ndarray, (n, n) and (n,)
         The period map: ``x[k+1] = Phi x[k] + Gamma u``.
     tip_rows, tip_inputs : ndarray, (n_sub, n) and (n_sub,)

@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 import sys
 
-from .cli_args import number_argument
+from .cli_args import command_main, model_file_options, number_argument
 from .compare_report import format_tables, heat_maps
 from .compare_runner import compare, DURATION, LAWS, limit_available
 from .config import ConfigError
@@ -48,8 +48,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     ap.add_argument('--out', default='out/compare',
                     help='directory for compare.json, compare.md and the heat maps '
                          '(default out/compare)')
-    ap.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
-    ap.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
+    model_file_options(ap)
     ap.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
     ap.add_argument('--jobs', type=_worker_count, default=None,
                     help='worker processes (default: the CPU count)')
@@ -94,8 +93,5 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    """``smart-beam compare`` on its own: parse ``argv`` with :func:`add_parser`, :func:`run`."""
-    ap = argparse.ArgumentParser(prog='smart-beam')
-    subparsers = ap.add_subparsers(dest='command', required=True)
-    add_parser(subparsers)
-    return run(ap.parse_args(['compare', *(sys.argv[1:] if argv is None else argv)]))
+    """``smart-beam compare`` on ``argv`` (its options alone): :func:`add_parser`, :func:`run`."""
+    return command_main(add_parser, run, argv)

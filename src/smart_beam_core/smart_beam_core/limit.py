@@ -137,7 +137,7 @@ class LimitProblem:
         # The LP's inputs are u / v_scale in [-bound, bound] (bound 0 for a zero voltage limit).
         self.v_scale = self.voltage_limit if self.voltage_limit > 0 else 1.0
         self.v_bound = self.voltage_limit / self.v_scale
-        # The period map and the samples of a period: the stepper simulate() runs on.
+        # The period map and the samples of a period: the core's stepper, period matrices.
         self.stepper = PeriodStepper(model, period, plant_step, actuator_gain_scale)
         self.Phi = self.stepper.Phi_step
         self.Phi_p, self.Gamma_p = self.stepper.Phi, self.stepper.Gamma
