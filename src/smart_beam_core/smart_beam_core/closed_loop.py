@@ -162,10 +162,11 @@ class PeriodStepper:
         if self.stepwise or release_steps:
             return self._plant_steps(x, u, release_steps, x_release)
         x_next = self.Phi @ x + self.Gamma * u
-        samples = self.Psi @ x + self.Omega * u
-        sensor = samples[self.n_sub:]
+        # Psi x + Omega u, as two products: tips and sensor voltages each by its own rows.
+        tip = self.tip_rows @ x + self.tip_inputs * u
+        sensor = self.sensor_rows @ x + self.sensor_inputs * u
         sensor[-1] = self.sensor_row @ x_next
-        return x_next, samples[:self.n_sub], sensor
+        return x_next, tip, sensor
 
     def _plant_steps(self, x, u, release_steps, x_release):
         """Step the period as ``BeamPlant.step`` does: ``Phi x + Gamma u``, n_sub times."""
