@@ -4,19 +4,23 @@
 # Each node reads config/smart_beam.yaml, then the arguments below. The plant exits after
 # `duration` s of sim time and ends the launch: the logger then closes the run (CSV, bag,
 # summary.json, figures). duration:=0.0 runs until Ctrl-C.
+# The arguments are the run settings of smart_beam/schema.py (RUN_SETTINGS), with their
+# defaults and descriptions: test_param_schema checks that they agree.
 launch:
 - arg:
     name: duration
     default: '5.0'
-    description: sim time of the run, s (0 = until stopped)
+    description: sim time of the run, s
 - arg:
     name: mode
     default: realtime
-    description: realtime (sim time paced to wall time) or lockstep (one period per command)
+    description: 'realtime (sim time paced to wall time) or lockstep (the plant waits for each
+      command: deterministic)'
 - arg:
     name: feedback
     default: observer
-    description: controller feedback, observer (sensor voltage) or state (the 24 states)
+    description: 'controller feedback: observer (estimate from the sensor voltage) or state
+      (the 24 states from the plant)'
 - arg:
     name: output_dir
     default: out/ros_launch

@@ -19,6 +19,7 @@ Without the plant on this host the run lasts until it is stopped (Ctrl-C, SIGTER
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import pathlib
@@ -61,44 +62,64 @@ def default_params_file() -> pathlib.Path:
                             + ', '.join(str(c.parent) for c in tried))
 
 
-#: Parameters ``smart-beam run`` sets itself, with the option that sets them.
-MANAGED_PARAMETERS = {
-    'plant': {'mode': '--mode', 'duration': '--duration', 'publish_state': '--feedback',
-              'wait_for_controller': '--open-loop', 'use_sim_time': None},
-    'controller': {'mode': '--mode', 'feedback': '--feedback', 'use_sim_time': None},
-    'logger': {'mode': '--mode', 'output_dir': '--out', 'use_sim_time': None},
-}
 NODES = ('plant', 'controller', 'logger')
+DESCRIPTION = ('Run the 15 mm release over ROS 2: plant, controller and logger as separate '
+               'processes; print the summary of the logged data.')
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the options of ``smart-beam run``."""
-    ap = argparse.ArgumentParser(
-        prog='smart-beam run',
-        description='Run the 15 mm release over ROS 2: plant, controller and logger as '
-                    'separate processes; print the summary of the logged data.')
-    ap.add_argument('--mode', choices=('realtime', 'lockstep'), default='realtime',
-                    help='realtime: sim time paced to wall time; lockstep: the plant waits '
-                         'for each command (deterministic). Default: realtime')
-    ap.add_argument('--duration', type=float, default=5.0,
-                    help='sim time to run, s (default 5)')
-    ap.add_argument('--feedback', choices=('observer', 'state'), default=None,
-                    help='controller feedback (default: as in config/controller.yaml)')
+def managed_parameters() -> Dict[str, Dict[str, Optional[str]]]:
+    """
+    Return the parameters ``smart-beam run`` sets itself, by node, with the option.
+
+    They are what the run settings of the schema set (:data:`smart_beam.schema.RUN_SETTINGS`),
+    and use_sim_time, which the supervisor sets (every node follows the plant's /clock).
+    """
+    from .schema import RUN_SETTINGS
+    return {node: {**{name: s.option for s in RUN_SETTINGS for n, name in s.sets if n == node},
+                   'use_sim_time': None}
+            for node in NODES}
+
+
+def _help(setting, default: str) -> str:
+    """Return an option's help: the setting's description (a flag's without its bool)."""
+    spec = setting.spec
+    text = spec.description[:-len(', bool')] if spec.unit == 'bool' else spec.description
+    return f'{text}{default}'
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """
+    Register the subcommand ``run`` and its options on ``subparsers``; return its parser.
+
+    ``subparsers`` is what ``ArgumentParser.add_subparsers`` returned (``smart-beam``'s).
+    The options of the run's own settings take choices, defaults and help from
+    :data:`smart_beam.schema.RUN_SETTINGS`; :func:`run` runs the parsed arguments.
+    """
+    from .schema import CONTROLLER_PARAMS, LIVE_PARAMS, run_setting, spec_named
+    ap = subparsers.add_parser(
+        'run', help='the closed-loop experiment over ROS 2 (plant, controller, logger)',
+        description=DESCRIPTION)
+    mode, duration, feedback = (run_setting(n) for n in ('mode', 'duration', 'feedback'))
+    ap.add_argument('--mode', choices=mode.spec.check.choices, default=mode.spec.default,
+                    help=_help(mode, f'. Default: {mode.spec.default}'))
+    ap.add_argument('--duration', type=float, default=duration.spec.default,
+                    help=_help(duration, f' (default {duration.spec.default:g})'))
+    ap.add_argument('--feedback', choices=feedback.spec.check.choices, default=None,
+                    help=_help(feedback, ' (default: as in config/controller.yaml)'))
+    law = spec_named(CONTROLLER_PARAMS, 'law')
     ap.add_argument('--law', default=None, metavar='LAW',
-                    help='control law: smc, dvf, ppf, lqg, modal_smc, super_twisting, a plug-in '
-                         'law package.module:ClassName or an installed one (default: as in '
-                         'the controller file; the same as --controller-param law:=LAW)')
+                    help=f'{law.description}; the same as --controller-param law:=LAW')
     ap.add_argument('--controller-config', default=None, metavar='FILE',
                     help='controller file of smart_beam_core (YAML): the law (law: smc, dvf, '
                          'ppf, lqg, modal_smc, super_twisting) and its gains, for all three '
                          'nodes (default: config/controller.yaml)')
-    ap.add_argument('--open-loop', action='store_true',
-                    help='run the plant and the logger only (0 V)')
+    ap.add_argument('--open-loop', action='store_true', help=_help(run_setting('open_loop'), ''))
     ap.add_argument('--domain-id', type=int, default=None,
                     help='ROS domain id, 0-101 (default: $ROS_DOMAIN_ID, else a free one; '
                          'give the same id on every host of a --network lan run)')
     ap.add_argument('--out', default=None,
-                    help='output directory (default: out/ros_<mode>_<closed|open>)')
+                    help=_help(run_setting('output_dir'),
+                               ' (default: out/ros_<mode>_<closed|open>)'))
     ap.add_argument('--json', action='store_true', help='print the summary as JSON')
     ros = ap.add_argument_group(
         'ROS parameters of the nodes',
@@ -131,10 +152,16 @@ def build_parser() -> argparse.ArgumentParser:
                      help='the nodes to start on this host, of plant, controller, logger '
                           '(default: all three). Without the plant, runs until stopped '
                           '(Ctrl-C, SIGTERM)')
-    ap.add_argument('--live', nargs='?', type=int, const=8765, default=None, metavar='PORT',
-                    help='serve the topics live to Foxglove on ws://127.0.0.1:PORT '
-                         '(default 8765; smart_beam.live)')
+    port = spec_named(LIVE_PARAMS, 'port').default
+    ap.add_argument('--live', nargs='?', type=int, const=port, default=None, metavar='PORT',
+                    help=f'serve the topics live to Foxglove on ws://127.0.0.1:PORT (default '
+                         f'{port}; smart_beam.live)')
     return ap
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the parser of ``smart-beam run`` alone (for :func:`main`)."""
+    return add_parser(argparse.ArgumentParser(prog='smart-beam').add_subparsers())
 
 
 def _controller_file(path: Optional[str]):
@@ -180,8 +207,9 @@ class UsageError(ValueError):
 
 def node_parameters(node: str, assignments: List[str]) -> Dict[str, object]:
     """Parse and validate ``NAME:=VALUE`` items for ``node``; raise :class:`UsageError`."""
-    from .node_config import NODE_PARAMS
     from .params import ParameterError, parse_assignment, validate
+    from .schema import NODE_PARAMS
+    managed = managed_parameters()[node]
     specs = {s.name: s for s in NODE_PARAMS[node]}
     values: Dict[str, object] = {}
     for item in assignments:
@@ -190,8 +218,8 @@ def node_parameters(node: str, assignments: List[str]) -> Dict[str, object]:
             name, value = parse_assignment(item)
         except ValueError as exc:
             raise UsageError(f'{where}: {exc}') from None
-        if name in MANAGED_PARAMETERS[node]:
-            option = MANAGED_PARAMETERS[node][name]
+        if name in managed:
+            option = managed[name]
             raise UsageError(f"{where}: '{name}' is set by smart-beam run"
                              + (f'; use {option}' if option else ''))
         if name not in specs:
@@ -237,24 +265,148 @@ def stop_together(sup: Supervisor, names: List[str], timeouts: Dict[str, float],
     return codes
 
 
-def _supervise(args, lease, params_files, static_peers, nodes, user_params, managed,
-               law_text, loop, out, started_ns):
+@dataclasses.dataclass(frozen=True)
+class RunPlan:
+    """
+    What the options of one ``smart-beam run`` come to, checked before any node starts.
+
+    Attributes
+    ----------
+    nodes : list of str
+        The nodes to start on this host, in start order.
+    user_params : dict
+        The ``--<node>-param`` values of each node of :data:`NODES`, validated.
+    params_files : list of str
+        ``config/smart_beam.yaml``, then each ``--params-file``, as absolute paths.
+    controller_config : str or None
+        The absolute path of ``--controller-config``; None for the default file.
+    controller : smart_beam_core.config.ControllerConfig
+        That file, with the law and the feedback of the options applied.
+    file_law : str
+        The law the controller file names.
+    reads_state : bool
+        Whether the law reads the plant's states (then the plant publishes them).
+    reads : str
+        What the law reads, in words (:func:`smart_beam_core.law_registry.describe_input`).
+    domain_id : int or None
+        The ROS domain asked for (``--domain-id``, else ``$ROS_DOMAIN_ID``); None: any free.
+    static_peers : list of str or None
+        ``--static-peers`` split into hosts.
+    out : pathlib.Path
+        The output directory, absolute.
+
+    """
+
+    nodes: List[str]
+    user_params: Dict[str, Dict[str, object]]
+    params_files: List[str]
+    controller_config: Optional[str]
+    controller: object
+    file_law: str
+    reads_state: bool
+    reads: str
+    domain_id: Optional[int]
+    static_peers: Optional[List[str]]
+    out: pathlib.Path
+
+
+def _loop(args: argparse.Namespace) -> str:
+    return 'open' if args.open_loop else 'closed'
+
+
+def validate(args: argparse.Namespace) -> RunPlan:
+    """
+    Check the options and the files they name; return the plan of the run.
+
+    Raises
+    ------
+    UsageError
+        For a bad option, a missing file or a controller file that does not load (one line).
+
+    """
+    from smart_beam_core.config import ConfigError
+    from smart_beam_core.law_registry import describe_input, reads_state
+
+    from .schema import run_setting
+    reason = run_setting('duration').spec.check(args.duration)
+    if reason:
+        raise UsageError(f'--duration {args.duration}: {reason}')
+    domain_id = args.domain_id
+    if domain_id is None and os.environ.get('ROS_DOMAIN_ID', '').strip():
+        try:
+            domain_id = int(os.environ['ROS_DOMAIN_ID'])
+        except ValueError:
+            raise UsageError(f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']!r} is not an "
+                             'integer') from None
+    controller_config = (str(pathlib.Path(args.controller_config).resolve())
+                         if args.controller_config else None)
+    nodes = selected_nodes(args.nodes, args.open_loop)
+    user_params = {n: node_parameters(n, getattr(args, f'{n}_param')) for n in NODES}
+    try:
+        params_files = [str(default_params_file())]
+    except FileNotFoundError as exc:
+        raise UsageError(str(exc)) from None
+    for path in args.params_file:
+        if not pathlib.Path(path).is_file():
+            raise UsageError(f'--params-file {path}: no such file')
+        params_files.append(str(pathlib.Path(path).resolve()))
+    if args.static_peers is not None and args.network != 'lan':
+        raise UsageError('--static-peers: only with --network lan')
+    try:
+        controller = _controller_file(controller_config)
+        file_law = controller.law
+        law = args.law or user_params['controller'].get('law') or file_law
+        controller = controller.replace(law=law, feedback=args.feedback or controller.feedback)
+        reads, state = describe_input(controller), reads_state(controller)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    static_peers = None if args.static_peers is None else args.static_peers.split(';')
+    out = pathlib.Path(args.out or f'out/ros_{args.mode}_{_loop(args)}').resolve()
+    return RunPlan(nodes, user_params, params_files, controller_config, controller, file_law,
+                   state, reads, domain_id, static_peers, out)
+
+
+def plan_parameters(args: argparse.Namespace, plan: RunPlan) -> Dict[str, Dict[str, object]]:
+    """
+    Return the parameters the run gives each node over the files and ``--<node>-param``.
+
+    The keys are those of :func:`managed_parameters` (but use_sim_time, the supervisor's), with
+    ``controller_config`` for ``--controller-config`` and the controller's ``law`` where
+    ``--law`` or ``--controller-param law:=`` differs from the file's.
+    """
+    law = plan.controller.law
+    config_file = {'controller_config': plan.controller_config} if plan.controller_config else {}
+    return {
+        'logger': {'output_dir': str(plan.out), 'mode': args.mode, **config_file},
+        'controller': {'mode': args.mode, 'feedback': plan.controller.feedback, **config_file,
+                       **({'law': law} if law != plan.file_law else {})},
+        'plant': {'mode': args.mode, 'duration': args.duration,
+                  'publish_state': plan.reads_state and not args.open_loop,
+                  'wait_for_controller': not args.open_loop, **config_file},
+    }
+
+
+def supervise(args: argparse.Namespace, plan: RunPlan, lease,
+              managed: Dict[str, Dict[str, object]], started_ns: int):
     """
     Start the nodes, wait for the run's end (or a signal), stop them; return the status.
+
+    ``started_ns`` is the wall clock (ns) at the start: a summary written since is this
+    run's.
 
     Returns ``(status, exit codes by node)``. A SIGINT or SIGTERM at any point, from the
     first node's start to the last one's stop, ends in :func:`stop_together`.
     """
     status, codes = 0, {}
-    with lease, Supervisor(lease.domain_id, out / 'logs', params_files, network=args.network,
-                           static_peers=static_peers) as sup:
+    with lease, Supervisor(lease.domain_id, plan.out / 'logs', plan.params_files,
+                           network=args.network, static_peers=plan.static_peers) as sup:
         say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
         try:
-            status = _run_nodes(args, sup, lease, nodes, user_params, managed, law_text,
-                                loop, out, say, started_ns)
+            status = _run_nodes(args, plan, sup, lease.domain_id, managed, say, started_ns)
         except KeyboardInterrupt:
-            # Without a plant here, a signal is how the run ends (--nodes controller).
-            if 'plant' in sup.procs:
+            # Without a plant here, a signal is how the run ends (--nodes controller); with
+            # one, it cuts the run short, also while the nodes before the plant start.
+            if 'plant' in plan.nodes:
                 say('smart-beam run: interrupted; stopping the nodes')
                 status = 130
         names = [n for n in NODES + ('live',) if n in sup.procs]
@@ -273,22 +425,29 @@ def _supervise(args, lease, params_files, static_peers, nodes, user_params, mana
     return status, codes
 
 
-def _run_nodes(args, sup, lease, nodes, user_params, managed, law_text, loop, out,
-               say, started_ns) -> int:
+def _law_text(args: argparse.Namespace, plan: RunPlan) -> str:
+    from smart_beam_core.law_registry import law_name
+    if args.open_loop:
+        return 'no feedback'
+    return f'law {law_name(plan.controller)}, reads {plan.reads}'
+
+
+def _run_nodes(args, plan: RunPlan, sup, domain_id: int, managed, say, started_ns) -> int:
     """Start the nodes and wait until the plant (and then the logger) is done; the status."""
     peers = sup.env.get('ROS_STATIC_PEERS', '')
     where = (f'network lan, ROS_STATIC_PEERS={peers!r}' if args.network == 'lan'
              else 'network loopback')
-    say(f'smart-beam run: {args.mode}, {loop} loop, {law_text}, '
-        f'{args.duration} s, ROS domain {lease.domain_id}, {where}, nodes here: '
-        f'{", ".join(nodes)}, output {out}')
+    out = plan.out
+    say(f'smart-beam run: {args.mode}, {_loop(args)} loop, {_law_text(args, plan)}, '
+        f'{args.duration} s, ROS domain {domain_id}, {where}, nodes here: '
+        f'{", ".join(plan.nodes)}, output {out}')
     if args.live is not None:
         sup.start('live', {'port': args.live})
         say(f'smart-beam run: live view on ws://127.0.0.1:{args.live} '
             '(Foxglove; layout config/foxglove_layout.json)')
-    for node in nodes:
-        sup.start(node, dict(user_params[node], **managed[node]))
-    if 'logger' in nodes:
+    for node in plan.nodes:
+        sup.start(node, dict(plan.user_params[node], **managed[node]))
+    if 'logger' in plan.nodes:
         # The score at the end needs the plant's physical limit: computed while it runs.
         threading.Thread(target=_warm_score, args=(out, args.duration), daemon=True).start()
     plant = sup.procs.get('plant')
@@ -334,8 +493,45 @@ def written_since(path: pathlib.Path, since_ns: int) -> bool:
         return False
 
 
+def report(args: argparse.Namespace, plan: RunPlan, domain_id: int, status: int,
+           codes: Dict[str, int], started_ns: int, wall_time_s: float) -> int:
+    """
+    Score the logged run, print its summary (or ``--json``); return the run's exit status.
+
+    A run without the logger on this host has no summary here: its status as it is. A
+    ``summary.json`` older than ``started_ns`` is an earlier run's: none written.
+    """
+    from smart_beam_core.law_registry import law_name
+    if 'logger' not in plan.nodes:
+        return status
+    summary_path = plan.out / 'summary.json'
+    if not written_since(summary_path, started_ns):
+        print(f'smart-beam run: no summary written ({summary_path})', file=sys.stderr)
+        return status or 1
+    summary = json.loads(summary_path.read_text())
+    summary['score'] = add_score(plan.out, summary_path, summary)
+    closed = not args.open_loop
+    summary.update({'mode': args.mode,
+                    'feedback': ('state' if plan.reads_state else 'observer') if closed else None,
+                    'law': law_name(plan.controller) if closed else None,
+                    'open_loop': args.open_loop, 'domain_id': domain_id,
+                    'network': args.network, 'nodes': plan.nodes,
+                    'out': str(plan.out), 'wall_time_s': round(wall_time_s, 3),
+                    'exit_codes': codes})
+    if args.json:
+        print(json.dumps(summary, indent=2, sort_keys=True))
+    else:
+        print_summary(summary)
+    return status
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run one experiment as parsed by :func:`build_parser`; return the exit status."""
+    """
+    Run one experiment as parsed by :func:`add_parser`; return the exit status.
+
+    :func:`validate` the options, :func:`plan_parameters` of the nodes, :func:`supervise`
+    the nodes, :func:`report` the summary. 2 for a bad option, 130 after a signal.
+    """
     with StopSignals():
         try:
             return _run(args)
@@ -345,89 +541,25 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    if not (args.duration > 0):
-        print(f'smart-beam run: --duration {args.duration}: must be > 0', file=sys.stderr)
-        return 2
-    preferred = args.domain_id
-    if preferred is None and os.environ.get('ROS_DOMAIN_ID', '').strip():
-        try:
-            preferred = int(os.environ['ROS_DOMAIN_ID'])
-        except ValueError:
-            print(f"smart-beam run: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']!r} is not an "
-                  'integer', file=sys.stderr)
-            return 2
-    from smart_beam_core.config import ConfigError
-    controller_config = (str(pathlib.Path(args.controller_config).resolve())
-                         if args.controller_config else None)
     try:
-        nodes = selected_nodes(args.nodes, args.open_loop)
-        user_params = {n: node_parameters(n, getattr(args, f'{n}_param')) for n in NODES}
-        params_files = [str(default_params_file())]
-        for path in args.params_file:
-            if not pathlib.Path(path).is_file():
-                raise UsageError(f'--params-file {path}: no such file')
-            params_files.append(str(pathlib.Path(path).resolve()))
-        if args.static_peers is not None and args.network != 'lan':
-            raise UsageError('--static-peers: only with --network lan')
-        ctrl_cfg = _controller_file(controller_config)
-        file_law = ctrl_cfg.law
-        law = args.law or user_params['controller'].get('law') or file_law
-        ctrl_cfg = ctrl_cfg.replace(law=law, feedback=args.feedback or ctrl_cfg.feedback)
-        from smart_beam_core.law_registry import describe_input, law_name, reads_state
-        reads = describe_input(ctrl_cfg)
-        feedback = 'state' if reads_state(ctrl_cfg) else 'observer'
-    except (UsageError, FileNotFoundError, ConfigError) as exc:
+        plan = validate(args)
+        plan.out.mkdir(parents=True, exist_ok=True)
+        lease = allocate_domain_id(plan.domain_id)
+    except (UsageError, ValueError, RuntimeError) as exc:
         print(f'smart-beam run: {exc}', file=sys.stderr)
         return 2
-    static_peers = None if args.static_peers is None else args.static_peers.split(';')
-    config_file = {'controller_config': controller_config} if controller_config else {}
-    loop = 'open' if args.open_loop else 'closed'
-    out = pathlib.Path(args.out or f'out/ros_{args.mode}_{loop}').resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    try:
-        lease = allocate_domain_id(preferred)
-    except (ValueError, RuntimeError) as exc:
-        print(f'smart-beam run: {exc}', file=sys.stderr)
-        return 2
-
-    managed = {
-        'logger': {'output_dir': str(out), 'mode': args.mode, **config_file},
-        'controller': {'mode': args.mode, 'feedback': ctrl_cfg.feedback, **config_file,
-                       **({'law': law} if law != file_law else {})},
-        'plant': {'mode': args.mode, 'duration': args.duration,
-                  'publish_state': feedback == 'state' and not args.open_loop,
-                  'wait_for_controller': not args.open_loop, **config_file},
-    }
-    record_parameters(out, nodes, params_files, user_params, managed)
-    law_text = 'no feedback' if args.open_loop else f'law {law_name(ctrl_cfg)}, reads {reads}'
+    managed = plan_parameters(args, plan)
+    record_parameters(plan.out, plan.nodes, plan.params_files, plan.user_params, managed)
     t_wall, started_ns = time.monotonic(), time.time_ns()
-    status, codes = _supervise(args, lease, params_files, static_peers, nodes, user_params,
-                               managed, law_text, loop, out, started_ns)
-    if 'logger' not in nodes:
-        return status
-    summary_path = out / 'summary.json'
-    if not written_since(summary_path, started_ns):
-        print(f'smart-beam run: no summary written ({summary_path})', file=sys.stderr)
-        return status or 1
-    summary = json.loads(summary_path.read_text())
-    summary['score'] = add_score(out, summary_path, summary)
-    summary.update({'mode': args.mode, 'feedback': None if args.open_loop else feedback,
-                    'law': None if args.open_loop else law_name(ctrl_cfg),
-                    'open_loop': args.open_loop, 'domain_id': lease.domain_id,
-                    'network': args.network, 'nodes': nodes,
-                    'out': str(out), 'wall_time_s': round(time.monotonic() - t_wall, 3),
-                    'exit_codes': codes})
-    if args.json:
-        print(json.dumps(summary, indent=2, sort_keys=True))
-    else:
-        print_summary(summary)
-    return status
+    status, codes = supervise(args, plan, lease, managed, started_ns)
+    return report(args, plan, lease.domain_id, status, codes, started_ns,
+                  time.monotonic() - t_wall)
 
 
 def record_parameters(out: pathlib.Path, nodes, params_files, user_params, managed) -> None:
     """Write ``logs/parameters.json``: each node's parameters as it starts (for the score)."""
-    from .node_config import NODE_PARAMS
     from .interfaces import NAMESPACE
+    from .schema import NODE_PARAMS
     from .run_record import effective_parameters, write_run_parameters
     values = {n: effective_parameters(n, NODE_PARAMS[n], params_files,
                                       dict(user_params[n], **managed[n]), NAMESPACE)
@@ -455,7 +587,7 @@ def add_score(out: pathlib.Path, summary_path: pathlib.Path, summary: dict) -> d
 
     A score that cannot be computed is ``{"error": ...}``; the run's status is unchanged.
     """
-    from .run_summary import write_summary
+    from .recorder import write_summary
     try:
         from smart_beam_core.score import score_run
         with _SCORE_LOCK:
@@ -499,8 +631,15 @@ def print_summary(summary: dict) -> None:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point of ``smart-beam run``; ``argv`` excludes the program name."""
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    return run(args)
+    # The handlers go in before the options are parsed, which imports the schema: a signal
+    # meanwhile would be lost (SIGINT ignored on entry) instead of ending the run.
+    with StopSignals():
+        try:
+            args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+        except KeyboardInterrupt:
+            print('smart-beam run: interrupted', file=sys.stderr)
+            return 130
+        return run(args)
 
 
 def console_main() -> None:

@@ -6,6 +6,8 @@ declares them (with a descriptor whose text carries the unit), validates every v
 start and raises :class:`ParameterError` with one line naming the parameter; the node's
 ``main`` prints that line and exits with status 2. :func:`install_runtime_validation`
 refuses invalid runtime changes with a reason through ``add_on_set_parameters_callback``.
+The ROS message types are imported where a descriptor or a callback is made: the specs and
+their checks (and so :mod:`smart_beam.schema`) import without ROS.
 """
 from __future__ import annotations
 
@@ -15,8 +17,7 @@ import pathlib
 import sys
 from typing import Any, Callable, Collection, Dict, Optional, Sequence, Tuple
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from smart_beam_core.ranges import Interval
 
 Check = Callable[[Any], Optional[str]]
 
@@ -43,6 +44,9 @@ class ParamSpec:
         ``check(value) -> None`` when valid, else a short reason such as ``'must be > 0'``.
     read_only : bool
         True for parameters that only take effect at start (refused at runtime).
+    unit : str
+        The unit the description states (SI, ``dimensionless``, ``integer`` or ``bool``);
+        ``''`` for a string. :func:`smart_beam.schema.param` writes it into the description.
 
     """
 
@@ -51,6 +55,7 @@ class ParamSpec:
     description: str
     check: Optional[Check] = None
     read_only: bool = True
+    unit: str = ''
 
 
 def _type_name(value: Any) -> str:
@@ -82,7 +87,7 @@ def validate(spec: ParamSpec, value: Any) -> Any:
     return value
 
 
-def descriptor_of(spec: ParamSpec) -> ParameterDescriptor:
+def descriptor_of(spec: ParamSpec):
     """
     Return the ROS descriptor of ``spec``: description, read-only flag, declared range.
 
@@ -91,6 +96,7 @@ def descriptor_of(spec: ParamSpec) -> ParameterDescriptor:
     rqt_reconfigure show; choices and open ends are spelled out in
     ``additional_constraints`` and at the end of the description.
     """
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     integer = type(spec.default) is int
     descriptor = ParameterDescriptor(
         description=spec.description, read_only=spec.read_only,
@@ -169,6 +175,7 @@ def install_runtime_validation(node, specs: Sequence[ParamSpec],
     Changes to read-only parameters are refused by rclpy itself; invalid values of the
     others are refused here with the same one-line reason as at start.
     """
+    from rcl_interfaces.msg import SetParametersResult
     by_name = {s.name: s for s in specs}
 
     def pre_set(params) -> SetParametersResult:
@@ -198,9 +205,11 @@ FLOAT_MAX = sys.float_info.max
 INT64_MAX = 2 ** 63 - 1
 
 
-class Range:
+class Range(Interval):
     """
-    A check that a number lies in an interval, which also gives the ROS descriptor range.
+    A check that a number lies in an :class:`~smart_beam_core.ranges.Interval`.
+
+    The interval also gives the ROS descriptor's range.
 
     Parameters
     ----------
@@ -218,25 +227,14 @@ class Range:
 
     """
 
-    def __init__(self, lo: float, hi: float, lo_open: bool = False,
-                 hi_open: bool = False) -> None:
-        self.lo, self.hi = lo, hi
-        self.lo_open, self.hi_open = lo_open, hi_open
-
     def __call__(self, value) -> Optional[str]:
-        above = value > self.lo if self.lo_open else value >= self.lo
-        below = value < self.hi if self.hi_open else value <= self.hi
-        if above and below:
+        if self.contains(value):
             return None
-        if math.isinf(self.hi):
-            return f"must be {'>' if self.lo_open else '>='} {self.lo:g}"
-        return f'must be in {self.interval()}'
+        return f"must be {'' if math.isinf(self.hi) else 'in '}{self.text()}"
 
     def interval(self) -> str:
         """Return the interval in mathematical notation, e.g. ``[0.01, 1]`` or ``(0, inf)``."""
-        hi = 'inf' if math.isinf(self.hi) else f'{self.hi:g}'
-        return (f"{'(' if self.lo_open else '['}{self.lo:g}, {hi}"
-                f"{')' if self.hi_open or math.isinf(self.hi) else ']'}")
+        return self.notation()
 
     def declared(self, integer: bool) -> Tuple[float, float]:
         """Return the closed range declared to ROS: ``(from_value, to_value)``."""
@@ -285,6 +283,11 @@ def in_range(lo: float, hi: float) -> Range:
 def one_of(*choices: str) -> Choices:
     """Return a check that the value is one of ``choices``."""
     return Choices(*choices)
+
+
+def non_empty(value: str) -> Optional[str]:
+    """Check that a string (a directory, an address) is not empty."""
+    return None if value else 'must not be empty'
 
 
 def existing_file_or_empty(value: str) -> Optional[str]:

@@ -8,6 +8,7 @@ import sys
 
 from .cli_args import load_model_files, model_file_options, number_argument
 from .config import ConfigError, LAWS, load_model_config
+from .constants import PLANT_STEP_S
 
 
 _positive_seconds = number_argument('seconds', 's')
@@ -92,8 +93,9 @@ def run(args) -> int:
                                     args.excitation_length, args.seed, args.excitation_start)
         except ValueError as exc:
             raise ConfigError(f'--excitation: {exc}') from None
-    plant_dt = (0.0005 if abs(round(ctrl_cfg.period / 0.0005) * 0.0005 - ctrl_cfg.period) < 1e-12
-                else ctrl_cfg.period)
+    step = PLANT_STEP_S
+    plant_dt = step if abs(round(ctrl_cfg.period / step) * step - ctrl_cfg.period) < 1e-12 \
+        else ctrl_cfg.period
     if args.force_sweep:
         from .force_response import force_sweep
 

@@ -33,6 +33,7 @@ import numpy as np
 
 from .closed_loop import PeriodStepper, run_closed_loop
 from .config import ConfigError, default_config_path, load_controller_config, load_model_config
+from .constants import PLANT_STEP_S
 from .control_law import DelayedLaw, NotLinearisable
 from .controller import build_controller
 from .experiment import simulate, summarize
@@ -42,7 +43,7 @@ from .robustness import classify_ending
 
 STIFFNESS = (0.8, 0.9, 1.0, 1.1, 1.2)
 DAMPING = (0.5, 1.0, 2.0)
-PLANT_STEP = 0.0005
+PLANT_STEP = PLANT_STEP_S
 DURATION = 10.0
 
 #: The laws compared: name -> changes to ``controller.yaml``.

@@ -19,6 +19,9 @@ from typing import Any, Mapping
 
 import yaml
 
+from .constants import CONTROL_PERIOD_S, VOLTAGE_LIMIT_V
+from .ranges import Interval, interval
+
 
 class ConfigError(ValueError):
     """A configuration value is missing, of the wrong type or out of its allowed range."""
@@ -64,49 +67,36 @@ def _real(
 ) -> float:
     """Read a finite real number within [lo, hi] (open ends where asked)."""
     path = f'{where}{key}'
+    allowed = interval(lo, hi, lo_open=lo_open, hi_open=hi_open)
     if key not in data:
         if default is not None:
             return float(default)
-        raise ConfigError(f'{path}: missing (a number'
-                          f'{_range_text(lo, hi, lo_open, hi_open, unit)} is required)')
+        raise ConfigError(f'{path}: missing (a number {_interval_text(allowed, unit)} is '
+                          'required)')
     value = _number(data[key], path)
-    bad = not math.isfinite(value)
-    if lo is not None:
-        bad |= value <= lo if lo_open else value < lo
-    if hi is not None:
-        bad |= value >= hi if hi_open else value > hi
-    if bad:
+    if not (math.isfinite(value) and allowed.contains(value)):
         raise ConfigError(
-            f'{path}: {data[key]!r} is out of range; '
-            f'allowed{_range_text(lo, hi, lo_open, hi_open, unit)}'
-        )
+            f'{path}: {data[key]!r} is out of range; allowed {_interval_text(allowed, unit)}')
     return value
 
 
-def _range_text(lo, hi, lo_open, hi_open, unit) -> str:
-    u = f' {unit}' if unit else ''
-    if lo is not None and hi is not None:
-        return f" {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{u}"
-    if lo is not None:
-        return f" {'>' if lo_open else '>='} {lo:g}{u}"
-    if hi is not None:
-        return f" {'<' if hi_open else '<='} {hi:g}{u}"
-    return f' finite{u}'
+def _interval_text(allowed: Interval, unit: str) -> str:
+    return f'{allowed.text()} {unit}' if unit else allowed.text()
 
 
 def _integer(data, key, where, *, lo: int, hi: int | None = None,
              default: int | None = None) -> int:
     path = f'{where}{key}'
+    allowed = interval(lo, hi)
     if key not in data:
         if default is not None:
             return default
-        raise ConfigError(f'{path}: missing (an integer >= {lo} is required)')
+        raise ConfigError(f'{path}: missing (an integer {allowed.text()} is required)')
     value = data[key]
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(f'{path}: expected an integer, got {value!r}')
-    if value < lo or (hi is not None and value > hi):
-        allowed = f'[{lo}, {hi}]' if hi is not None else f'>= {lo}'
-        raise ConfigError(f'{path}: {value!r} is out of range; allowed {allowed}')
+    if not allowed.contains(value):
+        raise ConfigError(f'{path}: {value!r} is out of range; allowed {allowed.text()}')
     return value
 
 
@@ -474,8 +464,8 @@ class ControllerConfig:
     switching: str = 'atan'
     atan_gain: float = 10.0
     gain_k: float = 200.0
-    voltage_limit: float = 200.0
-    period: float = 0.0025
+    voltage_limit: float = VOLTAGE_LIMIT_V
+    period: float = CONTROL_PERIOD_S
     feedback: str = 'observer'
     observer: ObserverConfig = ObserverConfig()
     law: str = 'smc'

@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from .constants import CONTROL_PERIOD_S
+
 KINDS = ('multisine', 'chirp')
 
 
@@ -59,7 +61,7 @@ class Excitation:
     """
 
     def __init__(self, kind: str = 'multisine', amplitude_V: float = 20.0,
-                 band_hz: tuple[float, float] = (5.0, 195.0), period_s: float = 0.0025,
+                 band_hz: tuple[float, float] = (5.0, 195.0), period_s: float = CONTROL_PERIOD_S,
                  length_s: float = 20.0, seed: int = 0, start_s: float = 0.0):
         if kind not in KINDS:
             raise ValueError(f'kind: {kind!r}; allowed: {", ".join(KINDS)}')

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigError
+from .constants import PLANT_STEP_S
 from .identify import find_resonances, frequency_response, IdentifyError, read_record
 
 SWEEP_AMPLITUDE_N = 0.001
@@ -49,7 +50,7 @@ MODE_WINDOW = 0.15
 ATTENUATION_KEYS = ('attenuation_mode1_dB', 'attenuation_mode2_dB')
 
 
-def force_sweep(duration: float, plant_step: float = 0.0005, kind: str = 'multisine',
+def force_sweep(duration: float, plant_step: float = PLANT_STEP_S, kind: str = 'multisine',
                 amplitude_N: float = SWEEP_AMPLITUDE_N, band_hz=SWEEP_BAND_HZ,
                 length_s: float = SWEEP_LENGTH_S, seed: int = 0, start_s: float = 0.0):
     """

@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from .constants import PLANT_STEP_S, VOLTAGE_LIMIT_V
 from .control_law import ControlOutput, limit, LinearRealisation
 from .discretize import zoh
 
@@ -206,7 +207,8 @@ def random_rms_ratio(stepper: ForcedStepper, law, duration: float = RANDOM_DURAT
             'max_abs_u_V': float(np.max(np.abs(u[keep_u])))}
 
 
-def forced_metrics(plant: ForcedPlant, law, period: float, plant_step: float = 0.0005) -> dict:
+def forced_metrics(plant: ForcedPlant, law, period: float,
+                   plant_step: float = PLANT_STEP_S) -> dict:
     """
     Return the three record figures of ``law`` on ``plant`` (:data:`FORCED_KEYS`) and details.
 
@@ -238,7 +240,7 @@ class LqrReference:
     sensor_only = False
     has_sliding_variable = False
 
-    def __init__(self, plant: ForcedPlant, period: float, voltage_limit: float = 200.0,
+    def __init__(self, plant: ForcedPlant, period: float, voltage_limit: float = VOLTAGE_LIMIT_V,
                  tip_weight: float = 1e12):
         self.period = period
         self.voltage_limit = voltage_limit

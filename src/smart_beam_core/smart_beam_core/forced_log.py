@@ -30,12 +30,13 @@ import numpy as np
 
 from . import forced
 from .config import ConfigError
+from .constants import PLANT_STEP_S
 
 KINDS = ('mode1', 'mode2', 'random')
 
 
 def benchmark_force(plant: forced.ForcedPlant, kind: str, duration: float,
-                    plant_step: float = 0.0005) -> np.ndarray:
+                    plant_step: float = PLANT_STEP_S) -> np.ndarray:
     """
     Return the benchmark's tip force at each plant step of ``duration``, N.
 
@@ -52,7 +53,7 @@ def benchmark_force(plant: forced.ForcedPlant, kind: str, duration: float,
     return forced.HARMONIC_FORCE_N[i] * np.cos(2 * math.pi * f * plant_step * np.arange(n))
 
 
-def write_schedule(path, force: np.ndarray, plant_step: float = 0.0005) -> Path:
+def write_schedule(path, force: np.ndarray, plant_step: float = PLANT_STEP_S) -> Path:
     """Write ``force`` as a schedule CSV, one row ``t_s,tip_force_N`` per plant step."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -127,7 +128,7 @@ def score_forced_run(logdir, kind: str, measure: float = forced.MEASURE_S,
                              damping_scale=float(p.get('damping_scale', 1.0)))
     period = load_controller_config(_config_path(p, 'controller_config',
                                                  'controller.yaml')).period
-    h = float(p.get('plant_step', 0.0005))
+    h = float(p.get('plant_step', PLANT_STEP_S))
     t, tip = log[TIP]
     if abs(t[0]) > 1e-9 or np.max(np.abs(np.diff(t) - h)) > 1e-6:
         raise ScoreError(f'{logdir}: the tip is not logged at every {h:g} s plant step from '

@@ -20,13 +20,14 @@ import time
 import numpy as np
 
 from .config import default_config_path, load_controller_config, load_model_config
+from .constants import PLANT_STEP_S
 from .excitation import Excitation
 from .experiment import simulate
 from .identify import find_resonances
 from .model import build_beam_model
 from .plant import BeamPlant
 
-PLANT_DT = 5e-4
+PLANT_DT = PLANT_STEP_S
 
 #: (label, kind, amplitude V, record s, sensor decimation, noise V, closed loop)
 CASES = [

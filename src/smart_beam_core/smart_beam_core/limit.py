@@ -48,6 +48,7 @@ from scipy.optimize import linprog
 import scipy.sparse as sp
 
 from .closed_loop import PeriodStepper, sample_times, steps_per_period
+from .constants import CONTROL_PERIOD_S, PLANT_STEP_S, VOLTAGE_LIMIT_V
 from .model import BeamModel
 
 # mm per m: every LP row is in millimetres of tip, every input scaled to [-1, 1].
@@ -118,8 +119,9 @@ class LimitProblem:
 
     """
 
-    def __init__(self, model: BeamModel, period: float = 0.0025, plant_step: float = 0.0005,
-                 duration: float = 10.0, voltage_limit: float = 200.0,
+    def __init__(self, model: BeamModel, period: float = CONTROL_PERIOD_S,
+                 plant_step: float = PLANT_STEP_S, duration: float = 10.0,
+                 voltage_limit: float = VOLTAGE_LIMIT_V,
                  actuator_gain_scale: float = 1.0):
         fin = math.isfinite
         _check('period', period, period > 0 and fin(period), '> 0 s')
@@ -394,8 +396,8 @@ def _cache_key(model: BeamModel, args: dict) -> str:
     return h.hexdigest()
 
 
-def physical_limit(model: BeamModel, *, period=0.0025, voltage_limit=200.0, duration=10.0,
-                   plant_step=0.0005, window=(2.4, 2.6), band=2e-4,
+def physical_limit(model: BeamModel, *, period=CONTROL_PERIOD_S, voltage_limit=VOLTAGE_LIMIT_V,
+                   duration=10.0, plant_step=PLANT_STEP_S, window=(2.4, 2.6), band=2e-4,
                    actuator_gain_scale=1.0, settle_window=0.1, cache_dir=None) -> PhysicalLimit:
     """
     Return the physical limit of the plant ``model`` released from ``model.x0``.
@@ -585,9 +587,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help='factor on the actuator gain B (default 1)')
     parser.add_argument('--duration', type=_number, default=10.0,
                         help='run length, s (default 10)')
-    parser.add_argument('--voltage-limit', type=_number, default=200.0, help='V (default 200)')
-    parser.add_argument('--period', type=_number, default=0.0025,
-                        help='hold period, s (default 0.0025)')
+    parser.add_argument('--voltage-limit', type=_number, default=VOLTAGE_LIMIT_V,
+                        help=f'V (default {VOLTAGE_LIMIT_V:g})')
+    parser.add_argument('--period', type=_number, default=CONTROL_PERIOD_S,
+                        help=f'hold period, s (default {CONTROL_PERIOD_S:g})')
     parser.add_argument('--no-cache', action='store_true',
                         help=f'solve again, do not read or write {default_cache_dir()}')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
