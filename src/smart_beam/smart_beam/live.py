@@ -12,7 +12,7 @@ Channels
     One per topic, named like the ROS topic (``/smart_beam/tip_displacement``, ...), with
     the ROS type as schema (``geometry_msgs/msg/PointStamped``, ``std_msgs/msg/Float64``;
     schema encoding ``ros2msg``, the rosbag2 definitions of
-    :data:`smart_beam.recorder.MSG_DEFINITIONS`) and the messages as the CDR bytes DDS
+    :data:`smart_beam.bag_writer.MSG_DEFINITIONS`) and the messages as the CDR bytes DDS
     delivered (``raw`` subscriptions: nothing is decoded or encoded here). The logger's MCAP
     bag has the same topics, schema names and encodings, so one layout shows both.
 Cost to the loop
@@ -37,9 +37,9 @@ import math
 import os
 from typing import Dict, List, Tuple
 
+from .bag_writer import MSG_DEFINITIONS
 from .interfaces import (ACTUATOR_VOLTAGE, cdr_header_stamp_ns, NAMESPACE, SENSOR_VOLTAGE,
                          SLIDING_VARIABLE, TIP_DISPLACEMENT)
-from .recorder import MSG_DEFINITIONS
 from .schema import known_parameter_names, LIVE_PARAMS as PARAMS, spec_named
 
 LIVE_NODE = 'live'
