@@ -101,6 +101,49 @@ def test_the_launch_arguments_are_the_run_settings_of_the_schema():
                     for node, parameter in s.sets}
 
 
+def test_bringup_refuses_and_defaults_what_the_run_settings_say():
+    from smart_beam.bringup import build_parser, managed_parameters
+    from smart_beam.schema import run_setting, RUN_SETTINGS
+    managed = managed_parameters()
+    args = build_parser().parse_args([])
+    assert args.mode == run_setting('mode').spec.default
+    assert args.duration == run_setting('duration').spec.default
+    for setting in RUN_SETTINGS:
+        for node, parameter in setting.sets:
+            assert managed[node][parameter] == setting.option
+    assert {n: set(p) for n, p in managed.items()} == {
+        'plant': {'mode', 'duration', 'publish_state', 'wait_for_controller', 'use_sim_time'},
+        'controller': {'mode', 'feedback', 'use_sim_time'},
+        'logger': {'mode', 'output_dir', 'use_sim_time'}}
+
+
+def test_the_nodes_are_given_exactly_the_parameters_bringup_manages(tmp_path):
+    import dataclasses
+
+    from smart_beam.bringup import build_parser, managed_parameters, plan_parameters, validate
+    args = build_parser().parse_args(['--out', str(tmp_path / 'run'), '--law', 'dvf'])
+    plan = validate(args)
+    managed = plan_parameters(args, plan)
+    passed_through = {'controller_config', 'law'}  # --controller-config, --law
+    for node, values in managed.items():
+        assert set(values) - passed_through == set(managed_parameters()[node]) - {'use_sim_time'}
+    assert managed['controller']['law'] == 'dvf' and managed['plant']['publish_state'] is False
+    same_law = dataclasses.replace(plan, file_law='dvf')
+    assert 'law' not in plan_parameters(args, same_law)['controller']
+
+
+def test_bringup_offers_the_subcommand_shape_of_the_cli():
+    import argparse
+
+    from smart_beam import bringup
+    top = argparse.ArgumentParser(prog='smart-beam')
+    parser = bringup.add_parser(top.add_subparsers(dest='command'))
+    assert parser.prog == 'smart-beam run'
+    args = top.parse_args(['run', '--mode', 'lockstep', '--duration', '2'])
+    assert (args.command, args.mode, args.duration) == ('run', 'lockstep', 2.0)
+    assert callable(bringup.run)
+
+
 def test_core_and_nodes_word_a_range_alike():
     """One interval, one wording: the core's config messages and the nodes' parameter checks."""
     from smart_beam.params import in_range, positive, Range
@@ -115,8 +158,8 @@ def test_core_and_nodes_word_a_range_alike():
     assert not interval(0, 1).contains(math.nan) and interval(0, 1).contains(1)
 
 
-def test_the_schema_imports_without_ros():
-    code = ('import sys, smart_beam.schema\n'
+def test_the_schema_and_the_bringup_parser_import_without_ros():
+    code = ('import sys, smart_beam.schema, smart_beam.bringup\n'
             'print(sorted(m for m in sys.modules if m.split(".")[0] in ("rclpy", '
             '"rcl_interfaces") or m.split(".")[0].endswith("_msgs")))\n')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,

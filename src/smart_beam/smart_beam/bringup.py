@@ -587,7 +587,7 @@ def add_score(out: pathlib.Path, summary_path: pathlib.Path, summary: dict) -> d
 
     A score that cannot be computed is ``{"error": ...}``; the run's status is unchanged.
     """
-    from .recorder import write_summary
+    from .run_summary import write_summary
     try:
         from smart_beam_core.score import score_run
         with _SCORE_LOCK:
