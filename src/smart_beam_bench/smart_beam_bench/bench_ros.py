@@ -37,12 +37,13 @@ from typing import Callable, Dict, List, Optional
 from smart_beam.interfaces import ControllerStatus as C, PlantStatus as P
 from smart_beam_bench.processes import (finish_live_client, free_port, start_cpu_hog,
                                         start_live_client)
+from smart_beam_core.constants import CONTROL_PERIOD_S
 
-RATE_HZ = 400.0
+#: The control rate, Hz; one lock-step round trip (plant -> controller -> plant)
+#: advances sim time by a control period.
+RATE_HZ = 1.0 / CONTROL_PERIOD_S
 #: Lock-step throughput sought, as a fraction of the bare ping-pong of the same run.
 LOCKSTEP_GOAL_OF_CEILING = 0.8
-#: One lock-step round trip (plant -> controller -> plant) advances sim time by this, s.
-CONTROL_PERIOD_S = 1.0 / RATE_HZ
 
 
 # ----------------------------------------------------------------------------- bare loop
@@ -485,7 +486,7 @@ def _realtime_rows(rt: dict) -> list:
     p, c, b = rt['plant'], rt['controller'], rt['bare_loop']
     wall = float(p[P.WALL_ELAPSED_S])
     updates = int(c[C.UPDATES])
-    periods = int(round(rt['duration_s'] / 0.0025))
+    periods = int(round(rt['duration_s'] / CONTROL_PERIOD_S))
     cpu = rt['cpu_percent']
     rows = [
         ('real-time run', f"{rt['duration_s']:.0f} s at 400 Hz control, 2 kHz plant, "
@@ -596,7 +597,7 @@ def main(argv=None) -> int:
         if not args.realtime_only:
             ls = run_suite(lease.domain_id, out / 'lockstep', 'lockstep', args.lockstep_duration)
             ls2 = run_suite(lease.domain_id, out / 'lockstep_2p5ms', 'lockstep',
-                            args.lockstep_duration, plant_step=0.0025)
+                            args.lockstep_duration, plant_step=CONTROL_PERIOD_S)
             # Right after the lock-step runs, on the same domain (their nodes have exited).
             pp = ping_pong(lease.domain_id, args.ping_pong_duration)
     if args.json:

@@ -31,11 +31,11 @@ import time
 from typing import Dict, List
 
 from smart_beam.interfaces import ControllerStatus as C, LoggerStatus as L, PlantStatus as P
+from smart_beam_core.constants import CONTROL_PERIOD_S as PERIOD_S
 
 #: name -> (live view with a client, a CPU-bound process beside the suite)
 SCENARIOS: Dict[str, tuple] = {'plain': (False, False), 'live': (True, False),
                                'live+load': (True, True)}
-PERIOD_S = 0.0025
 #: The tip peak of a real-time run must be this close to the lock-step value, mm.
 PEAK_TOLERANCE_MM = 0.03
 

@@ -32,6 +32,7 @@ from typing import Dict, List, Optional
 
 from smart_beam.interfaces import (CONTROLLER_NODE, ControllerStatus as C, LOGGER_NODE,
                                    LoggerStatus, PLANT_NODE, PlantStatus as P)
+from smart_beam_core.constants import CONTROL_PERIOD_S
 
 NODES = (PLANT_NODE, CONTROLLER_NODE, LOGGER_NODE, 'live')  # live: with --live only
 # Keys of the plant's status kept with every sample.
@@ -268,8 +269,8 @@ def table(res: dict) -> str:
          f'{_float(p.get(P.CAUGHT_UP_HELD)):.0f}; slips (backlog given up) '
          f'{_float(p.get(P.SLIPS)):.0f}, {_float(p.get(P.SLIPPED_S)) * 1e3:.1f} ms'),
         ('periods without a fresh command (plant)', f'{p.get(P.MISSED_COMMANDS)}',
-         f"{100.0 * _float(p.get(P.MISSED_COMMANDS)) / (res['duration_s'] / 0.0025):.2f} % "
-         'of periods'),
+         f'{100.0 * _float(p.get(P.MISSED_COMMANDS)) * CONTROL_PERIOD_S / res["duration_s"]:.2f}'
+         ' % of periods'),
         ('deadline misses (controller)', f'{c.get(C.DEADLINE_MISSES)}',
          f'{c.get(C.UPDATES)} updates'),
         ('plant watchdog trips', f'{p.get(P.WATCHDOG_TRIPS)}',

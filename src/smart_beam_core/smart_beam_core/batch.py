@@ -29,6 +29,7 @@ from typing import Sequence
 import numpy as np
 
 from .closed_loop import PeriodStepper
+from .constants import PLANT_STEP_S
 from .control_law import ControlLaw
 from .model import BeamModel
 
@@ -167,7 +168,7 @@ class BatchPlants:
         return noise
 
 
-def run_batch(models: Sequence[BeamModel], law, duration: float, plant_step: float = 0.0005,
+def run_batch(models: Sequence[BeamModel], law, duration: float, plant_step: float = PLANT_STEP_S,
               noise_std: Sequence[float] | None = None,
               seeds: Sequence[int | None] | None = None) -> BatchResult:
     """Release each of ``models`` under a copy of ``law``: :meth:`BatchPlants.run`."""

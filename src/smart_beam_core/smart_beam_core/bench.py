@@ -23,6 +23,7 @@ from scipy.integrate import solve_ivp
 
 from .cli_args import UsageError
 from .config import default_config_path, load_controller_config, load_model_config
+from .constants import PLANT_STEP_S
 from .controller import build_controller
 from .experiment import simulate
 from .model import build_beam_model
@@ -53,13 +54,13 @@ def batch_benchmark(model_cfg, model, cfg, duration: float, batch: int) -> dict:
     law = build_controller(model, cfg)
     c0, w0 = time.process_time(), time.perf_counter()
     plants = BatchPlants([build_beam_model(model_cfg, stiffness_scale=k, damping_scale=d)
-                          for k, d in zip(stiffness, damping)], cfg.period, 0.0005)
+                          for k, d in zip(stiffness, damping)], cfg.period, PLANT_STEP_S)
     c1 = time.process_time()
     plants.run(law, duration)
     c2, w2 = time.process_time(), time.perf_counter()
     return {
         'batch_size': batch,
-        'batch_plant_step_s': 0.0005,
+        'batch_plant_step_s': PLANT_STEP_S,
         'batch_wall_s': w2 - w0,
         'batch_cpu_s': c2 - c0,
         'batch_build_cpu_s': c1 - c0,

@@ -42,11 +42,12 @@ import time
 import numpy as np
 
 from .config import ConfigError, default_config_path, load_controller_config, load_model_config
+from .constants import PLANT_STEP_S
 from .tolerances import (apply_sample, draw_sample, load_tolerances, model_config_to_dict,
                          sample_seed, TolerancePlan)
 
 DURATION = 10.0
-PLANT_STEP = 0.0005
+PLANT_STEP = PLANT_STEP_S
 #: Samples per run task (one batch, :mod:`.batch`).
 BATCH = 50
 #: Worst samples kept per law.

@@ -14,6 +14,7 @@ import numpy as np
 from .closed_loop import (control_command, PeriodStepper, RELEASE_TOLERANCE_S, run_closed_loop,
                           steps_per_period)
 from .config import ControllerConfig
+from .constants import VOLTAGE_LIMIT_V
 from .control_law import ControlLaw
 from .controller import build_controller
 from .disturbance import DisturbanceSchedule
@@ -258,7 +259,7 @@ def summarize(
     t_u: np.ndarray,
     u: np.ndarray,
     s: np.ndarray | None = None,
-    voltage_limit: float = 200.0,
+    voltage_limit: float = VOLTAGE_LIMIT_V,
     saturated: np.ndarray | None = None,
 ) -> dict:
     """

@@ -23,6 +23,7 @@ import sys
 import numpy as np
 
 from .config import ConfigError, default_config_path, load_controller_config, load_model_config
+from .constants import PLANT_STEP_S
 from .controller import build_controller
 from .experiment import simulate
 from .linear_loop import spectral_radius
@@ -65,7 +66,7 @@ def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None
         feedback='observer')
     nominal = build_beam_model(model_cfg)
     y_peak = float(np.max(np.abs(simulate(nominal, cfg, 5.0, open_loop=True,
-                                          plant_dt=5e-4).sensor_voltage)))
+                                          plant_dt=PLANT_STEP_S).sensor_voltage)))
     rows = []
     controller = build_controller(nominal, cfg)
     rhos = {}
@@ -74,7 +75,7 @@ def robustness_table(duration: float = 10.0, seed: int = 0, controller_path=None
         if (ks, ds) not in rhos:
             rhos[ks, ds] = spectral_radius(plant_model, controller)
         plant = BeamPlant(plant_model, sensor_noise_std=nf * y_peak, seed=seed)
-        r = simulate(nominal, cfg, duration, plant=plant, plant_dt=5e-4)
+        r = simulate(nominal, cfg, duration, plant=plant, plant_dt=PLANT_STEP_S)
         ending = classify_ending(r.t, r.tip, rhos[ks, ds])
         summary = r.summary()
         rows.append({

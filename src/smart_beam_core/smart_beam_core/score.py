@@ -27,6 +27,7 @@ import numpy as np
 
 from .config import (ConfigError, default_config_path, load_controller_config,
                      load_model_config)
+from .constants import PLANT_STEP_S
 
 #: The topics of ``log.csv`` the score reads.
 TIP, ACTUATOR, RUN_EVENT = 'tip_displacement', 'actuator_voltage', 'run_event'
@@ -118,7 +119,7 @@ def _release_times(log: dict) -> list:
 
 def score_series(t, tip, t_u, u, *, model_cfg, ctrl_cfg, stiffness_scale: float = 1.0,
                  damping_scale: float = 1.0, sensor_noise_std: float = 0.0,
-                 plant_step: float = 0.0005, law=None, use_limit: bool = True,
+                 plant_step: float = PLANT_STEP_S, law=None, use_limit: bool = True,
                  cache_dir=None) -> dict:
     """
     Score one release (``t[0]`` = 0) against the physical limit of its plant.
@@ -249,8 +250,8 @@ def warm_up(run_dir, duration: float) -> None:
                                                    'controller.yaml'))
     plant = build_beam_model(model_cfg, stiffness_scale=float(plant_p.get('stiffness_scale', 1.0)),
                              damping_scale=float(plant_p.get('damping_scale', 1.0)))
-    _limit_settling(plant, ctrl_cfg, float(duration), float(plant_p.get('plant_step', 0.0005)),
-                    default_cache_dir())
+    plant_step = float(plant_p.get('plant_step', PLANT_STEP_S))
+    _limit_settling(plant, ctrl_cfg, float(duration), plant_step, default_cache_dir())
 
 
 def score_run(logdir, *, beam_path=None, controller_path=None, use_limit: bool = True,
@@ -321,7 +322,7 @@ def score_run(logdir, *, beam_path=None, controller_path=None, use_limit: bool =
               'stiffness_scale': float(plant_p.get('stiffness_scale', 1.0)),
               'damping_scale': float(plant_p.get('damping_scale', 1.0)),
               'sensor_noise_std': float(plant_p.get('sensor_noise_std', 0.0)),
-              'plant_step': float(plant_p.get('plant_step', 0.0005)), 'law': law,
+              'plant_step': float(plant_p.get('plant_step', PLANT_STEP_S)), 'law': law,
               'use_limit': use_limit, 'cache_dir': cache_dir}
     record = score_series(t[first], tip[first], t_u[first_u], u[first_u], **kwargs)
     starts = [0.0] + releases
