@@ -35,27 +35,25 @@ lockstep
 """
 from __future__ import annotations
 
-import math
 import time
 
-import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray, String
 
 from . import diagnostics as diag
+from .controller_logic import ControllerLoop
 from .interfaces import (ACTUATOR_VOLTAGE, CLOCK, clock_qos, CONTROLLER_NODE,
                          CONTROLLER_PUBLISH_DEPTH, CONTROLLER_SAMPLE_DEPTH, ControllerStatus,
-                         data_qos, NAMESPACE, parse_run_event, RUN_EVENT, RUN_EVENT_END,
-                         run_event_qos, RUN_EVENT_RELEASE, SENSOR_VOLTAGE, SLIDING_VARIABLE, STATE)
-from .meters import LatencyHistogram, RateMeter
+                         data_qos, NAMESPACE, RUN_EVENT, run_event_qos, SENSOR_VOLTAGE,
+                         SLIDING_VARIABLE, STATE)
 from .node_config import CONTROLLER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation
 from .runner import exit_process, run_node
 
 
 class ControllerNode(Node):
-    """ROS wrapper of the core's controller (see the module docstring)."""
+    """ROS side of a :class:`~smart_beam.controller_logic.ControllerLoop` (see the module doc)."""
 
     def __init__(self, context=None, cli_args=None) -> None:
         # /smart_beam unless remapped (-r __ns:=...), also under a bare `ros2 run`.
@@ -72,7 +70,6 @@ class ControllerNode(Node):
         if params['feedback']:
             cfg = cfg.replace(feedback=params['feedback'])
         self.cfg = cfg
-        self.feedback = cfg.feedback
         self.period = float(cfg.period)
         t0 = time.monotonic()
         self.model = build_beam_model(config.beam)
@@ -89,40 +86,30 @@ class ControllerNode(Node):
         out_qos = data_qos(CONTROLLER_PUBLISH_DEPTH)
         self.pub_u = self.create_publisher(Float64, ACTUATOR_VOLTAGE, out_qos)
         self.pub_s = self.create_publisher(Float64, SLIDING_VARIABLE, out_qos)
+        self.loop = ControllerLoop(self.ctrl, _Publishers(self.pub_u, self.pub_s),
+                                   self.get_logger(), period=self.period,
+                                   lockstep=self.lockstep, n_states=self.model.n_states,
+                                   state_feedback=self.feedback == 'state')
         in_qos = data_qos(CONTROLLER_SAMPLE_DEPTH)
         if self.feedback == 'state':
-            self.sub = self.create_subscription(Float64MultiArray, STATE, self._on_state, in_qos)
+            self.sub = self.create_subscription(
+                Float64MultiArray, STATE, lambda msg: self.loop.state(msg.data), in_qos)
         else:
-            self.sub = self.create_subscription(Float64, SENSOR_VOLTAGE, self._on_sensor, in_qos)
-
-        self.latest = None          # newest sample (float V, or state ndarray)
-        self.fresh = False          # a sample arrived since the last update
-        self.samples = RateMeter()
-        self.updates = RateMeter()
-        self.rejected_samples = 0
-        self.saturated = 0
-        self.deadline_misses = 0
-        self.stale_updates = 0
-        self.restarts = 0
-        self.last_out = None
-        self.compute = LatencyHistogram()
-        self.last_sample_wall = None
-
-        self.last_k = None          # index of the last control instant updated at
-        self.last_clock_ns = None   # newest /clock received, sim ns
-        self.sample_since_clock = False  # a sample came after the newest /clock
-        # The sim-time "timer" is /clock itself, on a subscription of our own: each
-        # message that reaches a new control instant triggers one update (realtime), and
-        # one that goes back means the plant restarted (both modes). Not an rclpy timer on
-        # sim time, which fired up to a period late here (its wait runs on the steady
-        # clock); not the node clock's jump callbacks either: rclpy's /clock subscription
-        # keeps only the newest message, so the bursts a catching-up plant publishes
-        # skipped control instants (3 % of them in a 5 s run), and each skip left the
-        # observer a period behind. This queue is deep and reliable: no instant is lost.
-        self.sub_clock = self.create_subscription(ClockMsg, CLOCK, self._on_clock, clock_qos())
-        self.run_ended_at = None  # sim time of the last run's end, s, until the next run
-        self.sub_event = self.create_subscription(String, RUN_EVENT, self._on_run_event,
-                                                  run_event_qos())
+            self.sub = self.create_subscription(
+                Float64, SENSOR_VOLTAGE, lambda msg: self.loop.sensor(msg.data), in_qos)
+        # The hold's timer is /clock itself, on a subscription of this node with a deep,
+        # reliable queue (clock_qos): the hold must see every control instant, and a
+        # catching-up plant publishes them in bursts; an instant skipped leaves the
+        # observer a period behind. Neither an rclpy timer on sim time (its wait runs on
+        # the steady clock, so it fires up to a period late) nor the node clock's jump
+        # callbacks (rclpy's own /clock subscription keeps only the newest message) see
+        # every instant.
+        self.sub_clock = self.create_subscription(
+            ClockMsg, CLOCK,
+            lambda msg: self.loop.tick(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec),
+            clock_qos())
+        self.sub_event = self.create_subscription(
+            String, RUN_EVENT, lambda msg: self.loop.run_event(msg.data), run_event_qos())
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.get_logger().info(
             f'{params["mode"]} controller ready: law {self.law}, reads '
@@ -130,146 +117,47 @@ class ControllerNode(Node):
             f'period {self.period} s, '
             f'design {self.design_time_s:.3f} s')
 
-    # ------------------------------------------------------------------ samples
-    def _accept(self, value) -> bool:
-        self.samples.tick()
-        self.last_sample_wall = time.monotonic()
-        self.latest = value
-        self.fresh = True
-        self.sample_since_clock = True
-        return True
-
-    def _on_sensor(self, msg: Float64) -> None:
-        if not math.isfinite(msg.data):
-            self.rejected_samples += 1
-            self._answer_rejected()
-            return
-        self._accept(float(msg.data))
-        if self.lockstep:
-            self._update()
-
-    def _on_state(self, msg: Float64MultiArray) -> None:
-        x = np.asarray(msg.data, dtype=float)
-        if x.shape != (self.model.n_states,) or not np.all(np.isfinite(x)):
-            self.rejected_samples += 1
-            self._answer_rejected()
-            return
-        self._accept(x)
-        if self.lockstep:
-            self._update()
-
-    def _answer_rejected(self) -> None:
-        # In lockstep the plant waits for one answer per sample: hold the last command.
-        if self.lockstep:
-            v = self.last_out.voltage if self.last_out is not None else 0.0
-            self.pub_u.publish(Float64(data=float(v)))
-
-    # ------------------------------------------------------------------ control
-    def _on_clock(self, msg: ClockMsg) -> None:
-        t_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        if self.last_clock_ns is not None and t_ns < self.last_clock_ns:
-            self._on_restart()
-        if self.run_ended_at is not None and t_ns * 1e-9 < self.run_ended_at - 1e-6:
-            self.run_ended_at = None  # sim time before the end: the next run has begun
-        self.last_clock_ns = t_ns
-        self.sample_since_clock = False
-        if self.lockstep:
-            return  # every sample is answered as it comes
-        k = int(math.floor(t_ns * 1e-9 / self.period + 1e-6))
-        if self.last_k is not None and k <= self.last_k:
-            return  # still within the current hold period
-        if self.last_k is not None and k > self.last_k + 1:
-            self.deadline_misses += k - self.last_k - 1
-        self.last_k = k
-        if self.latest is None:
-            return
-        if not self.fresh:
-            self.stale_updates += 1
-        self._update()
-
-    def _update(self) -> None:
-        t0 = time.perf_counter()
-        if self.feedback == 'state':
-            out = self.ctrl.update(state=self.latest)
-        else:
-            out = self.ctrl.update(sensor_voltage=self.latest)
-        self.compute.add(time.perf_counter() - t0)
-        self.fresh = False
-        self.last_out = out
-        self.updates.tick()
-        if out.saturated:
-            self.saturated += 1
-        self.pub_u.publish(Float64(data=float(out.voltage)))
-        if self.ctrl.has_sliding_variable:
-            self.pub_s.publish(Float64(data=float(out.sliding_variable)))
-
-    def _on_run_event(self, msg: String) -> None:
-        log = self.get_logger()
-        try:
-            event = parse_run_event(msg.data)
-        except ValueError as exc:
-            log.warn(f'{exc}: ignored')
-            return
-        t_s = event['t_s']
-        if event['event'] == RUN_EVENT_RELEASE:
-            log.info(f'release again at t = {t_s:.4f} s: the beam was put back to its initial '
-                     'deflection; the observer and the law go on (same plant)')
-        elif event['event'] == RUN_EVENT_END:
-            self.run_ended_at = t_s
-            log.info(f'the run ended at t = {t_s:.4f} s; waiting for the next run')
-
-    def _on_restart(self) -> None:
-        """Sim time went back: the plant restarted, so start the law afresh."""
-        self.restarts += 1
-        self.ctrl.reset()
-        # In realtime the plant publishes a sample before its /clock, so a sample that came
-        # after the old run's last /clock is the new run's t = 0 one: keep it, and answer it
-        # at this clock as the first run's t = 0 was. (In lockstep the plant sends /clock
-        # first, so nothing of the new run has come yet.)
-        if not self.sample_since_clock:
-            self.latest = None
-        self.last_k = None
-        self.run_ended_at = None
-        self.get_logger().warn('sim time jumped back (plant restart): controller reset')
-
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
-        silent = (self.last_sample_wall is not None
-                  and time.monotonic() - self.last_sample_wall > 1.0)
-        if self.run_ended_at is not None:
-            level, message = diag.OK, (f'the run ended at t = {self.run_ended_at:.4f} s; '
-                                       'waiting for the next run')
-        elif silent:
-            level, message = diag.WARN, 'no samples for more than 1 s'
-        elif self.latest is None:
-            level, message = diag.OK, 'waiting for samples'
-        else:
-            level, message = diag.OK, 'running'
-        n, key = self.updates.total, ControllerStatus
-        return level, message, {
+        loop, key = self.loop, ControllerStatus
+        warn, message = loop.condition()
+        return diag.WARN if warn else diag.OK, message, {
             key.MODE: self.params['mode'],
             key.LAW: self.law,
             key.FEEDBACK: self.feedback,
             key.PERIOD_S: self.period,
             key.SIM_TIME_S: self.get_clock().now().nanoseconds * 1e-9,
-            key.SAMPLES: self.samples.total,
-            key.SAMPLE_RATE_HZ: self.samples.roll(),
-            key.UPDATES: n,
-            key.UPDATE_RATE_HZ: self.updates.roll(),
-            key.DEADLINE_MISSES: self.deadline_misses,
-            key.STALE_UPDATES: self.stale_updates,
-            key.REJECTED_SAMPLES: self.rejected_samples,
-            key.SATURATED: self.saturated,
-            key.SATURATION_FRACTION: self.saturated / n if n else 0.0,
-            key.LAST_VOLTAGE_V: self.last_out.voltage if self.last_out is not None else 0.0,
-            key.LAST_SLIDING_VARIABLE: (self.last_out.sliding_variable
-                                        if self.last_out is not None else 0.0),
-            key.COMPUTE_P50_MS: self.compute.percentile(50) * 1e3,
-            key.COMPUTE_P99_MS: self.compute.percentile(99) * 1e3,
-            key.RESTARTS: self.restarts,
+            key.SAMPLES: loop.samples.total,
+            key.SAMPLE_RATE_HZ: loop.samples.roll(),
+            key.UPDATES: loop.updates.total,
+            key.UPDATE_RATE_HZ: loop.updates.roll(),
+            key.DEADLINE_MISSES: loop.deadline_misses,
+            key.STALE_UPDATES: loop.stale_updates,
+            key.REJECTED_SAMPLES: loop.rejected_samples,
+            key.SATURATED: loop.saturated,
+            key.SATURATION_FRACTION: loop.saturation_fraction,
+            key.LAST_VOLTAGE_V: loop.last_voltage,
+            key.LAST_SLIDING_VARIABLE: loop.last_sliding_variable,
+            key.COMPUTE_P50_MS: loop.compute.percentile(50) * 1e3,
+            key.COMPUTE_P99_MS: loop.compute.percentile(99) * 1e3,
+            key.RESTARTS: loop.restarts,
             key.DESIGN_TIME_S: self.design_time_s,
             key.SCHEDULING: self.realtime.summary if self.realtime else '',
         }
+
+
+class _Publishers:
+    """The :class:`~smart_beam.controller_logic.ControllerOutputs` of the node: Float64 messages."""
+
+    def __init__(self, pub_u, pub_s) -> None:
+        self.pub_u = pub_u
+        self.pub_s = pub_s
+
+    def command(self, voltage_V: float) -> None:
+        self.pub_u.publish(Float64(data=voltage_V))
+
+    def sliding_variable(self, s: float) -> None:
+        self.pub_s.publish(Float64(data=s))
 
 
 def main(argv=None) -> int:
