@@ -10,6 +10,7 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 LAYERS = ('smart_beam_core', 'smart_beam', 'smart_beam_bench')
 #: Modules of the node package that hold its own logic: importable without ROS.
 ROS_FREE = ('smart_beam.pacing', 'smart_beam.watchdog', 'smart_beam.plant_logic',
+            'smart_beam.controller_logic', 'smart_beam.logger_logic',
             'smart_beam.meters', 'smart_beam.run_csv', 'smart_beam.bag_writer',
             'smart_beam.sample_timing', 'smart_beam.segments', 'smart_beam.run_summary',
             'smart_beam.interfaces')

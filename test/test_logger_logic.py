@@ -1,0 +1,303 @@
+"""The logger node's logic without DDS: stamps on sim time, rows, segments between runs."""
+import json
+from types import SimpleNamespace
+
+import pytest
+from smart_beam.logger_logic import (DISTURBANCE_TOPICS, DRAIN_IDLE_S, GRID_TOPICS,
+                                     LAZY_GRID_TOPICS, RecordingConfig, RESTART_LAG_S,
+                                     RunRecorder)
+from smart_beam.run_csv import read_csv
+from smart_beam.segments import RUN_END_GIVE_UP_S, RUN_END_IDLE_S
+
+PERIOD = 0.0025
+PERIOD_NS = 2_500_000
+STEP = 0.0005
+STEP_NS = 500_000
+WALL = 1.7e9  # the CSV's wall time, s since the epoch
+CDR = b'cdr'  # the bag takes the bytes as they are
+KEYS = ('beam_samples', 'run_event') + GRID_TOPICS + LAZY_GRID_TOPICS + DISTURBANCE_TOPICS
+TOPIC_OF = {key: f'/smart_beam/{key}' for key in KEYS}
+
+
+class Clock:
+    """A monotonic wall clock the test sets."""
+
+    def __init__(self, now: float = 100.0) -> None:
+        self.now = now
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class SimClock:
+    """The node's clock as the logic reads it: ``now().nanoseconds``, ``ros_time_is_active``."""
+
+    def __init__(self, t_ns: int = 0, active: bool = True) -> None:
+        self.t_ns = t_ns
+        self.ros_time_is_active = active
+
+    def now(self):
+        return SimpleNamespace(nanoseconds=self.t_ns)
+
+
+class Log:
+    """Keep what the logic logs, by level."""
+
+    def __init__(self) -> None:
+        self.lines = []
+
+    def info(self, message):
+        self.lines.append(('info', message))
+
+    def warn(self, message):
+        self.lines.append(('warn', message))
+
+    def error(self, message):
+        self.lines.append(('error', message))
+
+
+def make_recorder(tmp_path, lockstep=True, sim_clock=None):
+    config = RecordingConfig(output_dir=tmp_path, plant_step_s=STEP, period_s=PERIOD,
+                             bag_split_s=0.0, lockstep=lockstep, voltage_limit_V=200.0,
+                             write_figures=False)
+    log, clock = Log(), Clock()
+    recorder = RunRecorder(config, TOPIC_OF, log, sim_clock or SimClock(), wall=lambda: WALL,
+                           clock=clock)
+    return recorder, log, clock
+
+
+def steps(first, count):
+    """Return the ``data`` of a ``beam_samples`` message: steps ``first`` .. (tip = index)."""
+    data = []
+    for i in range(first, first + count):
+        data += [i * STEP, i * 1e-3, -i * 1e-3]
+    return data
+
+
+def a_period(recorder, k):
+    """Log control period ``k`` (k >= 1): its five steps, then its command and s."""
+    recorder.samples(steps(5 * k - 4, 5), CDR)
+    recorder.grid_value('actuator_voltage', float(k), CDR)
+    recorder.grid_value('sliding_variable', -float(k), CDR)
+
+
+def end_event(t_s, beam_samples, commands):
+    return json.dumps({'event': 'end', 't_s': t_s, 'answer_pending': False,
+                       'messages': {'beam_samples': beam_samples,
+                                    'actuator_voltage': commands}})
+
+
+def csv_of(directory):
+    return read_csv(directory / 'log.csv')
+
+
+# ----------------------------------------------------------------------------- stamps
+
+def test_each_plant_step_is_a_tip_and_a_sensor_row_and_the_bag_gets_the_message_once(tmp_path):
+    recorder, _, _ = make_recorder(tmp_path)
+    recorder.samples(steps(0, 1), CDR)
+    recorder.samples(steps(1, 5), CDR)
+    recorder.close()
+    rows = csv_of(tmp_path)
+    assert rows['tip_displacement']['t'] == [i * STEP for i in range(6)]
+    assert rows['tip_displacement']['value'] == [i * 1e-3 for i in range(6)]
+    assert rows['sensor_voltage']['value'] == [-i * 1e-3 for i in range(6)]
+    assert set(rows['tip_displacement']['wall']) == {WALL}
+    assert recorder.seg.counts[TOPIC_OF['beam_samples']] == 2
+    assert recorder.last_tip_ns == 5 * STEP_NS and recorder.seg.first_tip_ns == 0
+
+
+def test_grid_messages_of_a_run_seen_from_t0_are_stamped_by_their_count(tmp_path):
+    recorder, _, _ = make_recorder(tmp_path)
+    recorder.samples(steps(0, 1), CDR)
+    recorder.grid_value('actuator_voltage', 1.0, CDR)
+    for k in range(1, 4):  # the commands lag the steps: their count stamps them
+        recorder.samples(steps(5 * k - 4, 5), CDR)
+    for value in (2.0, 3.0, 4.0):
+        recorder.grid_value('actuator_voltage', value, CDR)
+        recorder.grid_value('sliding_variable', -value, CDR)
+    recorder.close()
+    rows = csv_of(tmp_path)
+    assert rows['actuator_voltage']['t'] == [k * PERIOD_NS * 1e-9 for k in range(4)]
+    assert rows['actuator_voltage']['value'] == [1.0, 2.0, 3.0, 4.0]
+    assert rows['sliding_variable']['t'] == [k * PERIOD_NS * 1e-9 for k in range(3)]
+
+
+def test_a_run_joined_late_anchors_its_grid_on_the_latest_step_or_on_sim_time(tmp_path):
+    sim = SimClock(t_ns=7 * PERIOD_NS + 999)  # /clock: before any step of this run came
+    recorder, _, _ = make_recorder(tmp_path, sim_clock=sim)
+    recorder.grid_value('sliding_variable', 1.0, CDR)
+    recorder.samples(steps(101, 5), CDR)  # t = 50.5 ms .. 52.5 ms
+    recorder.grid_value('actuator_voltage', 1.0, CDR)
+    recorder.grid_value('actuator_voltage', 2.0, CDR)
+    recorder.close()
+    rows = csv_of(tmp_path)
+    assert rows['sliding_variable']['t'] == [7 * PERIOD]
+    assert rows['actuator_voltage']['t'] == pytest.approx([21 * PERIOD, 22 * PERIOD], abs=1e-15)
+
+
+@pytest.mark.parametrize('lockstep', [False, True])
+def test_a_realtime_command_far_behind_the_steps_follows_a_restarted_controller(
+        tmp_path, lockstep):
+    recorder, _, _ = make_recorder(tmp_path, lockstep=lockstep)
+    recorder.samples(steps(0, 1), CDR)
+    recorder.grid_value('actuator_voltage', 1.0, CDR)
+    lag_steps = int(RESTART_LAG_S / STEP) + 10  # the controller was away this long
+    recorder.samples(steps(1, lag_steps), CDR)
+    recorder.grid_value('actuator_voltage', 2.0, CDR)
+    recorder.close()
+    second = csv_of(tmp_path)['actuator_voltage']['t'][1]
+    if lockstep:  # the plant waits for every command: its count is its stamp
+        assert second == PERIOD
+    else:  # anchored afresh, on the grid instant at or before the latest step
+        assert second == pytest.approx(lag_steps * STEP_NS // PERIOD_NS * PERIOD, abs=1e-15)
+
+
+def test_disturbances_are_stamped_with_sim_time_or_without_it_the_latest_step(tmp_path):
+    sim = SimClock(t_ns=3 * STEP_NS)
+    recorder, _, _ = make_recorder(tmp_path, sim_clock=sim)
+    recorder.samples(steps(0, 6), CDR)
+    recorder.disturbance('tip_force', 0.5, CDR)
+    sim.t_ns = 0  # no /clock yet
+    recorder.disturbance('tip_impulse', 1e-3, CDR)
+    sim.ros_time_is_active, sim.t_ns = False, 123  # the node is not on sim time
+    recorder.disturbance('tip_force', 0.25, CDR)
+    recorder.close()
+    rows = csv_of(tmp_path)
+    assert rows['tip_force']['t'] == [3 * STEP, 5 * STEP]
+    assert rows['tip_force']['value'] == [0.5, 0.25]
+    assert rows['tip_impulse']['t'] == [5 * STEP]
+    assert TOPIC_OF['tip_force'] in recorder.seg.counts
+
+
+def test_topics_that_may_stay_silent_enter_the_bag_at_their_first_message(tmp_path):
+    recorder, _, _ = make_recorder(tmp_path)
+    registered = set(recorder.seg.counts)
+    assert registered == {TOPIC_OF[k] for k in ('beam_samples',) + GRID_TOPICS}
+    recorder.samples(steps(0, 1), CDR)
+    recorder.grid_value('applied_voltage', 3.0, CDR)
+    assert recorder.seg.counts[TOPIC_OF['applied_voltage']] == 1
+    recorder.close()
+
+
+# ----------------------------------------------------------------------------- segments
+
+def test_sim_time_going_back_closes_the_segment_and_opens_the_next(tmp_path):
+    recorder, log, _ = make_recorder(tmp_path)
+    recorder.samples(steps(0, 1), CDR)
+    a_period(recorder, 1)
+    recorder.samples(steps(0, 1), CDR)  # a restarted plant: t = 0 alone
+    recorder.grid_value('actuator_voltage', 9.0, CDR)
+    recorder.close()
+    assert ('warn', 'sim time went back (plant restart)') in log.lines
+    first = json.loads((tmp_path / 'summary.json').read_text())
+    second = json.loads((tmp_path / 'segment_1' / 'summary.json').read_text())
+    assert first['segment'] == 0 and second['segment'] == 1
+    assert first['samples']['tip_displacement'] == 6
+    assert csv_of(tmp_path / 'segment_1')['actuator_voltage']['t'] == [0.0]
+
+
+def test_a_run_closes_at_its_end_once_its_messages_are_in_and_holds_the_next_runs(tmp_path):
+    recorder, log, clock = make_recorder(tmp_path)
+    recorder.samples(steps(0, 1), CDR)
+    recorder.grid_value('actuator_voltage', 0.0, CDR)
+    recorder.grid_value('sliding_variable', 0.0, CDR)
+    a_period(recorder, 1)
+    recorder.samples(steps(6, 4), CDR)  # the last period's steps, short of one
+    assert recorder.run_event(end_event(2 * PERIOD, beam_samples=4, commands=2), CDR)
+    assert not recorder.close_if_ended()  # a tip is missing
+    recorder.samples(steps(10, 1), CDR)
+    clock.now += RUN_END_IDLE_S / 2
+    assert not recorder.close_if_ended()  # all in, but not idle long enough
+    clock.now += RUN_END_IDLE_S
+    assert recorder.close_if_ended() and recorder.seg.closed
+    # Between the runs: held, and logged in the next run's segment from its first tip on.
+    release = json.dumps({'event': 'release', 't_s': 0.0})
+    assert not recorder.run_event(release, CDR)
+    recorder.grid_value('actuator_voltage', 5.0, CDR)
+    assert not recorder.run_event(end_event(2 * PERIOD, 4, 2), CDR)  # the old end again
+    assert log.lines[-1][0] == 'warn' and 'after its run was closed' in log.lines[-1][1]
+    assert len(recorder.held) == 2
+    recorder.samples(steps(0, 1), CDR)
+    assert not recorder.held and recorder.segment_index == 1
+    recorder.close()
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['run_end_s'] == 2 * PERIOD and summary['missing_at_end'] == {}
+    nxt = csv_of(tmp_path / 'segment_1')
+    assert nxt['actuator_voltage']['t'] == [0.0] and nxt['run_event']['value'] == ['release']
+
+
+def test_a_run_whose_messages_never_come_closes_after_the_give_up_time(tmp_path):
+    recorder, log, clock = make_recorder(tmp_path)
+    recorder.samples(steps(0, 1), CDR)
+    assert recorder.run_event(end_event(PERIOD, beam_samples=2, commands=2), CDR)
+    clock.now += RUN_END_GIVE_UP_S
+    assert recorder.close_if_ended()
+    assert any(level == 'warn' and 'closing it anyway' in line for level, line in log.lines)
+    missing = json.loads((tmp_path / 'summary.json').read_text())['missing_at_end']
+    assert missing == {'beam_samples': 1, 'actuator_voltage': 2, 'sliding_variable': 2}
+
+
+def test_a_malformed_run_event_is_counted_and_not_logged(tmp_path):
+    recorder, log, _ = make_recorder(tmp_path)
+    assert not recorder.run_event('{"event": "start", "t_s": 0}', CDR)
+    assert recorder.rejected_events == 1 and log.lines[-1][1].endswith(': not logged')
+    recorder.close()
+    assert 'run_event' not in csv_of(tmp_path)
+
+
+def test_the_summary_carries_the_scheduling_and_the_interrupted_run(tmp_path):
+    recorder, _, _ = make_recorder(tmp_path)
+    recorder.previous_interrupted = {'directory': 'interrupted_1'}
+    recorder.scheduling['plant'] = 'SCHED_FIFO 80'
+    recorder.samples(steps(0, 1), CDR)
+    recorder.close()
+    recorder.close()  # idempotent
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['scheduling'] == {'plant': 'SCHED_FIFO 80'}
+    assert summary['previous_run_interrupted'] == {'directory': 'interrupted_1'}
+
+
+# ----------------------------------------------------------------------------- shutdown
+
+def test_draining_ends_after_a_quiet_spell_or_the_timeout(tmp_path):
+    recorder, _, clock = make_recorder(tmp_path)
+    waits = []
+
+    def quiet(wait_s):
+        waits.append(wait_s)
+        clock.now += wait_s
+
+    recorder.drain(quiet, timeout_s=5.0)
+    assert sum(waits) == pytest.approx(DRAIN_IDLE_S, abs=0.051)
+
+    def busy(wait_s):  # a message every wait
+        clock.now += wait_s
+        recorder.samples(steps(len(waits), 1), CDR)
+        waits.append(wait_s)
+
+    waits.clear()
+    recorder.drain(busy, timeout_s=1.0)
+    assert sum(waits) == pytest.approx(1.0, abs=0.051)
+    recorder.close()
+
+
+def test_the_status_says_what_the_recorder_does(tmp_path):
+    from smart_beam.interfaces import LoggerStatus, status_keys
+
+    recorder, _, clock = make_recorder(tmp_path)
+    warn, message, values = recorder.status()
+    assert (warn, message) == (False, 'recording')
+    assert tuple(values) == status_keys(LoggerStatus)
+    recorder.samples(steps(0, 1), CDR)
+    recorder.samples(steps(3, 1), CDR)  # a gap
+    warn, message, values = recorder.status()
+    assert (warn, message) == (True, 'gaps in the tip series')
+    assert values[LoggerStatus.TIP_SAMPLES] == 2 and values[LoggerStatus.GAPS] == 1
+    recorder.run_event(end_event(3 * STEP, 2, 0), CDR)
+    assert recorder.status()[1] == ('run ended at t = 0.0015 s; taking the rest of its '
+                                    'messages')
+    clock.now += RUN_END_GIVE_UP_S
+    recorder.close_if_ended()
+    assert recorder.status()[1] == 'run closed at its end; waiting for the next run'
+    recorder.close()
