@@ -6,36 +6,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from smart_beam.controller_logic import ControllerLoop, SILENCE_WARN_S
+from test_plant_logic import Clock, Log, PERIOD, STEP
 
-PERIOD = 0.0025
 PERIOD_NS = 2_500_000
-STEP = 0.0005
-
-
-class Clock:
-    """A wall clock the test sets."""
-
-    def __init__(self, now: float = 100.0) -> None:
-        self.now = now
-
-    def __call__(self) -> float:
-        return self.now
-
-
-class Log:
-    """Keep what the logic logs, by level."""
-
-    def __init__(self) -> None:
-        self.lines = []
-
-    def info(self, message):
-        self.lines.append(('info', message))
-
-    def warn(self, message):
-        self.lines.append(('warn', message))
-
-    def error(self, message):
-        self.lines.append(('error', message))
 
 
 class FakeLaw:

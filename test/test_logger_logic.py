@@ -8,25 +8,14 @@ from smart_beam.logger_logic import (DISTURBANCE_TOPICS, DRAIN_IDLE_S, GRID_TOPI
                                      RunRecorder)
 from smart_beam.run_csv import read_csv
 from smart_beam.segments import RUN_END_GIVE_UP_S, RUN_END_IDLE_S
+from test_plant_logic import Clock, Log, PERIOD, STEP
 
-PERIOD = 0.0025
 PERIOD_NS = 2_500_000
-STEP = 0.0005
 STEP_NS = 500_000
 WALL = 1.7e9  # the CSV's wall time, s since the epoch
 CDR = b'cdr'  # the bag takes the bytes as they are
 KEYS = ('beam_samples', 'run_event') + GRID_TOPICS + LAZY_GRID_TOPICS + DISTURBANCE_TOPICS
 TOPIC_OF = {key: f'/smart_beam/{key}' for key in KEYS}
-
-
-class Clock:
-    """A monotonic wall clock the test sets."""
-
-    def __init__(self, now: float = 100.0) -> None:
-        self.now = now
-
-    def __call__(self) -> float:
-        return self.now
 
 
 class SimClock:
@@ -38,22 +27,6 @@ class SimClock:
 
     def now(self):
         return SimpleNamespace(nanoseconds=self.t_ns)
-
-
-class Log:
-    """Keep what the logic logs, by level."""
-
-    def __init__(self) -> None:
-        self.lines = []
-
-    def info(self, message):
-        self.lines.append(('info', message))
-
-    def warn(self, message):
-        self.lines.append(('warn', message))
-
-    def error(self, message):
-        self.lines.append(('error', message))
 
 
 def make_recorder(tmp_path, lockstep=True, sim_clock=None):
