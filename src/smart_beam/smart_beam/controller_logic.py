@@ -189,7 +189,8 @@ class ControllerLoop:
         # In real time the plant publishes a sample before its /clock, so a sample that
         # came after the old run's last /clock is the new run's t = 0 one: keep it, and
         # answer it at this clock as the first run's t = 0 was. (In lock-step the plant
-        # sends /clock first, so nothing of the new run has come yet.)
+        # sends a run's first /clock before its first sample, so nothing of the new run
+        # has come yet.)
         if not self.sample_since_clock:
             self.latest = None
         self.last_k = None
