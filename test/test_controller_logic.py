@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from smart_beam.controller_logic import ControllerLoop, SILENCE_WARN_S
-from test_plant_logic import Clock, Log, PERIOD, STEP
+from test_plant_logic import Clock, Log, loop_config, PERIOD, STEP
 
 PERIOD_NS = 2_500_000
 
@@ -272,12 +272,10 @@ def test_the_plant_and_controller_logics_in_lockstep_are_the_offline_simulation(
         def applied(self, voltage_V):
             pass
 
-    plant_loop = PlantLoop(
-        plant, PlantOutputs(), Log(), period=cfg.period, plant_step=STEP,
-        voltage_limit=cfg.voltage_limit, lockstep=True, duration=0.5, watchdog_periods=8.0,
-        real_time_factor=1.0, max_catch_up=0.1, max_lag=1.0, catch_up='answered',
-        catch_up_wait=0.002, wait_for_controller=True, lockstep_timeout=5.0,
-        publish_state=feedback == 'state', clock=Clock())
+    plant_loop = PlantLoop(plant, PlantOutputs(), Log(),
+                           loop_config(period=cfg.period, voltage_limit=cfg.voltage_limit,
+                                       duration=0.5, publish_state=feedback == 'state'),
+                           clock=Clock())
     plant_loop.start()
     while not plant_loop.finished:
         plant_loop.command(answers.pop(0))

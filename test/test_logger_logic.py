@@ -259,18 +259,18 @@ def test_the_status_says_what_the_recorder_does(tmp_path):
     from smart_beam.interfaces import LoggerStatus, status_keys
 
     recorder, _, clock = make_recorder(tmp_path)
-    warn, message, values = recorder.status()
-    assert (warn, message) == (False, 'recording')
-    assert tuple(values) == status_keys(LoggerStatus)
+    status = recorder.status()
+    assert (status.warn, status.message) == (False, 'recording')
+    assert tuple(status.values) == status_keys(LoggerStatus)
     recorder.samples(steps(0, 1), CDR)
     recorder.samples(steps(3, 1), CDR)  # a gap
-    warn, message, values = recorder.status()
-    assert (warn, message) == (True, 'gaps in the tip series')
-    assert values[LoggerStatus.TIP_SAMPLES] == 2 and values[LoggerStatus.GAPS] == 1
+    status = recorder.status()
+    assert (status.warn, status.message) == (True, 'gaps in the tip series')
+    assert status.values[LoggerStatus.TIP_SAMPLES] == 2 and status.values[LoggerStatus.GAPS] == 1
     recorder.run_event(end_event(3 * STEP, 2, 0), CDR)
-    assert recorder.status()[1] == ('run ended at t = 0.0015 s; taking the rest of its '
-                                    'messages')
+    assert recorder.status().message == ('run ended at t = 0.0015 s; taking the rest of '
+                                         'its messages')
     clock.now += RUN_END_GIVE_UP_S
     recorder.close_if_ended()
-    assert recorder.status()[1] == 'run closed at its end; waiting for the next run'
+    assert recorder.status().message == 'run closed at its end; waiting for the next run'
     recorder.close()

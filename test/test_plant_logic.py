@@ -1,9 +1,11 @@
 """The plant node's logic without DDS: watchdog, start handshake, lock-step and real-time loop."""
+import dataclasses
 import math
 
 import numpy as np
 import pytest
-from smart_beam.plant_logic import missing_peer, PlantLoop, SETTLE_S, StartHandshake
+from smart_beam.plant_logic import (missing_peer, PlantLoop, PlantLoopConfig, SETTLE_S,
+                                    StartHandshake)
 from smart_beam.watchdog import CommandWatchdog
 
 PERIOD = 0.0025
@@ -108,18 +110,30 @@ class ValueRecorder:
         self.voltages.append(voltage_V)
 
 
+#: The configuration of the tests' loops; each test overrides what it is about.
+DEFAULT_CONFIG = {'period': PERIOD, 'plant_step': STEP, 'voltage_limit': 200.0,
+                  'lockstep': True, 'duration': 0.0, 'watchdog_periods': 8.0,
+                  'real_time_factor': 1.0, 'max_catch_up': 0.1, 'max_lag': 1.0,
+                  'catch_up': 'answered', 'catch_up_wait': 0.002,
+                  'wait_for_controller': True, 'lockstep_timeout': 5.0, 'publish_state': False}
+
+
+def loop_config(**overrides) -> PlantLoopConfig:
+    """Return :data:`DEFAULT_CONFIG` with ``overrides`` as a loop configuration."""
+    return PlantLoopConfig(**{**DEFAULT_CONFIG, **overrides})
+
+
 def make_loop(lockstep=True, plant=None, outputs=None, **overrides):
+    """Return a loop on a fake plant; ``overrides``: configuration fields or collaborators."""
     plant = plant if plant is not None else FakePlant()
     outputs = outputs if outputs is not None else Outputs(plant)
     clock, log, finished = Clock(), Log(), []
-    kwargs = {'period': PERIOD, 'plant_step': STEP, 'voltage_limit': 200.0, 'lockstep': lockstep,
-              'duration': 0.0, 'watchdog_periods': 8.0, 'real_time_factor': 1.0,
-              'max_catch_up': 0.1, 'max_lag': 1.0, 'catch_up': 'answered',
-              'catch_up_wait': 0.002, 'wait_for_controller': True, 'lockstep_timeout': 5.0,
-              'publish_state': False}
-    kwargs.update(overrides)
-    loop = PlantLoop(plant, outputs, log, on_finished=lambda: finished.append(clock.now),
-                     clock=clock, **kwargs)
+    fields = {f.name for f in dataclasses.fields(PlantLoopConfig)}
+    config = loop_config(lockstep=lockstep,
+                         **{k: v for k, v in overrides.items() if k in fields})
+    loop = PlantLoop(plant, outputs, log, config,
+                     on_finished=lambda: finished.append(clock.now), clock=clock,
+                     **{k: v for k, v in overrides.items() if k not in fields})
     return loop, plant, outputs, clock, log, finished
 
 
@@ -618,3 +632,43 @@ def test_a_dense_schedule_is_logged_row_by_row_only_up_to_a_bound(model):
     rows = [text for _, text in log.lines if text.startswith('schedule')]
     assert len(rows) == SCHEDULE_LOG_ROWS + 1 and 'without a line each' in rows[-1]
     assert loop.plant.tip_force == pytest.approx(0.001 * (n - 1))
+
+
+# ----------------------------------------------------------------------------- config, status
+
+def test_the_configuration_takes_the_plant_nodes_parameters_by_name():
+    from ros_harness import check_ros
+    check_ros()  # the parameter list is declared with ROS's descriptors
+    from smart_beam.node_config import PLANT_PARAMS
+
+    params = {spec.name: spec.default for spec in PLANT_PARAMS}
+    params.update(mode='lockstep', tick_period=0.001, catch_up='held')
+    config = PlantLoopConfig.from_params(params, period=PERIOD, voltage_limit=150)
+    assert config.lockstep and config.tick_period == 0.001 and config.catch_up == 'held'
+    assert (config.period, config.voltage_limit) == (PERIOD, 150.0)
+    assert config.plant_step == params['plant_step'] and config.duration == params['duration']
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.duration = 1.0
+
+
+def test_the_status_is_a_snapshot_of_every_key_the_plant_publishes(model):
+    from smart_beam.interfaces import PlantStatus, status_keys
+    from smart_beam_core.plant import BeamPlant
+
+    loop, _, _, clock, _, _ = make_loop(plant=BeamPlant(model))
+    status = loop.status('SCHED_FIFO 80')
+    assert (status.warn, status.message) == (False, 'waiting for peers')
+    assert tuple(status.values) == status_keys(PlantStatus)
+    assert status.values[PlantStatus.MODE] == 'lockstep'
+    assert status.values[PlantStatus.SCHEDULING] == 'SCHED_FIFO 80'
+    assert status.values[PlantStatus.WATCHDOG] == 'waiting'
+    with pytest.raises(TypeError):
+        status.values[PlantStatus.STEPS] = 1  # read-only: the loop's state stays its own
+    loop.start()
+    assert loop.status().message == 'running'
+    clock.now += 6.0  # no answer within lockstep_timeout: the next period trips the watchdog
+    loop.poll_lockstep()
+    status = loop.status()
+    assert (status.warn, status.message) == (True, 'watchdog: no command, holding 0 V')
+    assert status.values[PlantStatus.STEPS] == 5 and status.values[PlantStatus.STATE_FINITE]
+    assert status.values[PlantStatus.LOCKSTEP_TIMEOUTS] == 1

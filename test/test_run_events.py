@@ -11,7 +11,7 @@ from smart_beam.run_summary import summarize_log
 from smart_beam.segments import expected_counts, RUN_END_GIVE_UP_S, RUN_END_IDLE_S, Segment
 from smart_beam_core.experiment import release_settling_times, SETTLE_HOLD_S, simulate, summarize
 from smart_beam_core.plant import BeamPlant
-from test_plant_logic import Clock, FakePlant, Log, Outputs, STEP, ValueRecorder
+from test_plant_logic import Clock, FakePlant, Log, loop_config, Outputs, STEP, ValueRecorder
 
 TIP = '/smart_beam/tip_displacement'
 EVENT = '/smart_beam/run_event'
@@ -123,17 +123,11 @@ class ReleasablePlant(FakePlant):
 def _loop(**overrides):
     plant, clock, log, events, finished = ReleasablePlant(), Clock(), Log(), [], []
     fields = []
-    kwargs = {'period': 0.0025, 'plant_step': STEP, 'voltage_limit': 200.0, 'lockstep': True,
-              'duration': 4 * 0.0025, 'watchdog_periods': 8.0, 'real_time_factor': 1.0,
-              'max_catch_up': 0.1, 'max_lag': 1.0, 'catch_up': 'answered',
-              'catch_up_wait': 0.002, 'wait_for_controller': True, 'lockstep_timeout': 5.0,
-              'publish_state': False}
-    kwargs.update(overrides)
-    loop = PlantLoop(plant, Outputs(plant), log, clock=clock,
-                     on_finished=lambda: finished.append(list(events)),
+    loop = PlantLoop(plant, Outputs(plant), log, loop_config(**{'duration': 4 * 0.0025,
+                                                                **overrides}),
+                     clock=clock, on_finished=lambda: finished.append(list(events)),
                      on_run_event=lambda kind, t_s, more: (
-                         events.append((kind, round(t_s / STEP))), fields.append(more)),
-                     **kwargs)
+                         events.append((kind, round(t_s / STEP))), fields.append(more)))
     return loop, plant, events, finished, log, fields, clock
 
 
@@ -223,12 +217,9 @@ def test_a_lockstep_loop_released_mid_run_is_the_offline_run_with_that_release(m
     cfg = ctrl_cfg.replace(feedback='observer')
     plant = BeamPlant(model)
     out = ValueRecorder()
-    loop = PlantLoop(plant, out, Log(), period=cfg.period, plant_step=STEP,
-                     voltage_limit=cfg.voltage_limit, lockstep=True, duration=0.8,
-                     watchdog_periods=8.0, real_time_factor=1.0, max_catch_up=0.1,
-                     max_lag=1.0, catch_up='answered', catch_up_wait=0.002,
-                     wait_for_controller=True, lockstep_timeout=5.0, publish_state=False,
-                     clock=Clock())
+    loop = PlantLoop(plant, out, Log(), loop_config(period=cfg.period,
+                                                    voltage_limit=cfg.voltage_limit,
+                                                    duration=0.8), clock=Clock())
     controller = build_controller(model, cfg)
     loop.start()
     t_release = None

@@ -28,14 +28,15 @@ import dataclasses
 import math
 import pathlib
 import time
-from typing import Callable, Dict, Optional, Tuple
+import types
+from typing import Callable, Dict, Optional
 
 from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, beam_sample_rows, BEAM_SAMPLES,
                          LoggerStatus, parse_run_event, RUN_EVENT, RUN_EVENT_END,
                          SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT, TIP_FORCE,
                          TIP_IMPULSE)
 from .meters import RateMeter
-from .plant_logic import Log
+from .plant_logic import Log, StatusSnapshot
 from .run_csv import wall_time
 from .run_summary import write_figures
 from .segments import expected_counts, RUN_END_GIVE_UP_S, Segment
@@ -382,8 +383,8 @@ class RunRecorder:
                       f'again; files written in {self.clock() - t0:.2f} s')
 
     # ------------------------------------------------------------------ status
-    def status(self) -> Tuple[bool, str, Dict[str, object]]:
-        """Return whether the status warns, its message and its values (:class:`LoggerStatus`)."""
+    def status(self) -> StatusSnapshot:
+        """Return the recorder's status now (:class:`smart_beam.interfaces.LoggerStatus`)."""
         seg, key = self.seg, LoggerStatus
         if seg.closed:
             message = 'run closed at its end; waiting for the next run'
@@ -391,7 +392,7 @@ class RunRecorder:
             message = f'run ended at t = {seg.end_s:.4f} s; taking the rest of its messages'
         else:
             message = 'gaps in the tip series' if seg.gaps.gaps else 'recording'
-        values = {
+        return StatusSnapshot(bool(seg.gaps.gaps), message, types.MappingProxyType({
             key.OUTPUT_DIR: str(seg.dir),
             key.SEGMENT: self.segment_index,
             key.MESSAGES: self.messages.total,
@@ -402,5 +403,4 @@ class RunRecorder:
             key.MISSING_SAMPLES: seg.gaps.missing,
             key.FLUSHES: self.flushes,
             key.CSV_ROWS: seg.csv.rows,
-        }
-        return bool(seg.gaps.gaps), message, values
+        }))

@@ -169,8 +169,8 @@ class LoggerNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
-        warn, message, values = self.recorder.status()
-        return diag.WARN if warn else diag.OK, message, values
+        status = self.recorder.status()
+        return diag.WARN if status.warn else diag.OK, status.message, status.values
 
 
 def _float_callback(take, key: str):

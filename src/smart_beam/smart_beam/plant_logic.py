@@ -37,13 +37,17 @@ timers; it forwards their callbacks to a :class:`PlantLoop`, which steps
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from typing import Callable, Dict, Iterable, Optional, Protocol
+import types
+from typing import Callable, Dict, Iterable, Mapping, Optional, Protocol
+
+import numpy as np
 
 from .disturbance_input import DisturbanceInput
 from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, BEAM_SAMPLES, PLANT_PUBLISH_DEPTH,
-                         RUN_EVENT_END, RUN_EVENT_RELEASE, SENSOR_VOLTAGE, STATE,
+                         PlantStatus, RUN_EVENT_END, RUN_EVENT_RELEASE, SENSOR_VOLTAGE, STATE,
                          TIP_DISPLACEMENT)
 from .meters import LatencyHistogram, RateMeter
 from .pacing import AnsweredCatchUp, RealtimePacer
@@ -202,22 +206,13 @@ class StartHandshake:
 
 # ----------------------------------------------------------------------------- the run
 
-class PlantLoop:
+@dataclasses.dataclass(frozen=True)
+class PlantLoopConfig:
     """
-    Step the beam, apply the commands, and publish, in real time or lock-step.
+    How a :class:`PlantLoop` runs: the plant node's parameters, the controller file's limits.
 
-    The node calls :meth:`start` once the handshake allows, then :meth:`tick` from its
-    real-time timer or :meth:`poll_lockstep` from its lock-step timer, and
-    :meth:`command` for every message on ``actuator_voltage``.
-
-    Parameters
+    Attributes
     ----------
-    plant : smart_beam_core.plant.BeamPlant
-        The beam; its sensor voltage carries the configured noise at each read.
-    outputs : PlantOutputs
-        Publishers.
-    log : Log
-        Where trips, slips and the end of the run are reported.
     period : float
         Control period, s.
     plant_step : float
@@ -230,15 +225,87 @@ class PlantLoop:
         Sim time of the run, s; 0 = until stopped. Rounded up to whole control periods, as
         the core's offline simulation.
     watchdog_periods : float
-        Control periods of sim time without a valid command before 0 V.
+        Control periods of sim time without a valid command before 0 V (at the start; the
+        loop's :attr:`PlantLoop.watchdog_periods` may change it).
     real_time_factor, max_catch_up, max_lag, catch_up, catch_up_wait
         Real-time pacing (see the node's parameters).
     wait_for_controller : bool
         False: open loop, nothing waits for commands.
     lockstep_timeout : float
-        Lock-step: wall time to wait for an answer, s.
+        Lock-step: wall time to wait for an answer, s (at the start, as ``watchdog_periods``).
     publish_state : bool
         Publish the model states beside the sensor voltage.
+    tick_period : float
+        Real time: wall time between ticks, s; 0 = the control period / real_time_factor.
+
+    """
+
+    period: float
+    plant_step: float
+    voltage_limit: float
+    lockstep: bool
+    duration: float
+    watchdog_periods: float
+    real_time_factor: float
+    max_catch_up: float
+    max_lag: float
+    catch_up: str
+    catch_up_wait: float
+    wait_for_controller: bool
+    lockstep_timeout: float
+    publish_state: bool
+    tick_period: float = 0.0
+
+    @classmethod
+    def from_params(cls, params: dict, period: float, voltage_limit: float) -> PlantLoopConfig:
+        """Return the configuration of the plant node's parameters ``params`` (by name)."""
+        names = [f.name for f in dataclasses.fields(cls)
+                 if f.name not in ('period', 'voltage_limit', 'lockstep')]
+        return cls(period=float(period), voltage_limit=float(voltage_limit),
+                   lockstep=params['mode'] == 'lockstep', **{n: params[n] for n in names})
+
+
+@dataclasses.dataclass(frozen=True)
+class StatusSnapshot:
+    """
+    A node's status as ``/diagnostics`` carries it, taken at one moment.
+
+    Attributes
+    ----------
+    warn : bool
+        The status is a warning, else OK.
+    message : str
+        One line on what the node does.
+    values : mapping
+        Key to number or string, by the keys of the node's status class in
+        :mod:`smart_beam.interfaces` and in their order (read-only).
+
+    """
+
+    warn: bool
+    message: str
+    values: Mapping[str, object]
+
+
+class PlantLoop:
+    """
+    Step the beam, apply the commands, and publish, in real time or lock-step.
+
+    The node calls :meth:`start` once the handshake allows, then :meth:`tick` from its
+    real-time timer or :meth:`poll_lockstep` from its lock-step timer, and
+    :meth:`command` for every message on ``actuator_voltage``; it publishes
+    :meth:`status` on ``/diagnostics``.
+
+    Parameters
+    ----------
+    plant : smart_beam_core.plant.BeamPlant
+        The beam; its sensor voltage carries the configured noise at each read.
+    outputs : PlantOutputs
+        Publishers.
+    log : Log
+        Where trips, slips and the end of the run are reported.
+    config : PlantLoopConfig
+        Period, step, limits, pacing and what waits for what.
     on_finished : callable
         Called once when the run has covered ``duration``.
     on_run_event : callable
@@ -252,7 +319,7 @@ class PlantLoop:
         Tip force and impulse rows played on sim time (:attr:`disturbances`).
     excitation : smart_beam_core.excitation.Excitation, optional
         Added to the command of each control period (the whole voltage in open loop); its
-        period must be ``period``.
+        period must be ``config.period``.
     wait_for_readers : callable
         ``wait_for_readers(timeout_s)`` blocks until every reader took what was published
         (or the timeout passed); a lock-step open loop, paced by nothing else, calls it
@@ -260,11 +327,7 @@ class PlantLoop:
 
     """
 
-    def __init__(self, plant, outputs: PlantOutputs, log: Log, *, period: float,
-                 plant_step: float, voltage_limit: float, lockstep: bool, duration: float,
-                 watchdog_periods: float, real_time_factor: float, max_catch_up: float,
-                 max_lag: float, catch_up: str, catch_up_wait: float, tick_period: float = 0.0,
-                 wait_for_controller: bool, lockstep_timeout: float, publish_state: bool,
+    def __init__(self, plant, outputs: PlantOutputs, log: Log, config: PlantLoopConfig, *,
                  on_finished: Callable[[], None] = lambda: None,
                  clock: Callable[[], float] = time.monotonic,
                  disturbance_schedule=None, excitation=None,
@@ -274,16 +337,17 @@ class PlantLoop:
         self.plant = plant
         self.outputs = outputs
         self.log = log
-        self.period = float(period)
-        self.plant_step_s = float(plant_step)
+        self.config = config
+        self.period = float(config.period)
+        self.plant_step_s = float(config.plant_step)
         self.steps_per_period = int(round(self.period / self.plant_step_s))
-        self.lockstep = lockstep
-        self.real_time_factor = float(real_time_factor)
-        self.tick_period_s = float(tick_period) or self.period / self.real_time_factor
-        self.answered_catch_up = catch_up == 'answered'
-        self.wait_for_controller = wait_for_controller
-        self.lockstep_timeout_s = float(lockstep_timeout)
-        self.publish_state = publish_state
+        self.lockstep = config.lockstep
+        self.real_time_factor = float(config.real_time_factor)
+        self.tick_period_s = float(config.tick_period) or self.period / self.real_time_factor
+        self.answered_catch_up = config.catch_up == 'answered'
+        self.wait_for_controller = config.wait_for_controller
+        self.lockstep_timeout_s = float(config.lockstep_timeout)
+        self.publish_state = publish_state = config.publish_state
         self.on_finished = on_finished
         self.on_run_event = on_run_event
         self.clock = clock
@@ -299,18 +363,20 @@ class PlantLoop:
         self.excitation = excitation
         self.excitation_V = 0.0  # the excitation of the current control period, V
         self.wait_for_readers = wait_for_readers
-        self.voltage_limit = float(voltage_limit)
+        self.voltage_limit = float(config.voltage_limit)
         if excitation is not None:
             self.messages[APPLIED_VOLTAGE] = 0
+        duration = config.duration
         self.n_periods = math.ceil(duration / self.period - 1e-9) if duration > 0 else 0
-        self.commands = CommandWatchdog(voltage_limit, watchdog_periods * self.period,
-                                        wall_rate=None if lockstep else self.real_time_factor)
+        self.commands = CommandWatchdog(
+            config.voltage_limit, config.watchdog_periods * self.period,
+            wall_rate=None if self.lockstep else self.real_time_factor)
         # The node hands it the tip_force and tip_impulse messages.
         self.disturbances = DisturbanceInput(plant, log, disturbance_schedule)
         self.command_meter = RateMeter()
-        self.pacer = RealtimePacer(self.period, self.real_time_factor, max_catch_up, max_lag,
-                                   self.n_periods)
-        self.catch_up = AnsweredCatchUp(catch_up_wait)
+        self.pacer = RealtimePacer(self.period, self.real_time_factor, config.max_catch_up,
+                                   config.max_lag, self.n_periods)
+        self.catch_up = AnsweredCatchUp(config.catch_up_wait)
         # Sim time given up by the answered catch-up (the pacer counts them with its own).
         self.catch_up_slips = 0
         self.latency = LatencyHistogram()  # sample of a control instant -> next command
@@ -648,3 +714,69 @@ class PlantLoop:
         if state == 'waiting' and not self.wait_for_controller:
             return 'open_loop'
         return state
+
+    def status(self, scheduling: str = '') -> StatusSnapshot:
+        """
+        Return the loop's status now (:class:`smart_beam.interfaces.PlantStatus`).
+
+        ``scheduling`` is the node's scheduling policy (:mod:`smart_beam.realtime`).
+        """
+        commands, dist, plant, key = self.commands, self.disturbances, self.plant, PlantStatus
+        if commands.tripped:
+            warn, message = True, 'watchdog: no command, holding 0 V'
+        elif not self.started:
+            warn, message = False, 'waiting for peers'
+        elif self.finished:
+            warn, message = False, 'finished'
+        else:
+            warn, message = False, 'running'
+        wall = self.wall_elapsed_s()
+        sim_t = plant.t
+        return StatusSnapshot(warn, message, types.MappingProxyType({
+            key.MODE: 'lockstep' if self.lockstep else 'realtime',
+            key.STARTED: self.started,
+            key.FINISHED: self.finished,
+            key.RELEASES: self.releases,
+            key.SIM_TIME_S: sim_t,
+            key.WALL_ELAPSED_S: wall,
+            key.SIM_PER_WALL: sim_t / wall if wall > 0 else 0.0,
+            key.DRIFT_S: self.drift_s,
+            key.MAX_ABS_DRIFT_S: self.max_abs_drift_s,
+            key.STEPS: self.steps,
+            key.STEP_RATE_HZ: self.step_meter.roll(),
+            key.TICK_RATE_HZ: self.tick_meter.roll(),
+            key.OVERRUNS: self.pacer.overruns,
+            key.MAX_BACKLOG_S: self.pacer.max_backlog_s,
+            key.SCHEDULING: scheduling,
+            key.SLIPS: self.pacer.slips,
+            key.SLIPPED_S: self.pacer.slipped_s,
+            key.COMMANDS: self.command_meter.total,
+            key.COMMAND_RATE_HZ: self.command_meter.roll(),
+            key.COMMANDS_CLAMPED: commands.clamped,
+            key.COMMANDS_REJECTED: commands.rejected,
+            key.MISSED_COMMANDS: self.missed_commands,
+            key.CAUGHT_UP_ANSWERED: self.catch_up.answered,
+            key.CAUGHT_UP_HELD: self.catch_up.held,
+            key.LOCKSTEP_TIMEOUTS: self.lockstep_timeouts,
+            key.APPLIED_VOLTAGE_V: commands.voltage,
+            key.VOLTAGE_LIMIT_V: commands.voltage_limit,
+            key.WATCHDOG: self.watchdog_state(),
+            key.WATCHDOG_TRIPS: commands.trips,
+            key.LATENCY_P50_MS: self.latency.percentile(50) * 1e3,
+            key.LATENCY_P99_MS: self.latency.percentile(99) * 1e3,
+            key.LATENCY_MAX_MS: self.latency.max_s * 1e3,
+            key.LATENCY_SAMPLES: self.latency.count,
+            key.WORK_P50_MS: self.work.percentile(50) * 1e3,
+            key.WORK_P99_MS: self.work.percentile(99) * 1e3,
+            key.TIP_M: float(plant.tip_displacement),
+            key.STATE_FINITE: bool(np.all(np.isfinite(plant.x))),
+            key.TIP_FORCE_N: plant.tip_force,
+            key.TIP_FORCES_ACCEPTED: dist.forces_accepted,
+            key.TIP_FORCES_REJECTED: dist.forces_rejected,
+            key.TIP_IMPULSES_ACCEPTED: dist.impulses_accepted,
+            key.TIP_IMPULSES_REJECTED: dist.impulses_rejected,
+            key.LAST_TIP_IMPULSE_T_S: (math.nan if dist.last_impulse_t_s is None
+                                       else dist.last_impulse_t_s),
+            key.SCHEDULE_ROWS: dist.schedule_rows,
+            key.SCHEDULE_ROWS_APPLIED: dist.schedule_rows_applied,
+        }))

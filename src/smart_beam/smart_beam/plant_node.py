@@ -4,7 +4,7 @@ Plant node: the smart beam's 24-state model, propagated exactly, over ROS 2.
 The physics is :class:`smart_beam_core.plant.BeamPlant` (exact zero-order-hold steps); the
 pacing, the commands and the order of the messages are
 :class:`smart_beam.plant_logic.PlantLoop` (no ROS there). This node holds the publishers,
-the subscription and the timers, and maps the loop's state to ``/diagnostics``.
+the subscription and the timers, and publishes the loop's status on ``/diagnostics``.
 
 Topics (relative to the node's namespace, ``/smart_beam`` by default)
 --------------------------------------------------------------------
@@ -42,11 +42,9 @@ lockstep
 """
 from __future__ import annotations
 
-import math
 import time
 
 from geometry_msgs.msg import PointStamped
-import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -58,12 +56,13 @@ from . import diagnostics as diag
 from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, BEAM_SAMPLES, beam_samples_layout,
                          CLAMP_FRAME, CLOCK, clock_qos, CONTROLLER_NODE, data_qos,
                          DISTURBANCE_DEPTH, LOGGER_NODE, NAMESPACE, PLANT_COMMAND_DEPTH,
-                         PLANT_NODE, PLANT_PUBLISH_DEPTH, PlantStatus, RELEASE_SERVICE,
+                         PLANT_NODE, PLANT_PUBLISH_DEPTH, RELEASE_SERVICE,
                          RUN_EVENT, run_event_qos, run_event_text, SENSOR_VOLTAGE, STATE,
                          time_from_seconds, TIP_DISPLACEMENT, TIP_FORCE, TIP_IMPULSE)
 from .node_config import load_node_config, PLANT_PARAMS as PARAMS
 from .params import install_runtime_validation, ParameterError
-from .plant_logic import missing_peer, PlantLoop, ReleaseRefused, StartHandshake
+from .plant_logic import (missing_peer, PlantLoop, PlantLoopConfig, ReleaseRefused,
+                          StartHandshake)
 from .runner import exit_process, run_node
 
 #: Wall time between the start handshake's checks of the graph, s.
@@ -125,15 +124,8 @@ class PlantNode(Node):
                                seed=params['noise_seed'])
         self.length_m = float(model.length)
         self.loop = PlantLoop(
-            self.plant, self, self.get_logger(), period=period, plant_step=step,
-            voltage_limit=float(config.controller.voltage_limit),
-            lockstep=params['mode'] == 'lockstep', duration=params['duration'],
-            watchdog_periods=params['watchdog_periods'],
-            real_time_factor=params['real_time_factor'], max_catch_up=params['max_catch_up'],
-            max_lag=params['max_lag'], catch_up=params['catch_up'],
-            catch_up_wait=params['catch_up_wait'], tick_period=params['tick_period'],
-            wait_for_controller=params['wait_for_controller'],
-            lockstep_timeout=params['lockstep_timeout'], publish_state=params['publish_state'],
+            self.plant, self, self.get_logger(),
+            PlantLoopConfig.from_params(params, period, config.controller.voltage_limit),
             on_finished=self._on_finished, on_run_event=self._on_run_event,
             disturbance_schedule=config.disturbance, excitation=excitation,
             wait_for_readers=self._wait_for_readers)
@@ -315,66 +307,8 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def _collect(self):
-        loop, commands, key = self.loop, self.loop.commands, PlantStatus
-        dist = loop.disturbances
-        if commands.tripped:
-            level, message = diag.WARN, 'watchdog: no command, holding 0 V'
-        elif not loop.started:
-            level, message = diag.OK, 'waiting for peers'
-        elif loop.finished:
-            level, message = diag.OK, 'finished'
-        else:
-            level, message = diag.OK, 'running'
-        wall = loop.wall_elapsed_s()
-        sim_t = self.plant.t
-        return level, message, {
-            key.MODE: self.params['mode'],
-            key.STARTED: loop.started,
-            key.FINISHED: loop.finished,
-            key.RELEASES: loop.releases,
-            key.SIM_TIME_S: sim_t,
-            key.WALL_ELAPSED_S: wall,
-            key.SIM_PER_WALL: sim_t / wall if wall > 0 else 0.0,
-            key.DRIFT_S: loop.drift_s,
-            key.MAX_ABS_DRIFT_S: loop.max_abs_drift_s,
-            key.STEPS: loop.steps,
-            key.STEP_RATE_HZ: loop.step_meter.roll(),
-            key.TICK_RATE_HZ: loop.tick_meter.roll(),
-            key.OVERRUNS: loop.pacer.overruns,
-            key.MAX_BACKLOG_S: loop.pacer.max_backlog_s,
-            key.SCHEDULING: self.realtime.summary if self.realtime else '',
-            key.SLIPS: loop.pacer.slips,
-            key.SLIPPED_S: loop.pacer.slipped_s,
-            key.COMMANDS: loop.command_meter.total,
-            key.COMMAND_RATE_HZ: loop.command_meter.roll(),
-            key.COMMANDS_CLAMPED: commands.clamped,
-            key.COMMANDS_REJECTED: commands.rejected,
-            key.MISSED_COMMANDS: loop.missed_commands,
-            key.CAUGHT_UP_ANSWERED: loop.catch_up.answered,
-            key.CAUGHT_UP_HELD: loop.catch_up.held,
-            key.LOCKSTEP_TIMEOUTS: loop.lockstep_timeouts,
-            key.APPLIED_VOLTAGE_V: commands.voltage,
-            key.VOLTAGE_LIMIT_V: commands.voltage_limit,
-            key.WATCHDOG: loop.watchdog_state(),
-            key.WATCHDOG_TRIPS: commands.trips,
-            key.LATENCY_P50_MS: loop.latency.percentile(50) * 1e3,
-            key.LATENCY_P99_MS: loop.latency.percentile(99) * 1e3,
-            key.LATENCY_MAX_MS: loop.latency.max_s * 1e3,
-            key.LATENCY_SAMPLES: loop.latency.count,
-            key.WORK_P50_MS: loop.work.percentile(50) * 1e3,
-            key.WORK_P99_MS: loop.work.percentile(99) * 1e3,
-            key.TIP_M: float(self.plant.tip_displacement),
-            key.STATE_FINITE: bool(np.all(np.isfinite(self.plant.x))),
-            key.TIP_FORCE_N: self.plant.tip_force,
-            key.TIP_FORCES_ACCEPTED: dist.forces_accepted,
-            key.TIP_FORCES_REJECTED: dist.forces_rejected,
-            key.TIP_IMPULSES_ACCEPTED: dist.impulses_accepted,
-            key.TIP_IMPULSES_REJECTED: dist.impulses_rejected,
-            key.LAST_TIP_IMPULSE_T_S: (math.nan if dist.last_impulse_t_s is None
-                                       else dist.last_impulse_t_s),
-            key.SCHEDULE_ROWS: dist.schedule_rows,
-            key.SCHEDULE_ROWS_APPLIED: dist.schedule_rows_applied,
-        }
+        status = self.loop.status(self.realtime.summary if self.realtime else '')
+        return diag.WARN if status.warn else diag.OK, status.message, status.values
 
 
 def main(argv=None) -> int:
