@@ -147,17 +147,23 @@ class ControllerNode(Node):
 
 
 class _Publishers:
-    """The :class:`~smart_beam.controller_logic.ControllerOutputs` of the node: Float64 messages."""
+    """
+    The :class:`~smart_beam.controller_logic.ControllerOutputs` of the node: Float64 messages.
+
+    Each message is built once and refilled: publish copies it into DDS.
+    """
 
     def __init__(self, pub_u, pub_s) -> None:
-        self.pub_u = pub_u
-        self.pub_s = pub_s
+        self.pub_u, self.msg_u = pub_u, Float64()
+        self.pub_s, self.msg_s = pub_s, Float64()
 
     def command(self, voltage_V: float) -> None:
-        self.pub_u.publish(Float64(data=voltage_V))
+        self.msg_u.data = voltage_V
+        self.pub_u.publish(self.msg_u)
 
     def sliding_variable(self, s: float) -> None:
-        self.pub_s.publish(Float64(data=s))
+        self.msg_s.data = s
+        self.pub_s.publish(self.msg_s)
 
 
 def main(argv=None) -> int:
