@@ -349,13 +349,16 @@ def test_after_a_stall_of_the_plant_the_backlog_is_caught_up_answered_or_held(
     assert abs(float(v1['drift_s'])) < 0.02, v1  # caught up: within 8 periods of the wall
     # No watchdog trip for the catch-up burst: the plant's own stall silenced the controller
     # in sim time only (held: 40-period chunks without a command), not in wall time. Read
-    # off the plant's log (rcutils stamps lines with the system clock): no WARN in the
+    # off the plant's log (rcutils stamps lines with the system clock): no trip in the
     # 0.25 s after the resume, the burst's (a trip elsewhere can be a loaded controller's).
-    stamped = [(float(m[2]), m[1]) for m in (re.match(r'\[(\w+)\] \[(\d+\.\d+)\]', line)
-                                             for line in plant.output().splitlines()) if m]
+    # A late answer's slip is announced with a WARN of its own: the rule, not a trip.
+    stamped = [(float(m[2]), m[1], m[3]) for m in (
+        re.match(r'\[(\w+)\] \[(\d+\.\d+)\] \[[^]]*\]: (.*)', line)
+        for line in plant.output().splitlines()) if m]
     assert stamped, plant.output()  # the log's format is rcutils' default
-    burst = [(t, level) for t, level in stamped
-             if level == 'WARN' and resumed_epoch - 0.05 <= t <= resumed_epoch + 0.25]
+    burst = [(t, text) for t, level, text in stamped
+             if level == 'WARN' and 'no valid command' in text
+             and resumed_epoch - 0.05 <= t <= resumed_epoch + 0.25]
     assert not burst, (burst, plant.output()[-2000:])
 
 

@@ -11,29 +11,23 @@ from .config import ConfigError
 
 #: The index of the subcommands, in the order ``smart-beam --help`` lists them:
 #: ``(name, module, one-line help)``. A module offers ``add_parser(subparsers)`` and
-#: ``run(args)`` (:mod:`.cli_args`); ``None`` marks the commands that parse their own options
-#: (``compare``, and ``run``, which another package registers), reached through
-#: :data:`PASSTHROUGH`. The help lines live here so that the list needs no command module.
+#: ``run(args)`` (:mod:`.cli_args`); ``None`` marks ``run``, which another package registers
+#: and which parses its own options, reached through :data:`PASSTHROUGH`. The help lines live
+#: here so that the list needs no command module.
 COMMANDS = (
     ('design', 'smart_beam_core.cli_design', "the paper's Tables 2-4 beside the model's values"),
     ('simulate', 'smart_beam_core.cli_simulate', 'offline release experiment, CSV and figures'),
     ('bench', 'smart_beam_core.bench', 'exact discretisation vs solve_ivp benchmark'),
     ('robustness', 'smart_beam_core.robustness', 'model mismatch and sensor noise table'),
     ('limit', 'smart_beam_core.limit', 'the physical limit of a plant (linear programs)'),
-    ('compare', None, 'every control law on mismatched plants, against the limit'),
+    ('compare', 'smart_beam_core.compare',
+     'every control law on mismatched plants, against the limit'),
     ('campaign', 'smart_beam_core.campaign',
      'Monte Carlo over manufacturing tolerances, every law'),
     ('identify', 'smart_beam_core.identify', 'resonances of a logged run with an excitation'),
     ('score', 'smart_beam_core.score', "a run's log against the physical limit of its plant"),
     ('run', None, 'the closed-loop experiment over ROS 2 (plant, controller, logger)'),
 )
-
-
-def cmd_compare(argv) -> int:
-    """Run ``smart-beam compare``, which parses its own options."""
-    from .compare import main
-
-    return main(argv)
 
 
 def _run_identify(args) -> int:
@@ -75,7 +69,6 @@ MODULES = {name: module for name, module, _ in COMMANDS if module is not None}
 
 #: The commands whose whole argument list goes to their own ``main(argv)``.
 PASSTHROUGH = {
-    'compare': cmd_compare,
     'run': lambda argv: cmd_registered('run', argv),
 }
 
