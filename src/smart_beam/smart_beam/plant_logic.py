@@ -420,7 +420,7 @@ class PlantLoop:
         """Begin the run: publish the t = 0 tip and sample (lock-step: then wait for it)."""
         self.started = True
         self.wall_start = self.clock()
-        self._publish_period(self._read_step([]), clock_first=self.lockstep)
+        self._publish_period(self._read_step([]))
         if self.lockstep:
             self._await_answer()
 
@@ -436,8 +436,7 @@ class PlantLoop:
         rows += (plant.t, float(plant.tip_displacement), float(plant.sensor_voltage))
         return rows
 
-    def _publish_period(self, rows: list, sample: bool = True,
-                        clock_first: bool = False) -> None:
+    def _publish_period(self, rows: list, sample: bool = True) -> None:
         """
         Publish a period's plant steps, the tip of its last, and (``sample``) its sample.
 
@@ -449,9 +448,9 @@ class PlantLoop:
         self.outputs.tip(rows[-3], rows[-2])
         self.messages[TIP_DISPLACEMENT] += 1
         if sample:
-            self._publish_sample(rows[-1], clock_first)
+            self._publish_sample(rows[-1])
 
-    def _publish_sample(self, sensor_V: float, clock_first: bool = False) -> None:
+    def _publish_sample(self, sensor_V: float) -> None:
         """
         Publish the control-instant sample (state, sensor voltage) and ``/clock``.
 
@@ -459,10 +458,12 @@ class PlantLoop:
         controller update, with the latest sample it holds, so that sample must be this
         instant's; in lock-step the controller answers the sample itself, and ``/clock``,
         read by more nodes and so the dearest message, stays off the round trip.
-        ``clock_first``: the first sample of a lock-step run, whose ``/clock`` tells a
-        controller that outlived an earlier plant that sim time went back (a restart):
-        that must reach it before the sample, else the old run's observer answers it.
+        Except the first sample of a lock-step run (t = 0, no step yet): its ``/clock``
+        tells a controller that outlived an earlier plant that sim time went back (a
+        restart), which must reach it before the sample, else the old run's observer
+        answers it.
         """
+        clock_first = self.lockstep and self.steps == 0
         if clock_first:
             self.outputs.clock(self.plant.t)
         if self.publish_state:
