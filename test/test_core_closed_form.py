@@ -164,3 +164,37 @@ def test_plant_rejects_non_finite_voltage_and_keeps_its_state(model):
         with pytest.raises(ValueError, match='not finite'):
             plant.step(bad, 5e-4)
     assert np.array_equal(plant.x, x) and plant.t == 0.0
+
+
+def _stepped_and_read(plant, u, dt, n):
+    """``n`` steps of ``plant``, each followed by the reads a plant node makes."""
+    times, tips, sensors = [], [], []
+    for _ in range(n):
+        plant.step(u, dt)
+        times.append(plant.t)
+        tips.append(plant.tip_displacement)
+        sensors.append(plant.sensor_voltage)
+    return times, tips, sensors
+
+
+def test_a_held_period_is_its_steps_and_reads_bit_for_bit(model):
+    """step_held is n steps and their reads: the same floats, noise draws and force term."""
+    stepped = BeamPlant(model, sensor_noise_std=0.01, seed=3)
+    held = BeamPlant(model, sensor_noise_std=0.01, seed=3)
+    rng = np.random.default_rng(1)
+    for k, u in enumerate(rng.uniform(-200.0, 200.0, 300)):
+        if k in (100, 200):  # a held tip force from period 100 to 199
+            stepped.tip_force = held.tip_force = 0.3 if k == 100 else 0.0
+        assert held.step_held(u, 5e-4, 5) == _stepped_and_read(stepped, u, 5e-4, 5)
+        assert np.array_equal(held.x, stepped.x)
+    assert (held.t, held.steps) == (stepped.t, stepped.steps) == (stepped.t, 1500)
+
+
+def test_a_held_period_refuses_bad_input_and_keeps_its_state(model):
+    plant = BeamPlant(model)
+    x = plant.x
+    for u, dt, n, match in ((float('nan'), 5e-4, 5, 'not finite'), (1.0, 0.0, 5, 'dt > 0'),
+                            (1.0, 5e-4, 0, 'n >= 1')):
+        with pytest.raises(ValueError, match=match):
+            plant.step_held(u, dt, n)
+    assert np.array_equal(plant.x, x) and plant.t == 0.0 and plant.steps == 0

@@ -616,3 +616,16 @@ def test_rig_md_tabulates_every_parameter_of_the_chain():
     table = text[text.index('| parameter | element | unit | allowed | ideal | what |'):]
     for p in RIG_PARAMETERS:
         assert f'| `{p.name}` | {p.element} |' in table, p.name
+
+
+def test_a_held_period_behind_the_rig_is_its_steps_and_reads(model):
+    """RigPlant.step_held steps one plant step at a time: the chain acts between them."""
+    rig = RigConfig(adc_bits=12, adc_range=1.0, computation_delay=1.0)
+    stepped, held = RigPlant(model, rig, PERIOD, STEP), RigPlant(model, rig, PERIOD, STEP)
+    n = round(PERIOD / STEP)
+    for u in (0.0, 120.0, -200.0, 35.0):
+        expected = []
+        for _ in range(n):
+            stepped.step(u, STEP)
+            expected.append((stepped.t, stepped.tip_displacement, stepped.sensor_voltage))
+        assert list(zip(*held.step_held(u, STEP, n))) == expected

@@ -748,3 +748,51 @@ def test_the_status_is_a_snapshot_of_every_key_the_plant_publishes(model):
     assert (status.warn, status.message) == (True, 'watchdog: no command, holding 0 V')
     assert status.values[PlantStatus.STEPS] == 5 and status.values[PlantStatus.STATE_FINITE]
     assert status.values[PlantStatus.LOCKSTEP_TIMEOUTS] == 1
+
+
+# ----------------------------------------------------------------------------- held periods
+
+def test_the_watchdog_holds_until_the_window_is_past():
+    wd = CommandWatchdog(voltage_limit=200.0, window_s=8 * PERIOD)
+    assert wd.holds_until(1e9)  # no command yet: nothing to trip
+    wd.take(5.0, sim_t=0.0, wall=0.0)
+    assert wd.holds_until(8 * PERIOD) and not wd.holds_until(8 * PERIOD + 1e-9)
+    wd.expire()
+    assert not wd.holds_until(0.0)
+    assert wd.check(sim_t=0.0, wall=0.0) is not None and wd.holds_until(1e9)  # tripped: 0 V
+
+
+class CountingPlant:
+    """A beam that counts how the loop steps it: held periods, or single steps."""
+
+    def __init__(self, model) -> None:
+        from smart_beam_core.plant import BeamPlant
+        self.beam = BeamPlant(model)
+        self.held, self.single = [], []
+
+    def __getattr__(self, name):
+        return getattr(self.beam, name)
+
+    def step(self, u, dt):
+        self.single.append(u)
+        self.beam.step(u, dt)
+
+    def step_held(self, u, dt, n):
+        self.held.append(u)
+        return self.beam.step_held(u, dt, n)
+
+
+def test_a_lockstep_period_is_held_unless_the_watchdog_or_a_schedule_may_act(model):
+    plant = CountingPlant(model)
+    loop, *_, clock, log, _ = make_loop(plant=plant, lockstep_timeout=5.0)
+    loop.start()
+    for u in (7.0, -3.0):
+        loop.command(u)
+    assert plant.held == [7.0, -3.0] and plant.single == []
+    # No answer: the next period is stepped one step at a time, tripping at its first.
+    clock.now += 5.01
+    loop.poll_lockstep()
+    assert plant.single == [0.0] * 5 and loop.commands.tripped
+    loop.command(2.0)
+    assert plant.held[-1] == 2.0 and len(plant.single) == 5
+    assert plant.beam.steps == 20 and loop.steps == 20

@@ -59,7 +59,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64, Float64MultiArray, String
 
 from . import diagnostics as diag
-from .interfaces import (BEAM_SAMPLES, data_qos, DIAGNOSTICS, diagnostics_qos,
+from .interfaces import (BEAM_SAMPLES, cdr_float64, data_qos, DIAGNOSTICS, diagnostics_qos,
                          DISTURBANCE_DEPTH, LOGGER_DEPTH, LOGGER_NODE, NAMESPACE, RUN_EVENT,
                          run_event_qos, TIP_DISPLACEMENT)
 from .logger_logic import (DISTURBANCE_TOPICS, GRID_TOPICS, LAZY_GRID_TOPICS, RecordingConfig,
@@ -178,7 +178,7 @@ class LoggerNode(Node):
 
 def _float_callback(take, key: str):
     """Return the raw callback of the Float64 topic ``key``: ``take(key, value, cdr)``."""
-    return lambda cdr: take(key, deserialize_message(cdr, Float64).data, cdr)
+    return lambda cdr: take(key, cdr_float64(cdr), cdr)
 
 
 def main(argv=None) -> int:

@@ -635,10 +635,38 @@ class PlantLoop:
 
     def _run_period(self) -> list:
         """Advance one control period in plant steps; return their rows (see ``samples``)."""
+        if self._period_is_held():
+            return self._run_held_period()
         rows: list = []
         for _ in range(self.steps_per_period):
             self._step()
             self._read_step(rows)
+        return rows
+
+    def _period_is_held(self) -> bool:
+        """
+        Whether nothing can change the voltage or the load within the coming period.
+
+        A plant that steps a held period at once, no excitation, no schedule row still
+        to play, and a watchdog that cannot trip
+        before the period's end (checked a whole plant step beyond its last step, so that
+        no decision at the boundary differs from the step-by-step path's).
+        """
+        if self.excitation is not None or not hasattr(self.plant, 'step_held'):
+            return False
+        disturbances = self.disturbances
+        if disturbances.schedule_rows_applied < disturbances.schedule_rows:
+            return False
+        end = self.plant.t + self.steps_per_period * self.plant_step_s
+        return self.commands.holds_until(end)
+
+    def _run_held_period(self) -> list:
+        """Advance one held period at once (:meth:`BeamPlant.step_held`); return its rows."""
+        n = self.steps_per_period
+        times, tips, sensors = self.plant.step_held(self.commands.voltage, self.plant_step_s, n)
+        rows = [value for step in zip(times, tips, sensors) for value in step]
+        self.steps += n
+        self.step_meter.tick(n)
         return rows
 
     def _advance_period(self) -> None:

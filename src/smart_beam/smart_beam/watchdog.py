@@ -109,6 +109,17 @@ class CommandWatchdog:
         self.trips += 1
         return since
 
+    def holds_until(self, sim_t: float) -> bool:
+        """
+        Whether :meth:`check` cannot trip at any sim time up to ``sim_t``.
+
+        The voltage then stays :attr:`voltage` until ``sim_t`` unless a command comes. The
+        wall-time condition of real time only ever shortens the silence, so sim time decides.
+        """
+        if self.tripped or self.last_sim_t is None:
+            return True
+        return sim_t - self.last_sim_t <= self.window_s
+
     def state(self) -> str:
         """``tripped``, ``waiting`` (no command yet) or ``ok``."""
         if self.tripped:

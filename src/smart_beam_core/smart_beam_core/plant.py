@@ -111,6 +111,61 @@ class BeamPlant:
         self.t += dt
         self.steps += 1
 
+    def step_held(self, u: float, dt: float, n: int) -> tuple[list, list, list]:
+        """
+        Advance ``n`` steps of ``dt`` with ``u`` (V) held; return the outputs of each step.
+
+        The very floats of ``n`` calls of :meth:`step`, each followed by a read of
+        :attr:`t`, :attr:`tip_displacement` and :attr:`sensor_voltage` (one noise draw a
+        step, in the same order), in one call: a plant node steps a control period so.
+
+        Returns
+        -------
+        times, tips, sensors : list of float
+            Sim time (s), tip deflection (m) and sensor voltage (V) after each step.
+
+        Raises
+        ------
+        ValueError
+            If ``u`` is not finite, ``dt`` not positive or ``n`` below 1; the state is
+            untouched.
+
+        """
+        if not math.isfinite(u):
+            raise ValueError(f'u: {u!r} V is not finite')
+        if not (n >= 1 and dt > 0):
+            raise ValueError(f'{n!r} steps of {dt!r} s; allowed n >= 1, dt > 0')
+        if self._tip_force:
+            return self._step_each(u, dt, n)
+        Phi, Gamma = self._zoh(dt)
+        gamma_u = np.multiply(Gamma[:, 0], u, out=self._gamma_u)
+        tip_row, sensor_row = self.model.tip_row, self.model.C[0]
+        x, t = self._x, self.t
+        times, tips, sensors = [], [], []
+        for _ in range(n):  # step()'s products in its order, then the two reads
+            x = Phi @ x
+            x += gamma_u
+            t += dt
+            times.append(t)
+            tips.append(float(tip_row @ x))
+            sensors.append(float(sensor_row @ x))
+        self._x, self.t = x, t
+        self.steps += n
+        if self.sensor_noise_std:
+            noise = self.sensor_noise_std * self._rng.standard_normal(n)
+            sensors = [y + float(e) for y, e in zip(sensors, noise)]
+        return times, tips, sensors
+
+    def _step_each(self, u: float, dt: float, n: int) -> tuple[list, list, list]:
+        """:meth:`step_held` one :meth:`step` at a time, each followed by its reads."""
+        times, tips, sensors = [], [], []
+        for _ in range(n):
+            self.step(u, dt)
+            times.append(self.t)
+            tips.append(float(self.tip_displacement))
+            sensors.append(float(self.sensor_voltage))
+        return times, tips, sensors
+
     @property
     def x(self) -> np.ndarray:
         """Return a copy of the state ``[q; dq/dt]`` (m, rad, m/s, rad/s)."""

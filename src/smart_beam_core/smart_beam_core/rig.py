@@ -1051,6 +1051,12 @@ class RigPlant(BeamPlant):
         self.t = self.chain.t
         self.steps = self.chain.steps
 
+    def step_held(self, u: float, dt: float, n: int) -> tuple[list, list, list]:
+        """:meth:`BeamPlant.step_held` step by step: the chain acts between the steps."""
+        if not (n >= 1 and dt > 0):
+            raise ValueError(f'{n!r} steps of {dt!r} s; allowed n >= 1, dt > 0')
+        return self._step_each(u, dt, n)
+
     @property
     def x(self) -> np.ndarray:
         """Return a copy of the beam's state."""
