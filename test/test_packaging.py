@@ -205,3 +205,19 @@ def test_plain_pip_install_into_a_fresh_venv_runs_design_and_a_ros_run(tmp_path)
                                                              abs=1e-9), summary
     assert summary['tip_peak_2p4_2p6_mm'] == pytest.approx(ref['tip_peak_2p4_2p6_mm'],
                                                            rel=1e-9), summary
+
+
+def test_the_packages_have_one_licence_and_one_maintainer():
+    """package.xml and setup.py of every package name the same licence and maintainer."""
+    found = set()
+    for package in PACKAGES:
+        root = ET.parse(REPO / 'src' / package / 'package.xml').getroot()
+        maintainer = root.find('maintainer')
+        found.add((root.findtext('license'), maintainer.text, maintainer.get('email')))
+        setup_call = next(node for node in ast.walk(ast.parse(
+            (REPO / 'src' / package / 'setup.py').read_text()))
+            if isinstance(node, ast.Call) and getattr(node.func, 'id', '') == 'setup')
+        kw = {k.arg: k.value.value for k in setup_call.keywords
+              if isinstance(k.value, ast.Constant)}
+        found.add((kw['license'], kw['maintainer'], kw['maintainer_email']))
+    assert len(found) == 1, found

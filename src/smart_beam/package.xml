@@ -10,7 +10,7 @@
     bringup that runs them as separate processes and a launch file.
   </description>
   <maintainer email="maintainers@users.noreply.smartbeam.example">smart_beam maintainers</maintainer>
-  <license>MIT</license>
+  <license>Apache-2.0</license>
 
   <!-- setup.py's install_requires names the same dependencies (test/test_packaging.py) -->
   <exec_depend>rclpy</exec_depend>

@@ -100,7 +100,7 @@ setup(
     maintainer='smart_beam maintainers',
     maintainer_email='maintainers@users.noreply.smartbeam.example',
     description='ROS 2 plant, sliding mode controller and logger nodes for the smart beam',
-    license='MIT',
+    license='Apache-2.0',
     tests_require=['pytest'],
     cmdclass={'install_scripts': InstallRosExecutables, 'develop': DevelopRosExecutables},
     entry_points={

@@ -9,7 +9,7 @@
     the cost of a stopped reader to a reliable writer (bench_dead_reader).
   </description>
   <maintainer email="maintainers@users.noreply.smartbeam.example">smart_beam maintainers</maintainer>
-  <license>MIT</license>
+  <license>Apache-2.0</license>
 
   <!-- setup.py's install_requires names the same dependencies (test/test_packaging.py) -->
   <exec_depend>smart_beam_core</exec_depend>

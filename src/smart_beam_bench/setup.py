@@ -72,7 +72,7 @@ setup(
     maintainer='smart_beam maintainers',
     maintainer_email='maintainers@users.noreply.smartbeam.example',
     description='Benchmarks and soak of the smart_beam ROS 2 node suite',
-    license='MIT',
+    license='Apache-2.0',
     tests_require=['pytest'],
     cmdclass={'install_scripts': InstallRosExecutables, 'develop': DevelopRosExecutables},
 )

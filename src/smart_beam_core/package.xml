@@ -6,7 +6,7 @@
   <description>ROS-free core of smart_beam: FEM model of a piezoelectric smart cantilever, balanced
     truncation, sliding mode controller, Kalman observer, exact discretisation, experiments and
     the smart-beam CLI.</description>
-  <maintainer email="smart-beam@example.org">smart_beam developers</maintainer>
+  <maintainer email="maintainers@users.noreply.smartbeam.example">smart_beam maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <!-- setup.py's install_requires names the same dependencies (test/test_packaging.py) -->
