@@ -36,9 +36,25 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _end_with_this_process(parent_pid: int):
+    """
+    Return a ``preexec_fn``: the child gets SIGTERM when the test process dies.
+
+    In a session of its own nothing else stops it when pytest is killed before its fixtures'
+    clean-up (Linux ``PR_SET_PDEATHSIG``, kept across the exec of ``nice``): a scheduler and
+    workers left running would take the machine's two cores from whatever runs next.
+    """
+    def preexec() -> None:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
+        if os.getppid() != parent_pid:  # the test process died before prctl took effect
+            os.kill(os.getpid(), signal.SIGTERM)
+    return preexec
+
+
 def _start(args, log):
     return subprocess.Popen(['nice', '-n', '19', DASK, *args], stdout=log, stderr=log,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_end_with_this_process(os.getpid()))
 
 
 def _stop(proc):
