@@ -30,7 +30,7 @@ import threading
 import time
 from typing import Dict, List, Optional
 
-from smart_beam_core.cli_args import StopSignals
+from smart_beam_core.cli_args import StopSignals, UsageError
 from smart_beam_core.config import LAWS
 
 from .supervisor import (allocate_domain_id, DOMAIN_MAX, DOMAIN_MIN, NETWORKS, Supervisor,
@@ -178,10 +178,6 @@ def _controller_file(path: Optional[str]):
     """Load and check the controller configuration ``path`` (default file if None)."""
     from smart_beam_core.config import default_config_path, load_controller_config
     return load_controller_config(path or default_config_path('controller.yaml'))
-
-
-class UsageError(ValueError):
-    """A bad option of ``smart-beam run``; ``str()`` is the one-line reason."""
 
 
 def node_parameters(node: str, assignments: List[str]) -> Dict[str, object]:
