@@ -55,6 +55,7 @@ from .node_clock import own_sim_time
 from .node_config import CONTROLLER_PARAMS as PARAMS, load_node_config
 from .params import install_runtime_validation
 from .runner import exit_process, run_node
+from .schema import is_lockstep
 
 
 class ControllerNode(Node):
@@ -82,7 +83,7 @@ class ControllerNode(Node):
         self.design_time_s = time.monotonic() - t0
         self.law = self.ctrl.name
         self.feedback = 'observer' if self.ctrl.sensor_only else 'state'
-        self.lockstep = params['mode'] == 'lockstep'
+        self.lockstep = is_lockstep(params)
         install_runtime_validation(self, PARAMS, lambda changed: None)
         # run_node asks for it once the node is built (smart_beam.realtime).
         self.realtime_priority = params['sched_priority'] if not self.lockstep else 0

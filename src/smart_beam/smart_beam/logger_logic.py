@@ -39,6 +39,7 @@ from .meters import RateMeter
 from .plant_logic import Log, StatusSnapshot
 from .run_csv import wall_time
 from .run_summary import write_figures
+from .schema import is_lockstep
 from .segments import expected_counts, Rotation, RUN_END_GIVE_UP_S, Segment
 
 #: Draining stops after this much wall time without a message, s.
@@ -126,7 +127,7 @@ class RecordingConfig:
         """
         return cls(output_dir=output_dir, plant_step_s=params['plant_step'],
                    period_s=float(period_s), bag_split_s=params['bag_split_duration'],
-                   lockstep=params['mode'] == 'lockstep', voltage_limit_V=float(voltage_limit_V),
+                   lockstep=is_lockstep(params), voltage_limit_V=float(voltage_limit_V),
                    write_figures=params['write_figures'],
                    rotation=Rotation(period_s=params['rotation_period'],
                                      size_B=int(params['rotation_size'] * 1e6)),

@@ -56,6 +56,7 @@ from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, BEAM_SAMPLES, PLANT_
                          TIP_DISPLACEMENT)
 from .meters import LatencyHistogram, RateMeter
 from .pacing import AnsweredCatchUp, RealtimePacer
+from .schema import is_lockstep
 from .watchdog import CommandWatchdog
 
 #: Extra wall time after all peers are matched, s: matching is reported per endpoint, and
@@ -280,7 +281,7 @@ class PlantLoopConfig:
         names = [f.name for f in dataclasses.fields(cls)
                  if f.name not in ('period', 'voltage_limit', 'lockstep')]
         return cls(period=float(period), voltage_limit=float(voltage_limit),
-                   lockstep=params['mode'] == 'lockstep', **{n: params[n] for n in names})
+                   lockstep=is_lockstep(params), **{n: params[n] for n in names})
 
 
 @dataclasses.dataclass(frozen=True)

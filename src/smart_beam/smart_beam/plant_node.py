@@ -72,6 +72,7 @@ from .params import install_runtime_validation, ParameterError
 from .plant_logic import (LOCKSTEP_SETTLE_S, missing_peer, PlantLoop, PlantLoopConfig,
                           ReleaseRefused, SETTLE_S, StartHandshake)
 from .runner import exit_process, run_node
+from .schema import is_lockstep
 
 #: Wall time between the start handshake's checks of the graph, s.
 START_POLL_S = 0.02
@@ -180,7 +181,7 @@ class PlantNode(Node):
         self.diag = diag.DiagnosticsPublisher(self, self._collect)
         self.handshake = StartHandshake(
             params['start_timeout'], time.monotonic(), self.get_logger(),
-            settle_s=LOCKSTEP_SETTLE_S if params['mode'] == 'lockstep' else SETTLE_S)
+            settle_s=LOCKSTEP_SETTLE_S if is_lockstep(params) else SETTLE_S)
         self.start_timer = self.create_timer(START_POLL_S, self._try_start, clock=self._steady)
         self.tick_timer = None
         chain = [e for e in config.rig.active_elements() if e != 'noise_rms']

@@ -95,6 +95,11 @@ def mode_spec(meaning: str) -> ParamSpec:
     return param('mode', 'realtime', meaning, check=MODES)
 
 
+def is_lockstep(params: Dict[str, Any]) -> bool:
+    """Tell whether a node's parameter values ``params`` (by name) say a lock-step run."""
+    return params['mode'] == 'lockstep'
+
+
 def sched_priority_spec() -> ParamSpec:
     """Return the ``sched_priority`` parameter of the control loop's nodes."""
     return param('sched_priority', DEFAULT_PRIORITY, 'realtime mode: SCHED_FIFO priority of '
