@@ -108,3 +108,23 @@ def test_sample_times_are_the_plants(model):
 def test_a_plant_step_that_does_not_divide_the_period_is_refused(model):
     with pytest.raises(ValueError, match='plant_step: 0.0007 s must divide the period'):
         PeriodStepper(model, 0.0025, 0.0007)
+
+
+class _Constant:
+    """An excitation of one voltage at every control instant."""
+
+    def __init__(self, volts):
+        self.volts = volts
+
+    def sample(self, k):
+        return self.volts
+
+
+@pytest.mark.parametrize('added, expected', [(60.0, (200.0, True)), (-360.0, (-200.0, True)),
+                                             (-210.0, (-60.0, False)), (5.0, (155.0, False))])
+def test_an_excitation_is_added_to_the_command_and_clipped_to_the_limit(added, expected):
+    from smart_beam_core.closed_loop import control_command
+    from smart_beam_core.excitation import add_excitation
+    assert add_excitation(150.0, added, 200.0) == expected
+    u, s, saturated = control_command(None, 3, 0.0, np.zeros(2), _Constant(150.0 + added), 200.0)
+    assert (u, saturated) == expected and np.isnan(s)  # open loop: 0 V plus the excitation

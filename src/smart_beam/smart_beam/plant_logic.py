@@ -49,6 +49,7 @@ import types
 from typing import Callable, Dict, Iterable, Mapping, Optional, Protocol
 
 import numpy as np
+from smart_beam_core.excitation import add_excitation
 
 from .disturbance_input import DisturbanceInput
 from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, BEAM_SAMPLES, PLANT_PUBLISH_DEPTH,
@@ -553,9 +554,7 @@ class PlantLoop:
             k, sub_step = divmod(self.steps, self.steps_per_period)
             if sub_step == 0:  # the excitation changes at control instants only
                 self.excitation_V = self.excitation.sample(k)
-            voltage += self.excitation_V
-            if abs(voltage) > self.voltage_limit:
-                voltage = math.copysign(self.voltage_limit, voltage)
+            voltage, _ = add_excitation(voltage, self.excitation_V, self.voltage_limit)
             if sub_step == 0:
                 self.outputs.applied(voltage)
                 self.messages[APPLIED_VOLTAGE] += 1

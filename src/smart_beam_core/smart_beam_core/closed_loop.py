@@ -35,6 +35,7 @@ import numpy as np
 
 from .constants import RELEASE_TOLERANCE_S
 from .discretize import zoh
+from .excitation import add_excitation
 from .model import BeamModel
 
 
@@ -244,9 +245,8 @@ def control_command(controller, k: int, sensor_voltage: float, state: np.ndarray
                else controller.update(state=state.copy()))
         u, s, saturated = out.voltage, out.sliding_variable, out.saturated
     if excitation is not None:
-        u += excitation.sample(k)
-        if abs(u) > voltage_limit:
-            u, saturated = math.copysign(voltage_limit, u), True
+        u, clipped = add_excitation(u, excitation.sample(k), voltage_limit)
+        saturated = saturated or clipped
     return u, s, saturated
 
 

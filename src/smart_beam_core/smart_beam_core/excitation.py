@@ -143,3 +143,42 @@ def _positive(name: str, value: float, unit: str) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not (math.isfinite(value) and value > 0):
         raise ValueError(f'{name}: {value!r} {unit}; allowed > 0')
+
+
+def add_excitation(command_V: float, excitation_V: float,
+                   voltage_limit_V: float) -> tuple[float, bool]:
+    """
+    Return the command with the excitation added, clipped to the voltage limit.
+
+    The one rule of both loops, offline (:func:`smart_beam_core.closed_loop.control_command`)
+    and the plant node's (``smart_beam.plant_logic``), so that lock-step stays equal to
+    offline.
+
+    Parameters
+    ----------
+    command_V : float
+        The control law's command (0 V in open loop), V.
+    excitation_V : float
+        The excitation's sample of the control period, V.
+    voltage_limit_V : float
+        The actuator's limit, V (> 0).
+
+    Returns
+    -------
+    voltage : float
+        ``command_V + excitation_V``, clipped to +-``voltage_limit_V``.
+    clipped : bool
+        Whether the sum was clipped.
+
+    Examples
+    --------
+    >>> add_excitation(150.0, 60.0, 200.0)
+    (200.0, True)
+    >>> add_excitation(-10.0, 5.0, 200.0)
+    (-5.0, False)
+
+    """
+    voltage = command_V + excitation_V
+    if abs(voltage) > voltage_limit_V:
+        return math.copysign(voltage_limit_V, voltage), True
+    return voltage, False
