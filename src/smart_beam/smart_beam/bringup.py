@@ -367,20 +367,24 @@ def plan_parameters(args: argparse.Namespace, plan: RunPlan) -> Dict[str, Dict[s
     """
     Return the parameters the run gives each node over the files and ``--<node>-param``.
 
-    The keys are those of :func:`managed_parameters` (but use_sim_time, the supervisor's), with
-    ``controller_config`` for ``--controller-config`` and the controller's ``law`` where
-    ``--law`` or ``--controller-param law:=`` differs from the file's.
+    Which node parameters the run sets is the table of the run settings
+    (:data:`smart_beam.schema.RUN_SETTINGS`, read by :func:`managed_parameters`; the launch
+    file is checked against it); this says only their values. Added: ``controller_config``
+    for ``--controller-config``, and the controller's ``law`` where ``--law`` or
+    ``--controller-param law:=`` differs from the file's.
     """
+    # By parameter name: where two nodes have a parameter of one name (mode), one value.
+    value = {'mode': args.mode, 'duration': args.duration, 'output_dir': str(plan.out),
+             'feedback': plan.controller.feedback,
+             'publish_state': plan.reads_state and not args.open_loop,
+             'wait_for_controller': not args.open_loop}
     law = plan.controller.law
     config_file = {'controller_config': plan.controller_config} if plan.controller_config else {}
-    return {
-        'logger': {'output_dir': str(plan.out), 'mode': args.mode, **config_file},
-        'controller': {'mode': args.mode, 'feedback': plan.controller.feedback, **config_file,
-                       **({'law': law} if law != plan.file_law else {})},
-        'plant': {'mode': args.mode, 'duration': args.duration,
-                  'publish_state': plan.reads_state and not args.open_loop,
-                  'wait_for_controller': not args.open_loop, **config_file},
-    }
+    added = {'logger': config_file, 'plant': config_file,
+             'controller': {**config_file, **({'law': law} if law != plan.file_law else {})}}
+    return {node: {**{name: value[name] for name in managed if name != 'use_sim_time'},
+                   **added[node]}
+            for node, managed in managed_parameters().items()}
 
 
 def supervise(args: argparse.Namespace, plan: RunPlan, lease,
