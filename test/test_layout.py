@@ -13,7 +13,7 @@ ROS_FREE = ('smart_beam.pacing', 'smart_beam.watchdog', 'smart_beam.plant_logic'
             'smart_beam.controller_logic', 'smart_beam.logger_logic',
             'smart_beam.meters', 'smart_beam.run_csv', 'smart_beam.bag_writer',
             'smart_beam.sample_timing', 'smart_beam.segments', 'smart_beam.run_summary',
-            'smart_beam.interfaces')
+            'smart_beam.interfaces', 'smart_beam.logic_protocols')
 
 
 def _modules():

@@ -36,7 +36,7 @@ class DisturbanceInput:
     ----------
     plant : smart_beam_core.plant.BeamPlant
         The beam (its ``tip_force``, ``apply_tip_impulse`` and ``t``).
-    log : smart_beam.plant_logic.Log
+    log : smart_beam.logic_protocols.Log
         Where each disturbance and each rejection is reported.
     schedule : smart_beam_core.disturbance.DisturbanceSchedule, optional
         Rows to play on sim time.

@@ -35,8 +35,8 @@ from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, beam_sample_rows, BE
                          cdr_header_stamp_ns, LoggerStatus, parse_run_event, RUN_EVENT,
                          RUN_EVENT_END, SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT,
                          TIP_FORCE, TIP_IMPULSE)
+from .logic_protocols import Log, StatusSnapshot
 from .meters import RateMeter
-from .plant_logic import Log, StatusSnapshot
 from .run_csv import wall_time
 from .run_summary import write_figures
 from .schema import is_lockstep

@@ -46,7 +46,7 @@ import dataclasses
 import math
 import time
 import types
-from typing import Callable, Dict, Iterable, Mapping, Optional, Protocol
+from typing import Callable, Dict, Iterable, Optional, Protocol
 
 import numpy as np
 from smart_beam_core.excitation import add_excitation
@@ -55,6 +55,7 @@ from .disturbance_input import DisturbanceInput
 from .interfaces import (ACTUATOR_VOLTAGE, APPLIED_VOLTAGE, BEAM_SAMPLES, PLANT_PUBLISH_DEPTH,
                          PlantStatus, RUN_EVENT_END, RUN_EVENT_RELEASE, SENSOR_VOLTAGE, STATE,
                          TIP_DISPLACEMENT)
+from .logic_protocols import Log, StatusSnapshot
 from .meters import LatencyHistogram, RateMeter
 from .pacing import AnsweredCatchUp, RealtimePacer
 from .schema import is_lockstep
@@ -81,19 +82,6 @@ OPEN_LOOP_SYNC_PERIODS = PLANT_PUBLISH_DEPTH // 10
 
 class ReleaseRefused(RuntimeError):
     """A release that cannot be done now; ``str()`` is the reason."""
-
-
-class Log(Protocol):
-    """What the logic writes to (an rclpy logger in the node)."""
-
-    def info(self, message: str) -> None:
-        """Log an informational line."""
-
-    def warn(self, message: str) -> None:
-        """Log a warning."""
-
-    def error(self, message: str) -> None:
-        """Log an error."""
 
 
 class PlantOutputs(Protocol):
@@ -283,28 +271,6 @@ class PlantLoopConfig:
                  if f.name not in ('period', 'voltage_limit', 'lockstep')]
         return cls(period=float(period), voltage_limit=float(voltage_limit),
                    lockstep=is_lockstep(params), **{n: params[n] for n in names})
-
-
-@dataclasses.dataclass(frozen=True)
-class StatusSnapshot:
-    """
-    A node's status as ``/diagnostics`` carries it, taken at one moment.
-
-    Attributes
-    ----------
-    warn : bool
-        The status is a warning, else OK.
-    message : str
-        One line on what the node does.
-    values : mapping
-        Key to number or string, by the keys of the node's status class in
-        :mod:`smart_beam.interfaces` and in their order (read-only).
-
-    """
-
-    warn: bool
-    message: str
-    values: Mapping[str, object]
 
 
 class PlantLoop:
