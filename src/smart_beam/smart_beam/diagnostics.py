@@ -27,11 +27,6 @@ def fmt(value) -> str:
     return str(value)
 
 
-def status_values(status: DiagnosticStatus) -> Dict[str, str]:
-    """Return a status' key/value pairs as a dict (for tests and the benchmark)."""
-    return {kv.key: kv.value for kv in status.values}
-
-
 class DiagnosticsPublisher:
     """
     Publish a node's status on ``/diagnostics`` about once per wall second.

@@ -191,10 +191,6 @@ class DisturbancePlayer:
             applied += 1
         return applied
 
-    def rewind(self) -> None:
-        """Back to the first row (with a plant reset to t = 0)."""
-        self.next_index = 0
-
 
 def _time(value: Any, path: str) -> float:
     try:

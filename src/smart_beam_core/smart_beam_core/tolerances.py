@@ -43,8 +43,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-import hashlib
-import json
 import math
 import os
 from pathlib import Path
@@ -176,10 +174,6 @@ class TolerancePlan:
         """Return the plan as JSON (what a campaign's identity is made of)."""
         return {'spec': dict(self.spec),
                 'tolerances': [dataclasses.asdict(t) for t in self.tolerances]}
-
-    def digest(self) -> str:
-        """Return a hash of :meth:`to_json`."""
-        return hashlib.sha256(json.dumps(self.to_json(), sort_keys=True).encode()).hexdigest()
 
 
 def truncated_normal(rng: np.random.Generator, bound: float) -> float:
