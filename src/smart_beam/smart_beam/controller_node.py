@@ -40,6 +40,7 @@ answers (see :class:`~smart_beam.controller_logic.ControllerLoop`).
 from __future__ import annotations
 
 import time
+from typing import NoReturn
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -174,8 +175,8 @@ class _Publishers:
         self.pub_s.publish(self.msg_s)
 
 
-def main(argv=None) -> int:
-    """Run the controller node (``ros2 run smart_beam controller``); return the exit code."""
+def main(argv=None) -> NoReturn:
+    """Run the controller node (``ros2 run smart_beam controller``); exit with its code."""
     exit_process(run_node(lambda ctx: ControllerNode(context=ctx), CONTROLLER_NODE, argv))
 
 

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Dict, List, Tuple
+from typing import Dict, List, NoReturn, Tuple
 
 from .bag_writer import MSG_DEFINITIONS
 from .interfaces import (ACTUATOR_VOLTAGE, BEAM_SAMPLES, cdr_header_stamp_ns, NAMESPACE,
@@ -248,8 +248,8 @@ def make_node(context=None, cli_args=None):
     return LiveNode()
 
 
-def main(argv=None) -> int:
-    """Run the live node (``python -m smart_beam.live``); return the exit code."""
+def main(argv=None) -> NoReturn:
+    """Run the live node (``python -m smart_beam.live``); end the process with its exit code."""
     from .runner import exit_process, run_node
 
     exit_process(run_node(lambda ctx: make_node(context=ctx), LIVE_NODE, argv))

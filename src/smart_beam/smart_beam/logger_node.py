@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import pathlib
 import threading
+from typing import NoReturn
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
@@ -181,8 +182,8 @@ def _float_callback(take, key: str):
     return lambda cdr: take(key, cdr_float64(cdr), cdr)
 
 
-def main(argv=None) -> int:
-    """Run the logger node (``ros2 run smart_beam logger``); return the exit code."""
+def main(argv=None) -> NoReturn:
+    """Run the logger node (``ros2 run smart_beam logger``); end the process with its exit code."""
     exit_process(run_node(lambda ctx: LoggerNode(context=ctx), LOGGER_NODE, argv))
 
 

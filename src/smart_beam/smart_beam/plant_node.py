@@ -50,6 +50,7 @@ The node's own ROS time is its sim time, set at each control instant
 from __future__ import annotations
 
 import time
+from typing import NoReturn
 
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
@@ -330,8 +331,8 @@ class PlantNode(Node):
         return diag.WARN if status.warn else diag.OK, status.message, status.values
 
 
-def main(argv=None) -> int:
-    """Run the plant node (``ros2 run smart_beam plant``); return the exit code."""
+def main(argv=None) -> NoReturn:
+    """Run the plant node (``ros2 run smart_beam plant``); end the process with its exit code."""
     exit_process(run_node(lambda ctx: PlantNode(context=ctx), PLANT_NODE, argv))
 
 

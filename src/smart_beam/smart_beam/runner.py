@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
-from typing import Callable, List, Optional
+from typing import Callable, List, NoReturn, Optional
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -127,7 +127,7 @@ def run_node(make_node: Callable[[rclpy.context.Context], object], name: str,
         context.destroy()
 
 
-def exit_process(code: int) -> None:
+def exit_process(code: int) -> NoReturn:
     """
     End a node's process with ``code`` once :func:`run_node` has returned.
 
