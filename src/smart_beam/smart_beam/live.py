@@ -38,9 +38,17 @@ import math
 import os
 from typing import Dict, List, NoReturn, Tuple
 
+from geometry_msgs.msg import PointStamped
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64
+
+from . import diagnostics as diag
 from .bag_writer import MSG_DEFINITIONS
 from .interfaces import (ACTUATOR_VOLTAGE, BEAM_SAMPLES, cdr_header_stamp_ns, NAMESPACE,
                          SENSOR_VOLTAGE, SLIDING_VARIABLE, TIP_DISPLACEMENT)
+from .params import declare_all, resolve_config_path
+from .runner import exit_process, run_node, StartupError
 from .schema import known_parameter_names, LIVE_PARAMS as PARAMS, spec_named
 
 LIVE_NODE = 'live'
@@ -175,84 +183,71 @@ def layout_json(window_s: float = 5.0) -> str:
     return json.dumps(json.loads(layout.to_json()), indent=2) + '\n'
 
 
-def make_node(context=None, cli_args=None):
-    """Build the ROS node (imports rclpy here: the relay above needs no ROS)."""
-    from geometry_msgs.msg import PointStamped
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import Float64
+#: The message class of each ROS type served.
+MSG_TYPES = {'geometry_msgs/msg/PointStamped': PointStamped, 'std_msgs/msg/Float64': Float64}
+#: Best effort: a reliable publisher neither waits for this reader nor resends to it.
+LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
 
-    from . import diagnostics as diag
-    from .params import declare_all, resolve_config_path
-    from .runner import StartupError
 
-    types = {'geometry_msgs/msg/PointStamped': PointStamped, 'std_msgs/msg/Float64': Float64}
-    # Best effort: a reliable publisher neither waits for this reader nor resends to it.
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                     reliability=ReliabilityPolicy.BEST_EFFORT,
-                     durability=DurabilityPolicy.VOLATILE)
+class LiveNode(Node):
+    """The live view's node (see the module docstring)."""
 
-    class LiveNode(Node):
-        """The live view's node (see the module docstring)."""
+    def __init__(self, context=None, cli_args=None) -> None:
+        super().__init__(LIVE_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args)
+        import foxglove
+        from smart_beam_core.config import load_controller_config
 
-        def __init__(self) -> None:
-            super().__init__(LIVE_NODE, namespace=NAMESPACE, context=context,
-                             cli_args=cli_args)
-            import foxglove
-            from smart_beam_core.config import load_controller_config
+        p = declare_all(self, PARAMS, known_parameter_names())
+        period = load_controller_config(resolve_config_path(
+            p['controller_config'], 'controller.yaml')).period
+        # Every channel comes once per control period (the plant's steps travel
+        # together on beam_samples, which the live view does not take).
+        rates = {topic: 1 / period for topic, _ in TOPICS}
+        namespace = self.get_namespace()
+        self.relay = LiveRelay(rates, namespace, p['max_rate_hz'])
+        try:
+            self.server = foxglove.start_server(
+                name='smart_beam', host=p['host'], port=p['port'],
+                context=self.relay.context)
+        except Exception as exc:  # noqa: BLE001 - the SDK's error: port taken, bad host
+            raise StartupError(f"parameter 'port' = {p['port']}, 'host' = {p['host']!r}: "
+                               f'cannot serve ({exc})') from None
+        self.port = self.server.port
+        self.subs = [self.create_subscription(MSG_TYPES[msg_type], topic,
+                                              self._callback(topic), LIVE_QOS, raw=True)
+                     for topic, msg_type in TOPICS]
+        self.diag = diag.DiagnosticsPublisher(self, self._collect)
+        self.get_logger().info(f'Foxglove WebSocket on ws://{p["host"]}:{self.port} '
+                               f'(namespace {namespace})')
 
-            p = declare_all(self, PARAMS, known_parameter_names())
-            period = load_controller_config(resolve_config_path(
-                p['controller_config'], 'controller.yaml')).period
-            # Every channel comes once per control period (the plant's steps travel
-            # together on beam_samples, which the live view does not take).
-            rates = {topic: 1 / period for topic, _ in TOPICS}
-            namespace = self.get_namespace()
-            self.relay = LiveRelay(rates, namespace, p['max_rate_hz'])
-            try:
-                self.server = foxglove.start_server(
-                    name='smart_beam', host=p['host'], port=p['port'],
-                    context=self.relay.context)
-            except Exception as exc:  # noqa: BLE001 - the SDK's error: port taken, bad host
-                raise StartupError(f"parameter 'port' = {p['port']}, 'host' = {p['host']!r}: "
-                                   f'cannot serve ({exc})') from None
-            self.port = self.server.port
-            self.subs = [self.create_subscription(types[msg_type], topic,
-                                                  self._callback(topic), qos, raw=True)
-                         for topic, msg_type in TOPICS]
-            self.diag = diag.DiagnosticsPublisher(self, self._collect)
-            self.get_logger().info(f'Foxglove WebSocket on ws://{p["host"]}:{self.port} '
-                                   f'(namespace {namespace})')
+    def _callback(self, topic):
+        relay, clock = self.relay, self.get_clock()
 
-        def _callback(self, topic):
-            relay, clock = self.relay, self.get_clock()
+        def callback(cdr: bytes) -> None:
+            relay.offer(topic, cdr, clock.now().nanoseconds)
+        return callback
 
-            def callback(cdr: bytes) -> None:
-                relay.offer(topic, cdr, clock.now().nanoseconds)
-            return callback
+    def _collect(self):
+        values = {'port': self.port, 'subscribed': ','.join(self.relay.subscribed())}
+        for topic in self.relay.channels:
+            values[f'{topic}_received'] = self.relay.received[topic]
+            values[f'{topic}_sent'] = self.relay.sent[topic]
+        return diag.OK, 'serving', values
 
-        def _collect(self):
-            values = {'port': self.port, 'subscribed': ','.join(self.relay.subscribed())}
-            for topic in self.relay.channels:
-                values[f'{topic}_received'] = self.relay.received[topic]
-                values[f'{topic}_sent'] = self.relay.sent[topic]
-            return diag.OK, 'serving', values
-
-        def close(self) -> None:
-            self.server.stop()
-            counts = ', '.join(f'{t} {self.relay.received[t]}/{self.relay.sent[t]}'
-                               for t in self.relay.channels)
-            cpu = sum(os.times()[:2])
-            self.get_logger().info(f'stopped; received/sent: {counts}; CPU {cpu:.2f} s')
-
-    return LiveNode()
+    def close(self) -> None:
+        """Stop the server; log what each channel received and sent."""
+        self.server.stop()
+        counts = ', '.join(f'{t} {self.relay.received[t]}/{self.relay.sent[t]}'
+                           for t in self.relay.channels)
+        cpu = sum(os.times()[:2])
+        self.get_logger().info(f'stopped; received/sent: {counts}; CPU {cpu:.2f} s')
 
 
 def main(argv=None) -> NoReturn:
     """Run the live node (``python -m smart_beam.live``); end the process with its exit code."""
-    from .runner import exit_process, run_node
-
-    exit_process(run_node(lambda ctx: make_node(context=ctx), LIVE_NODE, argv))
+    exit_process(run_node(lambda ctx: LiveNode(context=ctx), LIVE_NODE, argv))
 
 
 if __name__ == '__main__':
