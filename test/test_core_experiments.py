@@ -211,3 +211,11 @@ def test_the_robustness_table_prints_a_run_that_never_settled_as_such():
     line = next(x for x in text.splitlines() if 'settling' not in x and '> 10' in x)
     assert line.startswith('| x0.9 | > 10 (not settled) | 2.50 |'), line
     assert text.count('(not settled)') == 1
+
+
+@pytest.mark.parametrize('plant_dt', [0.0007, 0.003])
+def test_simulate_refuses_a_plant_step_that_does_not_divide_the_period(model, ctrl_cfg,
+                                                                       plant_dt):
+    # The plant node refuses the same steps with the same rule (closed_loop.steps_per_period).
+    with pytest.raises(ValueError, match=f'plant_dt: {plant_dt} s must divide the period'):
+        simulate(model, ctrl_cfg, 0.1, plant_dt=plant_dt)

@@ -115,6 +115,7 @@ class PlantNode(Node):
     def __init__(self, context=None, cli_args=None) -> None:
         # /smart_beam unless remapped (-r __ns:=...), also under a bare `ros2 run`.
         super().__init__(PLANT_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args)
+        from smart_beam_core.closed_loop import steps_per_period
         from smart_beam_core.model import build_beam_model
         from smart_beam_core.rig import make_plant
 
@@ -122,11 +123,10 @@ class PlantNode(Node):
         self.params = params = config.params
         period = float(config.controller.period)
         step = params['plant_step']
-        steps_per_period = int(round(period / step))
-        if steps_per_period < 1 or abs(steps_per_period * step - period) > 1e-9 * period:
-            raise ParameterError(
-                f"parameter 'plant_step' = {step!r}: must divide the control period "
-                f'{period!r} s of the controller config')
+        try:  # the rule of the offline simulate, worded by the core
+            steps_per_period(period, step, "parameter 'plant_step'")
+        except ValueError as exc:
+            raise ParameterError(f'{exc} of the controller config') from None
         excitation = excitation_of(params, period)
         model = build_beam_model(config.beam, stiffness_scale=params['stiffness_scale'],
                                  damping_scale=params['damping_scale'])
