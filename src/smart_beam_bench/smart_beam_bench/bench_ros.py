@@ -36,6 +36,7 @@ import time
 from typing import Callable, Dict, List, Optional
 
 from smart_beam.interfaces import ControllerStatus as C, PlantStatus as P
+from smart_beam_bench.bench_options import add_run_options
 from smart_beam_bench.processes import (finish_live_client, free_port, start_cpu_hog,
                                         start_live_client)
 from smart_beam_core.constants import CONTROL_PERIOD_S
@@ -441,9 +442,7 @@ def main(argv=None) -> int:
                     help='lock-step run, s of beam time (default 10)')
     ap.add_argument('--ping-pong-duration', type=float, default=5.0,
                     help='bare ping-pong after the lock-step runs, wall s (default 5)')
-    ap.add_argument('--domain-id', type=int, default=None)
-    ap.add_argument('--out', default='out/bench_ros', help='output directory')
-    ap.add_argument('--json', action='store_true', help='also print the raw results as JSON')
+    add_run_options(ap, 'out/bench_ros')
     ap.add_argument('--lockstep-only', action='store_true',
                     help='skip the real-time runs (lock-step runs and ping-pong only)')
     ap.add_argument('--scenarios', default='plain,live,live+load',

@@ -29,6 +29,7 @@ import sys
 import time
 from typing import Optional
 
+from .bench_options import add_run_options
 from .bench_ros import CONTROL_PERIOD_S, cpu_percent_while, run_suite, start_bare_loop
 
 
@@ -113,9 +114,7 @@ def main(argv=None) -> int:
                     help='each real-time run, s (default 30)')
     ap.add_argument('--pairs', type=int, default=1,
                     help='loopback-then-link pairs of runs, interleaved (default 1)')
-    ap.add_argument('--domain-id', type=int, default=None)
-    ap.add_argument('--out', default='out/bench_two_hosts', help='output directory')
-    ap.add_argument('--json', action='store_true', help='also print the raw results as JSON')
+    add_run_options(ap, 'out/bench_two_hosts')
     args = ap.parse_args(argv)
     why = netns_unavailable()
     if why:

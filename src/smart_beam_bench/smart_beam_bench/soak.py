@@ -38,6 +38,8 @@ from smart_beam.interfaces import (CONTROLLER_NODE, ControllerStatus as C, LOGGE
                                    LoggerStatus, PLANT_NODE, PlantStatus as P)
 from smart_beam_core.constants import CONTROL_PERIOD_S
 
+from .bench_options import add_run_options
+
 NODES = (PLANT_NODE, CONTROLLER_NODE, LOGGER_NODE, 'live')  # live: with --live only
 # Keys of the plant's status kept with every sample.
 PLANT_KEYS = (
@@ -404,9 +406,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                     help='wall time between samples, s (default 5)')
     ap.add_argument('--warmup', type=float, default=10.0,
                     help='wall time before the start value of RSS, s (default 10)')
-    ap.add_argument('--domain-id', type=int, default=None)
-    ap.add_argument('--out', default='out/soak', help='output directory (default out/soak)')
-    ap.add_argument('--json', action='store_true', help='also print the raw results as JSON')
+    add_run_options(ap, 'out/soak')
     ap.add_argument('--live', action='store_true',
                     help='with the live view and a client subscribed to every channel')
     args = ap.parse_args(argv)
