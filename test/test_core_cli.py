@@ -203,3 +203,21 @@ def test_bench_runs_and_its_exact_loop_matches_lsoda():
         ('bandpass_damper', 'own batched()'), ('bandpass_damper', 'per member')}
     assert all(r['batched_beam_s_per_cpu_s'] > 0 and r['scalar_beam_s_per_cpu_s'] > 0
                for r in out['laws'])
+
+
+def _usage_error(*args):
+    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', *args], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr, proc.stderr
+    return proc.stderr
+
+
+@pytest.mark.parametrize('args, text', [
+    (['compare', '--workers', '0'], 'argument --workers: 0; allowed >= 1'),
+    (['compare', '--workers', 'x'], "argument --workers: 'x' is not an integer"),
+    (['compare', '--jobs', '2'], 'unrecognized arguments: --jobs'),   # one name: --workers
+    (['campaign', '--workers', '0'], 'argument --workers: 0; allowed >= 1'),
+    (['limit', '--period', 'inf'], "argument --period: 'inf'; allowed a finite number"),
+])
+def test_a_bad_option_value_is_a_usage_error(args, text):
+    assert text in _usage_error(*args)

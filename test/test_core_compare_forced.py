@@ -31,7 +31,7 @@ def case_plant(model_cfg, name):
 @pytest.fixture(scope='module')
 def forced_comparison():
     cases = [c for c in all_cases() if c.name in CASES]
-    return compare(['modal_smc'], cases, duration=3.0, jobs=1, use_limit=False, forced=True)
+    return compare(['modal_smc'], cases, duration=3.0, workers=1, use_limit=False, forced=True)
 
 
 @pytest.mark.parametrize('name', CASES)

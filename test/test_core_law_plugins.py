@@ -149,7 +149,7 @@ def test_an_installed_law_is_found_by_its_entry_point_name(installed_law, tmp_pa
 
 def test_compare_takes_a_plug_in_law_beside_the_built_in_ones_with_its_limit_ratio():
     nominal = [c for c in all_cases() if c.name == NOMINAL]
-    result = compare([SPEC, 'modal_smc'], nominal, duration=10.0, jobs=1)
+    result = compare([SPEC, 'modal_smc'], nominal, duration=10.0, workers=1)
     mine, modal = result['records']
     assert mine['law'] == 'bandpass_damper' and modal['law'] == 'modal_smc'
     assert mine['sensor_only'] is True

@@ -478,8 +478,8 @@ def test_compare_gains_a_case_per_element_and_one_with_the_whole_rig():
     assert moment[0].plant_key == (1.0, 1.0, 1.0, 'moment')
     nominal = [c for c in all_cases() if c.name == NOMINAL]
     small = rig.replace(computation_delay=0.0)    # fewer cases: the test's budget
-    result = compare(['modal_smc'], nominal, duration=3.0, jobs=1, use_limit=False, rig=small)
-    plain = compare(['modal_smc'], nominal, duration=3.0, jobs=1, use_limit=False)
+    result = compare(['modal_smc'], nominal, duration=3.0, workers=1, use_limit=False, rig=small)
+    plain = compare(['modal_smc'], nominal, duration=3.0, workers=1, use_limit=False)
     by_case = {r['case']: r for r in result['records']}
     assert by_case[NOMINAL] == plain['records'][0]           # the ideal case as before
     assert set(by_case) == {NOMINAL, *(c.name for c in rig_cases(small))}

@@ -63,7 +63,7 @@ def test_the_score_of_a_run_is_compares_record_of_the_same_configuration(tmp_pat
     score = score_run(tmp_path / 'run', cache_dir=None)
     assert tuple(score) == RECORD_KEYS + EXTRA_KEYS
     case = [c for c in all_cases() if c.name == CASE]
-    record = compare(['modal_smc'], case, duration=10.0, jobs=1)['records'][0]
+    record = compare(['modal_smc'], case, duration=10.0, workers=1)['records'][0]
     for key in RECORD_KEYS:
         if isinstance(record[key], float):
             assert score[key] == pytest.approx(record[key], rel=1e-9, abs=1e-12), key

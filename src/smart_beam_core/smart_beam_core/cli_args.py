@@ -65,6 +65,20 @@ class UsageError(Exception):
 PROG = 'smart-beam'
 
 
+def one_line_errors(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """
+    Make ``parser``'s usage errors one line on stderr, exit status 2; return ``parser``.
+
+    As a bad value found after parsing is said (``smart-beam <command>: error: ...``),
+    without the usage lines argparse prints first.
+    """
+    def error(message):
+        parser.exit(2, f'{parser.prog}: error: {message}\n')
+
+    parser.error = error
+    return parser
+
+
 def command_main(add_parser, run, argv=None) -> int:
     """
     Parse ``argv`` as the options of the one subcommand ``add_parser`` registers, then run it.
@@ -81,13 +95,17 @@ def command_main(add_parser, run, argv=None) -> int:
     Returns
     -------
     int
-        ``run``'s exit status, or 2 after a :class:`UsageError`.
+        ``run``'s exit status, 2 after a usage error (0 after ``--help``): returned, not
+        raised, so that a caller of ``main(argv)`` gets the status either way.
 
     """
     root = argparse.ArgumentParser(prog=PROG)
     parser = add_parser(root.add_subparsers(dest='command', required=True))
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    return run_command(parser, run, args)
+    try:
+        args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+        return run_command(parser, run, args)
+    except SystemExit as exc:   # a usage error (parser.error), --help
+        return exc.code
 
 
 def run_command(parser: argparse.ArgumentParser, run, args: argparse.Namespace) -> int:
@@ -107,11 +125,23 @@ def run_command(parser: argparse.ArgumentParser, run, args: argparse.Namespace) 
         return 130
 
 
-def number_argument(unit_name: str = '', unit: str = '', zero_allowed: bool = False):
+def number_argument(unit_name: str = '', unit: str = '', zero_allowed: bool = False, *,
+                    lowest: float | None = None, why: str = ''):
     """
-    Return an argparse ``type`` for a finite number above 0 (or at least 0).
+    Return an argparse ``type`` for a finite number above 0 (or at least 0, or ``lowest``).
 
-    ``unit_name`` ('seconds') and ``unit`` ('s') only shape the one-line error.
+    Parameters
+    ----------
+    unit_name, unit : str
+        ``'seconds'``, ``'s'``: they only shape the one-line error.
+    zero_allowed : bool
+        At least 0 instead of above 0.
+    lowest : float, optional
+        At least ``lowest`` instead (``-math.inf``: any finite number; the library that
+        takes the value checks its range).
+    why : str
+        Said after the allowed range, in parentheses.
+
     """
     def parse(text: str) -> float:
         try:
@@ -119,17 +149,67 @@ def number_argument(unit_name: str = '', unit: str = '', zero_allowed: bool = Fa
         except ValueError:
             of = f' of {unit_name}' if unit_name else ''
             raise argparse.ArgumentTypeError(f'{text!r} is not a number{of}') from None
-        if not (math.isfinite(v) and (v >= 0 if zero_allowed else v > 0)):
+        if lowest is not None:
+            ok = math.isfinite(v) and v >= lowest
+            allowed = ('a finite number' if lowest == -math.inf
+                       else f'>= {lowest:g}{" " + unit if unit else ""}')
+        else:
+            ok = math.isfinite(v) and (v >= 0 if zero_allowed else v > 0)
+            allowed = f'{">=" if zero_allowed else ">"} 0'
+        if not ok:
             raise argparse.ArgumentTypeError(
-                f'{text!r}{" " + unit if unit else ""}; allowed {">=" if zero_allowed else ">"} 0')
+                f'{text!r}{" " + unit if unit else ""}; allowed {allowed}'
+                + (f' ({why})' if why else ''))
         return v
     return parse
 
 
-def model_file_options(parser: argparse.ArgumentParser) -> None:
-    """Add ``--beam`` and ``--controller``, the model and law files of the offline commands."""
-    parser.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
-    parser.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
+def integer_argument(lowest: int = 0):
+    """Return an argparse ``type`` for an integer at least ``lowest``."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+        if v < lowest:
+            raise argparse.ArgumentTypeError(f'{v}; allowed >= {lowest}')
+        return v
+    return parse
+
+
+def workers_option(parser: argparse.ArgumentParser, what: str = 'worker processes') -> None:
+    """Add ``--workers N`` (default ``None``: the CPU count), the worker processes of a command."""
+    parser.add_argument('--workers', type=integer_argument(1), metavar='N',
+                        help=f'{what} (default: the CPU count)')
+
+
+def option_message(exc: Exception, parameters) -> str:
+    """
+    Return the message of ``exc`` with a leading parameter name worded as its option.
+
+    A library function names its parameter (``samples: 0; allowed >= 1``); the command that
+    took it from ``--samples`` says ``--samples: 0; allowed >= 1``. Only the names in
+    ``parameters`` are reworded (a message may start with a file name).
+    """
+    text = str(exc)
+    name, sep, rest = text.partition(': ')
+    if sep and name in parameters:
+        return f'--{name.replace("_", "-")}: {rest}'
+    return text
+
+
+def model_file_options(parser: argparse.ArgumentParser, controller: bool = True, *,
+                       beam_help: str = 'beam model YAML (default: config/beam.yaml)',
+                       controller_help: str = 'controller YAML (default: '
+                                              'config/controller.yaml)') -> None:
+    """
+    Add ``--beam`` and ``--controller``, the model and law files of the offline commands.
+
+    ``controller=False``: ``--beam`` alone, for a command that designs no law.
+    """
+    parser.add_argument('--beam', metavar='FILE', help=beam_help)
+    if controller:
+        parser.add_argument('--controller', metavar='FILE', help=controller_help)
 
 
 def load_model_files(args: argparse.Namespace):

@@ -18,21 +18,10 @@ import json
 from pathlib import Path
 import sys
 
-from .cli_args import command_main, model_file_options, number_argument
+from .cli_args import command_main, model_file_options, number_argument, workers_option
 from .compare_report import format_tables, heat_maps
 from .compare_runner import compare, DURATION, LAWS, limit_available
 from .config import ConfigError
-
-
-def _worker_count(text: str) -> int:
-    """Return ``--jobs`` as a whole number >= 1 (argparse ``type``)."""
-    try:
-        jobs = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a whole number') from None
-    if jobs < 1:
-        raise argparse.ArgumentTypeError(f'{jobs}; allowed >= 1')
-    return jobs
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -50,8 +39,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                          '(default out/compare)')
     model_file_options(ap)
     ap.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
-    ap.add_argument('--jobs', type=_worker_count, default=None,
-                    help='worker processes (default: the CPU count)')
+    workers_option(ap)
     ap.add_argument('--no-limit', action='store_true',
                     help='do not compute the physical limit (its columns are null)')
     ap.add_argument('--no-limit-cache', action='store_true',
@@ -93,7 +81,7 @@ def run(args) -> int:
         cache = getattr(limit, 'default_cache_dir', lambda: None)()
     try:
         result = compare(laws, cases, controller_path=args.controller, beam_path=args.beam,
-                         duration=args.duration, seed=args.seed, jobs=args.jobs,
+                         duration=args.duration, seed=args.seed, workers=args.workers,
                          progress=sys.stderr.isatty(), use_limit=not args.no_limit,
                          limit_cache_dir=cache, forced=args.forced, rig=rig)
     except ConfigError as exc:

@@ -473,7 +473,7 @@ def resolve_laws(laws, ctrl_cfg) -> dict:
 
 
 def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
-            duration: float = DURATION, seed: int = 0, jobs: int | None = None,
+            duration: float = DURATION, seed: int = 0, workers: int | None = None,
             progress: bool = False, use_limit: bool = True, limit_cache_dir=None,
             forced: bool = False, rig=None) -> dict:
     """
@@ -491,7 +491,7 @@ def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
         Beam time of each run, s (the bar is defined on 10 s).
     seed : int
         Seed of the sensor noise.
-    jobs : int, optional
+    workers : int, optional
         Worker processes (default: the CPU count); 1 runs in this process.
     progress : bool
         Draw a progress bar on stderr.
@@ -544,8 +544,8 @@ def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
     results = []
     references = []
     ref_cases = cases if forced else []
-    jobs = jobs or os.cpu_count() or 1
-    if jobs <= 1:
+    workers = workers or os.cpu_count() or 1
+    if workers <= 1:
         _init_worker(context)
         for key in plant_keys:
             limits.update([_limit_task(key)])
@@ -557,7 +557,7 @@ def compare(laws=None, cases=None, *, controller_path=None, beam_path=None,
     else:
         # fork: the workers start at once with the core imported (Linux).
         ctx = multiprocessing.get_context('fork')
-        with ctx.Pool(min(jobs, len(plant_keys) + len(tasks)), _init_worker, (context,)) as pool:
+        with ctx.Pool(min(workers, len(plant_keys) + len(tasks)), _init_worker, (context,)) as pool:
             # The limits first: they are the longest tasks.
             pending_limits = [pool.apply_async(_limit_task, (key,)) for key in plant_keys]
             pending_runs = [pool.apply_async(_run_task, (task,)) for task in tasks]
