@@ -569,17 +569,32 @@ def test_the_options_ranges_are_one_line_errors(args, text, tmp_path, capsys):
 
 
 @pytest.mark.parametrize('kwargs, text', [
-    ({'samples': 0}, '--samples: 0; allowed >= 1'),
-    ({'seed': -1}, '--seed: -1; allowed >= 0'),
-    ({'duration': 2.5}, '--duration: 2.5 s; allowed >= 3 s'),
-    ({'batch': 0}, '--batch: 0; allowed >= 1'),
-    ({'limit_samples': -2}, '--limit-samples: -2; allowed >= 0'),
+    ({'samples': 0}, 'samples: 0; allowed >= 1'),
+    ({'seed': -1}, 'seed: -1; allowed >= 0'),
+    ({'duration': 2.5}, 'duration: 2.5 s; allowed >= 3 s'),
+    ({'batch': 0}, 'batch: 0; allowed >= 1'),
+    ({'limit_samples': -2}, 'limit_samples: -2; allowed >= 0'),
 ])
 def test_the_functions_ranges_are_one_line_errors(kwargs, text, tmp_path):
-    with pytest.raises(ConfigError, match=text.replace('.', r'\.')) as exc:
+    with pytest.raises(ValueError, match='^' + text.replace('.', r'\.')) as exc:
         campaign(**{'samples': 1, **kwargs}, laws=['dvf'], out=tmp_path / 'c',
                  scheduler='inline', figures=False)
     assert '\n' not in str(exc.value)
+
+
+def test_the_command_words_a_parameter_as_its_option(tmp_path, capsys):
+    """The library names ``limit_samples``; ``smart-beam campaign`` says ``--limit-samples``."""
+    import argparse
+
+    from smart_beam_core.campaign import add_parser, run
+
+    parser = add_parser(argparse.ArgumentParser().add_subparsers())
+    args = parser.parse_args(['--out', str(tmp_path / 'c'), '--scheduler', 'inline'])
+    args.limit_samples = -2   # past the option's own check: campaign() refuses it
+    assert run(args) == 2
+    assert capsys.readouterr().err == ('smart-beam campaign: error: --limit-samples: -2; '
+                                       'allowed >= 0\n')
+    assert not (tmp_path / 'c').exists()
 
 
 def test_quiet_at_rest_and_feasible_at_their_thresholds(plan):

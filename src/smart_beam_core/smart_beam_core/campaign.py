@@ -46,6 +46,8 @@ import time
 
 import numpy as np
 
+from .cli_args import (command_main, integer_argument, model_file_options, number_argument,
+                       one_line_errors, option_message, workers_option)
 from .config import ConfigError, default_config_path, load_controller_config, load_model_config
 from .constants import PLANT_STEP_S
 from .tolerances import (apply_sample, draw_sample, load_tolerances, model_config_to_dict,
@@ -55,6 +57,9 @@ DURATION = 10.0
 PLANT_STEP = PLANT_STEP_S
 #: Samples per task (one batch of runs under one law, :mod:`.batch`; or their limits).
 BATCH = 50
+
+#: Why a run lasts at least 3 s: the window of its peak metric ends at 2.6 s.
+PEAK_WINDOW_ENDS = 'the peak window ends at 2.6 s'
 #: Worst samples kept per law.
 WORST = 5
 #: Keys of a record after the sample's parameters.
@@ -281,6 +286,8 @@ def execute(tasks, on_result, scheduler: str | None = None, workers: int | None 
     ------
     ConfigError
         If no scheduler answers at the address (one line).
+    ValueError
+        If ``workers`` is below 1 (one line naming it).
 
     """
     if scheduler == 'inline':
@@ -295,7 +302,7 @@ def execute(tasks, on_result, scheduler: str | None = None, workers: int | None 
     if scheduler in (None, 'local'):
         n = workers or os.cpu_count() or 1
         if n < 1:
-            raise ConfigError(f'--workers: {n}; allowed >= 1')
+            raise ValueError(f'workers: {n}; allowed >= 1')
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(cluster)
@@ -304,7 +311,7 @@ def execute(tasks, on_result, scheduler: str | None = None, workers: int | None 
         try:
             client = Client(scheduler, timeout='20s')
         except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f'--scheduler: {scheduler!r}: no Dask scheduler answers there '
+            raise ConfigError(f'scheduler: {scheduler!r}: no Dask scheduler answers there '
                               f'({" ".join(str(exc).split()) or type(exc).__name__})') from None
         engine = f'dask scheduler {scheduler}'
     futures = []
@@ -437,25 +444,26 @@ def campaign(samples: int = 100, seed: int = 0, laws=None, *, tolerances_path=No
 
     Raises
     ------
+    ValueError
+        One line naming the parameter out of its range (``samples: 0; allowed >= 1``).
     ConfigError
-        One line: a bad file, law or option, or an output directory of another campaign.
+        One line: a bad file or law, or an output directory of another campaign.
     CampaignInterrupted
         On Ctrl-C; the finished tasks are kept.
 
     """
     t0 = time.monotonic()
     if samples < 1:
-        raise ConfigError(f'--samples: {samples}; allowed >= 1')
+        raise ValueError(f'samples: {samples}; allowed >= 1')
     if seed < 0:
-        raise ConfigError(f'--seed: {seed}; allowed >= 0')
+        raise ValueError(f'seed: {seed}; allowed >= 0')
     if not (duration >= 3.0 and math.isfinite(duration)):
-        raise ConfigError(f'--duration: {duration!r} s; allowed >= 3 s (the peak window ends '
-                          'at 2.6 s)')
+        raise ValueError(f'duration: {duration!r} s; allowed >= 3 s ({PEAK_WINDOW_ENDS})')
     if batch < 1:
-        raise ConfigError(f'--batch: {batch}; allowed >= 1')
+        raise ValueError(f'batch: {batch}; allowed >= 1')
     n_limits = samples if limit_samples is None else min(int(limit_samples), samples)
     if n_limits < 0:
-        raise ConfigError(f'--limit-samples: {limit_samples}; allowed >= 0')
+        raise ValueError(f'limit_samples: {limit_samples}; allowed >= 0')
     beam_path = Path(beam_path or default_config_path('beam.yaml'))
     controller_path = Path(controller_path or default_config_path('controller.yaml'))
     tolerances_path = Path(tolerances_path or default_config_path('tolerances.yaml'))
@@ -952,43 +960,13 @@ def format_summary(s: dict) -> str:
     return '\n'.join(lines)
 
 
-def _count(name: str, lowest: int):
-    """Return an argparse type: an integer at least ``lowest``, else one line naming it."""
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
-        if v < lowest:
-            raise argparse.ArgumentTypeError(f'{v}; allowed >= {lowest}')
-        return v
-    parse.__name__ = name
-    return parse
-
-
-def _seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number of seconds') from None
-    if not (math.isfinite(v) and v >= 3.0):
-        raise argparse.ArgumentTypeError(f'{text!r} s; allowed >= 3 s (the peak window ends '
-                                         'at 2.6 s)')
-    return v
-
-
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``smart-beam campaign`` and its options; return its parser."""
-    parser = subparsers.add_parser('campaign', description=__doc__.split('\n\n')[0])
-
-    def one_line_error(message):
-        # A usage error is one line on stderr, exit status 2, as a bad value found later is.
-        parser.exit(2, f'{parser.prog}: error: {message}\n')
-
-    parser.error = one_line_error
+    parser = one_line_errors(subparsers.add_parser('campaign',
+                                                   description=__doc__.split('\n\n')[0]))
     add = parser.add_argument
-    add('--samples', type=_count('samples', 1), default=100, help='plants sampled (default 100)')
-    add('--seed', type=_count('seed', 0), default=0, help='campaign seed (default 0)')
+    add('--samples', type=integer_argument(1), default=100, help='plants sampled (default 100)')
+    add('--seed', type=integer_argument(0), default=0, help='campaign seed (default 0)')
     add('--laws', help='comma-separated laws (default: every law, plug-ins too)')
     add('--tolerances', metavar='FILE', help='tolerance file (default config/tolerances.yaml)')
     add('--out', default='out/campaign', help='output directory (default '
@@ -996,15 +974,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add('--scheduler', metavar='ADDRESS',
         help='a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: an '
              'embedded dask.distributed LocalCluster; inline: this process only)')
-    add('--workers', type=_count('workers', 1),
-        help='worker processes of the embedded LocalCluster (default: CPU count)')
-    add('--beam', metavar='FILE', help='beam model (default config/beam.yaml)')
-    add('--controller', metavar='FILE', help='controller (default config/controller.yaml)')
-    add('--duration', type=_seconds, default=DURATION,
+    workers_option(parser, 'worker processes of the embedded LocalCluster')
+    model_file_options(parser, beam_help='beam model (default config/beam.yaml)',
+                       controller_help='controller (default config/controller.yaml)')
+    add('--duration', type=number_argument('seconds', 's', lowest=3.0, why=PEAK_WINDOW_ENDS),
+        default=DURATION,
         help='beam time of each run, s (default 10, at least 3)')
-    add('--limit-samples', type=_count('limit-samples', 0), metavar='N',
+    add('--limit-samples', type=integer_argument(0), metavar='N',
         help='the physical limit on the first N samples only (default all)')
-    add('--batch', type=_count('batch', 1), default=BATCH,
+    add('--batch', type=integer_argument(1), default=BATCH,
         help=f'samples per task (default {BATCH})')
     add('--rig', metavar='FILE', help="a rig's chain (smart_beam_core.rig file, e.g. "
         'config/rig_lab.yaml): every sample behind it, its tolerances drawn (default: the '
@@ -1026,20 +1004,16 @@ def campaign_options(args) -> dict:
 
 def main(argv=None) -> int:
     """``smart-beam campaign`` on ``argv``; a usage error returns 2 (``--help`` 0), not raises."""
-    from .cli_args import command_main
-
-    try:
-        return command_main(add_parser, run, argv)
-    except SystemExit as exc:
-        return exc.code
+    return command_main(add_parser, run, argv)
 
 
 def run(args) -> int:
     """``smart-beam campaign``: see the module's docstring."""
+    options = campaign_options(args)
     try:
-        s = campaign(**campaign_options(args), progress=sys.stderr.isatty())
-    except ConfigError as exc:
-        print(f'smart-beam campaign: error: {exc}', file=sys.stderr)
+        s = campaign(**options, progress=sys.stderr.isatty())
+    except ValueError as exc:   # ConfigError too
+        print(f'smart-beam campaign: error: {option_message(exc, options)}', file=sys.stderr)
         return 2
     except CampaignInterrupted as exc:
         print(f'smart-beam campaign: {exc}', file=sys.stderr)

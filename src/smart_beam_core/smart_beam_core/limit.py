@@ -1212,16 +1212,6 @@ def format_grid(rows: list) -> str:
     return '\n'.join(lines)
 
 
-def _number(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f'{text!r}; allowed a finite number')
-    return v
-
-
 def format_limit(result: PhysicalLimit, call_cpu_s: float | None = None) -> str:
     """Return the limit as a few lines of text (``call_cpu_s``: the CPU of this call)."""
     i = result.inputs
@@ -1260,27 +1250,25 @@ def format_limit(result: PhysicalLimit, call_cpu_s: float | None = None) -> str:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``smart-beam limit`` and its options; return its parser."""
-    parser = subparsers.add_parser(
+    from .cli_args import model_file_options, number_argument, one_line_errors
+
+    parser = one_line_errors(subparsers.add_parser(
         'limit', description='The best any input held every period with |u| <= the voltage '
-                             'limit could do on the plant, with perfect knowledge.')
-
-    def one_line_error(message):
-        # A usage error is one line on stderr, exit status 2, as a bad value found later is.
-        parser.exit(2, f'{parser.prog}: error: {message}\n')
-
-    parser.error = one_line_error
-    parser.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
-    parser.add_argument('--stiffness-scale', type=_number, default=1.0,
+                             'limit could do on the plant, with perfect knowledge.'))
+    model_file_options(parser, controller=False)
+    # Any finite number: physical_limit checks the ranges and names the parameter.
+    number = number_argument(lowest=-math.inf)
+    parser.add_argument('--stiffness-scale', type=number, default=1.0,
                         help='factor on K (default 1)')
-    parser.add_argument('--damping-scale', type=_number, default=1.0,
+    parser.add_argument('--damping-scale', type=number, default=1.0,
                         help='factor on D (default 1)')
-    parser.add_argument('--actuator-gain-scale', type=_number, default=1.0,
+    parser.add_argument('--actuator-gain-scale', type=number, default=1.0,
                         help='factor on the actuator gain B (default 1)')
-    parser.add_argument('--duration', type=_number, default=10.0,
+    parser.add_argument('--duration', type=number, default=10.0,
                         help='run length, s (default 10)')
-    parser.add_argument('--voltage-limit', type=_number, default=VOLTAGE_LIMIT_V,
+    parser.add_argument('--voltage-limit', type=number, default=VOLTAGE_LIMIT_V,
                         help=f'V (default {VOLTAGE_LIMIT_V:g})')
-    parser.add_argument('--period', type=_number, default=CONTROL_PERIOD_S,
+    parser.add_argument('--period', type=number, default=CONTROL_PERIOD_S,
                         help=f'hold period, s (default {CONTROL_PERIOD_S:g})')
     parser.add_argument('--no-cache', action='store_true',
                         help=f'solve again, do not read or write {default_cache_dir()}')
@@ -1298,10 +1286,7 @@ def main(argv=None) -> int:
     """``smart-beam limit`` on ``argv``; a usage error returns 2 (``--help`` 0), not raises."""
     from .cli_args import command_main
 
-    try:
-        return command_main(add_parser, run, argv)
-    except SystemExit as exc:
-        return exc.code
+    return command_main(add_parser, run, argv)
 
 
 def run(args) -> int:
