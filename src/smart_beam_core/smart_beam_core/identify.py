@@ -49,7 +49,7 @@ import sys
 import numpy as np
 from scipy import signal
 
-from .cli_args import number_argument
+from .cli_args import model_file_options, number_argument
 from .config import ConfigError, default_config_path, load_model_config
 from .constants import CONTROL_PERIOD_S
 
@@ -770,7 +770,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     ap.add_argument('--json', action='store_true', help='print one JSON object')
     ap.add_argument('--out', metavar='DIR',
                     help='write frequency_response.png and identify.json there')
-    ap.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
+    model_file_options(ap, controller=False)
     ap.add_argument('--input', choices=INPUTS, default='actuator_voltage',
                     help='actuator_voltage (to the sensor voltage; default) or tip_force (to '
                     'the tip displacement: a force sweep, closed loop against open loop)')

@@ -22,6 +22,7 @@ import sys
 
 import numpy as np
 
+from .cli_args import model_file_options
 from .config import ConfigError, default_config_path, load_controller_config, load_model_config
 from .constants import PLANT_STEP_S
 from .controller import build_controller
@@ -141,8 +142,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser('robustness', description=__doc__)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
-    parser.add_argument('--controller', help='controller YAML (default: config/controller.yaml)')
-    parser.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
+    model_file_options(parser)
     return parser
 
 

@@ -23,6 +23,7 @@ import sys
 
 import numpy as np
 
+from .cli_args import model_file_options
 from .config import (ConfigError, default_config_path, load_controller_config,
                      load_model_config)
 from .constants import PLANT_STEP_S
@@ -427,8 +428,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('logdir', help='run directory (log.csv, logs/) or a log.csv')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
-    parser.add_argument('--beam', help="beam model YAML instead of the run's")
-    parser.add_argument('--controller', help="controller YAML instead of the run's")
+    model_file_options(parser, beam_help="beam model YAML instead of the run's",
+                       controller_help="controller YAML instead of the run's")
     parser.add_argument('--no-limit', action='store_true',
                         help='no physical limit (null columns)')
     return parser
