@@ -221,3 +221,48 @@ def _usage_error(*args):
 ])
 def test_a_bad_option_value_is_a_usage_error(args, text):
     assert text in _usage_error(*args)
+
+
+def _with_a_registered_command(tmp_path):
+    """Install (on PYTHONPATH) a package that registers ``greet`` in smart-beam's group."""
+    import os
+
+    (tmp_path / 'greet_cmd.py').write_text(
+        'import sys\n\n\ndef main(argv):\n    print("greet", *argv)\n    return 3\n')
+    info = tmp_path / 'greet_pkg-1.0.dist-info'
+    info.mkdir()
+    (info / 'METADATA').write_text('Metadata-Version: 2.1\nName: greet-pkg\nVersion: 1.0\n')
+    (info / 'entry_points.txt').write_text(
+        '[smart_beam_core.commands]\ngreet = greet_cmd:main\n')
+    path = os.pathsep.join(p for p in (str(tmp_path), os.environ.get('PYTHONPATH')) if p)
+    return {**os.environ, 'PYTHONPATH': path}
+
+
+def test_a_command_another_package_registers_gets_its_arguments(tmp_path):
+    env = _with_a_registered_command(tmp_path)
+    proc = subprocess.run([sys.executable, '-m', 'smart_beam_core', 'greet', '--x', 'y'],
+                          capture_output=True, text=True, timeout=60, env=env)
+    assert (proc.returncode, proc.stdout) == (3, 'greet --x y\n'), proc.stderr
+    listing = subprocess.run([sys.executable, '-m', 'smart_beam_core', '--help'],
+                             capture_output=True, text=True, timeout=60, env=env).stdout
+    assert re.search(r'greet\s+greet_cmd:main \(from greet-pkg\)', listing), listing
+    for core in ('forced-log', 'identify-study', 'compare'):
+        assert re.search(rf'\n    {core}\s', listing)
+
+
+@pytest.mark.parametrize('args, text', [
+    (['forced-log', 'schedule', 'mode1', 'x.csv', '--duration', '-1'],
+     "argument --duration: '-1' s; allowed > 0"),
+    (['forced-log', 'score', 'nowhere', 'mode3'], "argument kind: invalid choice: 'mode3'"),
+    (['identify-study', '--seeds', '0'], 'argument --seeds: 0; allowed >= 1'),
+])
+def test_the_new_commands_say_a_bad_option_and_exit_2(args, text):
+    assert text in _usage_error(*args)
+
+
+def test_forced_log_schedule_is_a_command(tmp_path):
+    out = tmp_path / 'mode1.csv'
+    assert run_cli('forced-log', 'schedule', 'mode1', str(out), '--duration', '0.01').strip() \
+        == str(out)
+    rows = out.read_text().splitlines()
+    assert rows[0] == 't_s,tip_force_N' and len(rows) == 1 + 20   # 0.01 s of 0.5 ms steps

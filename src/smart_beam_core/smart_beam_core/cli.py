@@ -1,4 +1,4 @@
-"""``smart-beam``: design report, offline experiment, benchmark, and the ROS 2 bringup."""
+"""``smart-beam``: the core's commands, and those other installed packages register."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from .config import ConfigError
 #: The index of the subcommands, in the order ``smart-beam --help`` lists them:
 #: ``(name, module, one-line help)``. A module offers ``add_parser(subparsers)`` and
 #: ``run(args)`` (:mod:`.cli_args`); ``None`` marks ``run``, which another package registers
-#: and which parses its own options, reached through :data:`PASSTHROUGH`. The help lines live
-#: here so that the list needs no command module.
+#: (:data:`COMMAND_GROUP`) and which parses its own options. The help lines live here so that
+#: the list needs no command module.
 COMMANDS = (
     ('design', 'smart_beam_core.cli_design', "the paper's Tables 2-4 beside the model's values"),
     ('simulate', 'smart_beam_core.cli_simulate', 'offline release experiment, CSV and figures'),
@@ -26,6 +26,10 @@ COMMANDS = (
      'Monte Carlo over manufacturing tolerances, every law'),
     ('identify', 'smart_beam_core.identify', 'resonances of a logged run with an excitation'),
     ('score', 'smart_beam_core.score', "a run's log against the physical limit of its plant"),
+    ('identify-study', 'smart_beam_core.identify_study',
+     'how well identify finds the resonances: excitation, length, sampling'),
+    ('forced-log', 'smart_beam_core.forced_log',
+     "forced vibration over ROS 2: a benchmark's force schedule, a run's score"),
     ('run', None, 'the closed-loop experiment over ROS 2 (plant, controller, logger)'),
 )
 
@@ -37,16 +41,23 @@ def _run_identify(args) -> int:
     return (force_response if args.input == 'tip_force' else identify).run(args)
 
 
-#: Entry point group of the commands other packages add: ``run`` (the ROS 2 package
-#: smart_beam registers ``smart_beam.bringup:main``), so that the core never imports them.
+#: Entry point group of the commands other packages add (the ROS 2 package smart_beam
+#: registers ``run = smart_beam.bringup:main``), so that the core never imports them. Each is
+#: ``main(argv) -> int`` and parses its whole argument list itself; a name of
+#: :data:`COMMANDS` with a module stays the core's.
 COMMAND_GROUP = 'smart_beam_core.commands'
 
 
 def registered_commands() -> dict:
-    """Return the commands installed packages register, ``{name: entry point}``."""
+    """
+    Return the commands installed packages register, ``{name: entry point}``.
+
+    Read from the installed packages' metadata alone: nothing is imported.
+
+    """
     from importlib.metadata import entry_points
 
-    return {ep.name: ep for ep in entry_points(group=COMMAND_GROUP)}
+    return {ep.name: ep for ep in entry_points(group=COMMAND_GROUP) if ep.name not in MODULES}
 
 
 def cmd_registered(name: str, argv) -> int:
@@ -67,10 +78,8 @@ def cmd_registered(name: str, argv) -> int:
 #: The module of each command that registers its own options.
 MODULES = {name: module for name, module, _ in COMMANDS if module is not None}
 
-#: The commands whose whole argument list goes to their own ``main(argv)``.
-PASSTHROUGH = {
-    'run': lambda argv: cmd_registered('run', argv),
-}
+#: The commands of :data:`COMMANDS` that another package provides (listed even when absent).
+PASSTHROUGH = frozenset(name for name, module, _ in COMMANDS if module is None)
 
 
 def build_parser(command: str | None = None):
@@ -95,18 +104,32 @@ def build_parser(command: str | None = None):
             parsers[name] = sub.add_parser(name, help=help_line, add_help=False)
         elif name == command:
             parsers[name] = import_module(module).add_parser(sub)
+    if command is None:
+        for name, ep in registered_commands().items():
+            if name not in parsers:
+                parsers[name] = sub.add_parser(name, add_help=False,
+                                               help=f'{ep.value} (from {_provider(ep)})')
     return ap, parsers
+
+
+def _provider(ep) -> str:
+    """Return the name of the installed package that registers the entry point ``ep``."""
+    dist = getattr(ep, 'dist', None)
+    return dist.name if dist is not None else 'another package'
 
 
 def main(argv=None) -> int:
     """Entry point of the ``smart-beam`` console script."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    if argv and argv[0] in PASSTHROUGH:
-        return PASSTHROUGH[argv[0]](argv[1:])
+    if argv and argv[0] not in MODULES and (argv[0] in PASSTHROUGH
+                                            or argv[0] in registered_commands()):
+        return cmd_registered(argv[0], argv[1:])
     command = argv[0] if argv and argv[0] in MODULES else None
     ap, parsers = build_parser(command)
     args, unknown = ap.parse_known_args(argv)
     if command is None:  # the command after other words (``--``): parse again with its options
+        if args.command not in MODULES:
+            return cmd_registered(args.command, argv[argv.index(args.command) + 1:])
         ap, parsers = build_parser(args.command)
         args, unknown = ap.parse_known_args(argv)
     parser = parsers[args.command]

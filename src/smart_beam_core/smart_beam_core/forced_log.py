@@ -10,12 +10,12 @@ on the plant that ran (``logs/parameters.json``: stiffness and damping scale), a
 :mod:`.forced` computes it: the exact periodic state for a harmonic force, the open loop from
 rest under the same force for the random one.
 
-    python -m smart_beam_core.forced_log schedule mode1 out/mode1.csv --duration 12
+    smart-beam forced-log schedule mode1 out/mode1.csv --duration 12
     smart-beam run --mode lockstep --duration 12 --law modal_smc --out out/mode1
         --plant-param disturbance_schedule:=$PWD/out/mode1.csv
         --plant-param beam_config:=$PWD/beam_at_rest.yaml
         --controller-param beam_config:=$PWD/beam_at_rest.yaml      (one line)
-    python -m smart_beam_core.forced_log score out/mode1 mode1 --json
+    smart-beam forced-log score out/mode1 mode1 --json
 """
 
 from __future__ import annotations
@@ -139,28 +139,36 @@ def score_forced_run(logdir, kind: str, measure: float = forced.MEASURE_S,
     return result
 
 
-def main(argv=None) -> int:
-    """``python -m smart_beam_core.forced_log schedule|score ...``."""
-    ap = argparse.ArgumentParser(prog='python -m smart_beam_core.forced_log',
-                                 description=__doc__.split('\n\n')[0])
-    sub = ap.add_subparsers(dest='command', required=True)
-    s = sub.add_parser('schedule', help="write a benchmark's tip force as a schedule CSV")
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``smart-beam forced-log schedule|score`` and its options; return its parser."""
+    from .cli_args import model_file_options, number_argument, one_line_errors
+
+    seconds = number_argument('seconds', 's')
+    parser = one_line_errors(subparsers.add_parser(
+        'forced-log', description=__doc__.split('\n\n')[0]))
+    sub = parser.add_subparsers(dest='action', required=True)
+    s = one_line_errors(sub.add_parser('schedule',
+                                       help="write a benchmark's tip force as a schedule CSV"))
     s.add_argument('kind', choices=KINDS)
     s.add_argument('out', help='CSV file to write')
-    s.add_argument('--duration', type=float, default=None,
+    s.add_argument('--duration', type=seconds, default=None,
                    help='s (default 12 for mode1/mode2, 40 for random)')
-    s.add_argument('--beam', help='beam model YAML (default: config/beam.yaml)')
-    c = sub.add_parser('score', help="score a run's log of a benchmark schedule")
+    model_file_options(s, controller=False)
+    c = one_line_errors(sub.add_parser('score', help="score a run's log of a benchmark schedule"))
     c.add_argument('logdir')
     c.add_argument('kind', choices=KINDS)
-    c.add_argument('--measure', type=float, default=forced.MEASURE_S,
+    c.add_argument('--measure', type=seconds, default=forced.MEASURE_S,
                    help='harmonic: rms over the whole periods of the last S s (default 4)')
     c.add_argument('--json', action='store_true', help='print one JSON object')
-    args = ap.parse_args(argv)
+    return parser
+
+
+def run(args) -> int:
+    """``smart-beam forced-log``: write a schedule, or print the score of a run."""
     from .score import ScoreError
 
     try:
-        if args.command == 'schedule':
+        if args.action == 'schedule':
             from .config import default_config_path, load_model_config
             from .model import build_beam_model
 
@@ -173,11 +181,18 @@ def main(argv=None) -> int:
             return 0
         result = score_forced_run(args.logdir, args.kind, args.measure)
     except (ConfigError, ScoreError, ValueError) as exc:
-        print(f'forced_log: error: {exc}', file=sys.stderr)
+        print(f'smart-beam forced-log: error: {exc}', file=sys.stderr)
         return 2
     print(json.dumps(result) if args.json else
           '\n'.join(f'  {k:16s} {v}' for k, v in result.items()))
     return 0
+
+
+def main(argv=None) -> int:
+    """``smart-beam forced-log`` on ``argv`` (its options alone); ``python -m`` runs it too."""
+    from .cli_args import command_main
+
+    return command_main(add_parser, run, argv)
 
 
 if __name__ == '__main__':

@@ -8,7 +8,7 @@ sampled at the plant step (2 kHz) or at the control instants (400 Hz, as a lock-
 has it), the record length, white sensor noise against the excitation amplitude, open or
 closed loop (closed: the release first, its first 10 s dropped).
 
-``python -m smart_beam_core.identify_study [--seeds N] [--json]`` (about 3 minutes).
+``smart-beam identify-study [--seeds N] [--json]`` (about 3 minutes).
 """
 
 from __future__ import annotations
@@ -101,16 +101,30 @@ def format_rows(rows) -> str:
     return '\n'.join(lines)
 
 
-def main(argv=None) -> int:
-    """Print the table (``--json``: the rows)."""
-    ap = argparse.ArgumentParser(prog='python -m smart_beam_core.identify_study',
-                                 description=__doc__.split('\n\n')[0])
-    ap.add_argument('--seeds', type=int, default=3, help='seeds per case (default 3)')
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``smart-beam identify-study`` and its options; return its parser."""
+    from .cli_args import integer_argument, one_line_errors
+
+    ap = one_line_errors(subparsers.add_parser('identify-study',
+                                               description=__doc__.split('\n\n')[0]))
+    ap.add_argument('--seeds', type=integer_argument(1), default=3,
+                    help='seeds per case (default 3)')
     ap.add_argument('--json', action='store_true', help='print the rows as JSON')
-    args = ap.parse_args(argv)
+    return ap
+
+
+def run(args) -> int:
+    """Print the table (``--json``: the rows)."""
     rows = study(args.seeds)
     print(json.dumps(rows, indent=1) if args.json else format_rows(rows))
     return 0
+
+
+def main(argv=None) -> int:
+    """``smart-beam identify-study`` on ``argv`` (its options alone)."""
+    from .cli_args import command_main
+
+    return command_main(add_parser, run, argv)
 
 
 if __name__ == '__main__':
