@@ -29,6 +29,7 @@ import pathlib
 import sys
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
+from smart_beam_core import excitation
 from smart_beam_core.config import LAWS
 from smart_beam_core.constants import PLANT_STEP_S
 from smart_beam_core.rig import RIG_PARAMETERS
@@ -198,21 +199,21 @@ PLANT_PARAMS: List[ParamSpec] = [
     param('excitation', 'none', "voltage added to each control period's command, clipped to "
           'the voltage limit (the whole voltage in open loop), to measure the frequency '
           'response: none, multisine (band-limited random) or chirp (log sweep); see '
-          'smart_beam_core.excitation', check=one_of('none', 'multisine', 'chirp')),
-    param('excitation_amplitude', 20.0, 'excitation: peak voltage', 'V',
+          'smart_beam_core.excitation', check=one_of('none', *excitation.KINDS)),
+    param('excitation_amplitude', excitation.AMPLITUDE_V, 'excitation: peak voltage', 'V',
           check=in_range(1e-3, 200.0)),
-    param('excitation_band_low', 5.0, 'excitation: lowest frequency', 'Hz',
+    param('excitation_band_low', excitation.BAND_HZ[0], 'excitation: lowest frequency', 'Hz',
           check=in_range(1e-3, 1e4)),
-    param('excitation_band_high', 195.0, 'excitation: highest frequency', 'Hz',
+    param('excitation_band_high', excitation.BAND_HZ[1], 'excitation: highest frequency', 'Hz',
           details='; below the Nyquist frequency of the control period (200 Hz at 2.5 ms)',
           check=in_range(1e-3, 1e4)),
-    param('excitation_length', 20.0, 'excitation: period of the multisine (resolution '
-          '1 / length) or duration of one sweep of the chirp', 's',
+    param('excitation_length', excitation.LENGTH_S, 'excitation: period of the multisine '
+          '(resolution 1 / length) or duration of one sweep of the chirp', 's',
           check=in_range(1e-3, 3600.0)),
-    param('excitation_seed', 0, 'excitation: seed of the multisine phases', 'integer',
-          check=non_negative),
-    param('excitation_start', 0.0, 'excitation: sim time before which it is 0 V', 's',
-          check=non_negative),
+    param('excitation_seed', excitation.SEED, 'excitation: seed of the multisine phases',
+          'integer', check=non_negative),
+    param('excitation_start', excitation.START_S, 'excitation: sim time before which it is 0 V',
+          's', check=non_negative),
     param('disturbance_schedule', '', 'tip force and impulse schedule file of smart_beam_core '
           '(CSV or YAML, rows t_s, tip_force_N[, tip_impulse_Ns]), played on sim time as the '
           'offline simulation plays it; "" = none', check=existing_schedule_or_empty),

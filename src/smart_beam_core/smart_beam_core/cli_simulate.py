@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 import sys
 
+from . import excitation as excitation_defaults
 from .cli_args import load_model_files, model_file_options, number_argument
 from .config import ConfigError, LAWS, load_model_config
 from .constants import PLANT_STEP_S
@@ -32,17 +33,20 @@ def add_parser(subparsers):
     p.add_argument('--no-figures', action='store_true', help='CSV only')
     p.add_argument('--disturbance', metavar='FILE',
                    help='tip force/impulse schedule, CSV or YAML (smart_beam_core.disturbance)')
-    p.add_argument('--excitation', choices=('multisine', 'chirp'),
+    ex = excitation_defaults
+    p.add_argument('--excitation', choices=ex.KINDS,
                    help='add an excitation voltage to the command (the whole voltage in open loop)')
-    p.add_argument('--excitation-amplitude', type=_positive_volts, default=20.0, metavar='V',
-                   help='peak excitation voltage, V (default 20)')
-    p.add_argument('--excitation-band', type=float, nargs=2, default=(5.0, 195.0),
-                   metavar=('LO', 'HI'), help='excited band, Hz (default 5 195)')
-    p.add_argument('--excitation-length', type=_positive_seconds, default=20.0, metavar='S',
-                   help='multisine period or chirp sweep, s (default 20)')
-    p.add_argument('--excitation-start', type=float, default=0.0, metavar='S',
-                   help='excitation from this time on, s (default 0)')
-    p.add_argument('--force-sweep', choices=('multisine', 'chirp'),
+    p.add_argument('--excitation-amplitude', type=_positive_volts, default=ex.AMPLITUDE_V,
+                   metavar='V', help=f'peak excitation voltage, V (default {ex.AMPLITUDE_V:g})')
+    p.add_argument('--excitation-band', type=float, nargs=2, default=ex.BAND_HZ,
+                   metavar=('LO', 'HI'),
+                   help='excited band, Hz (default {:g} {:g})'.format(*ex.BAND_HZ))
+    p.add_argument('--excitation-length', type=_positive_seconds, default=ex.LENGTH_S,
+                   metavar='S',
+                   help=f'multisine period or chirp sweep, s (default {ex.LENGTH_S:g})')
+    p.add_argument('--excitation-start', type=float, default=ex.START_S, metavar='S',
+                   help=f'excitation from this time on, s (default {ex.START_S:g})')
+    p.add_argument('--force-sweep', choices=ex.KINDS,
                    help='a tip force changing every plant step, on the beam at rest (for '
                    'identify --input tip_force); its own schedule, not with --disturbance')
     p.add_argument('--force-amplitude', type=float, default=0.001, metavar='N',
@@ -51,7 +55,7 @@ def add_parser(subparsers):
                    metavar=('LOW', 'HIGH'), help='sweep band, Hz (default 5 195)')
     p.add_argument('--force-length', type=_positive_seconds, default=40.0, metavar='S',
                    help='multisine period or chirp duration, s (default 40)')
-    p.add_argument('--seed', type=int, default=0, help='excitation seed (default 0)')
+    p.add_argument('--seed', type=int, default=ex.SEED, help=f'excitation seed (default {ex.SEED})')
     p.add_argument('--plant-beam', metavar='FILE',
                    help="the plant's beam model (default: that of --beam); the law is still "
                         'designed on --beam, as on a rig built to other tolerances '

@@ -30,6 +30,19 @@ from .constants import CONTROL_PERIOD_S
 
 KINDS = ('multisine', 'chirp')
 
+# The defaults of an excitation, written once: :class:`Excitation`, the ``smart-beam simulate
+# --excitation-*`` options and the plant node's ``excitation_*`` parameters take them.
+#: Peak voltage, V.
+AMPLITUDE_V = 20.0
+#: Excited band, Hz: below the 200 Hz Nyquist frequency of the 2.5 ms control period.
+BAND_HZ = (5.0, 195.0)
+#: Period of the multisine or duration of one sweep of the chirp, s (0.05 Hz resolution).
+LENGTH_S = 20.0
+#: Seed of the multisine phases.
+SEED = 0
+#: Time before which the excitation is 0 V, s.
+START_S = 0.0
+
 
 class Excitation:
     """
@@ -60,9 +73,9 @@ class Excitation:
 
     """
 
-    def __init__(self, kind: str = 'multisine', amplitude_V: float = 20.0,
-                 band_hz: tuple[float, float] = (5.0, 195.0), period_s: float = CONTROL_PERIOD_S,
-                 length_s: float = 20.0, seed: int = 0, start_s: float = 0.0):
+    def __init__(self, kind: str = KINDS[0], amplitude_V: float = AMPLITUDE_V,
+                 band_hz: tuple[float, float] = BAND_HZ, period_s: float = CONTROL_PERIOD_S,
+                 length_s: float = LENGTH_S, seed: int = SEED, start_s: float = START_S):
         if kind not in KINDS:
             raise ValueError(f'kind: {kind!r}; allowed: {", ".join(KINDS)}')
         _positive('amplitude_V', amplitude_V, 'V')

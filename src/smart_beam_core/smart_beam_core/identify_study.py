@@ -21,7 +21,7 @@ import numpy as np
 
 from .config import default_config_path, load_controller_config, load_model_config
 from .constants import PLANT_STEP_S
-from .excitation import Excitation
+from .excitation import BAND_HZ, Excitation
 from .experiment import simulate
 from .identify import find_resonances
 from .model import build_beam_model
@@ -57,7 +57,7 @@ def run_case(kind, amplitude, record_s, decimation, noise, closed, seed, stiffne
     plant = BeamPlant(plant_model, x0=None if closed else np.zeros(model.n_states),
                       sensor_noise_std=noise, seed=1000 + seed)
     length = min(20.0, record_s)
-    excitation = Excitation(kind, amplitude, (5.0, 195.0), cfg.period, length, seed=seed)
+    excitation = Excitation(kind, amplitude, BAND_HZ, cfg.period, length, seed=seed)
     r = simulate(model, cfg, skip + record_s, open_loop=not closed, plant_dt=PLANT_DT,
                  plant=plant, excitation=excitation)
     first = int(round(skip / PLANT_DT))
