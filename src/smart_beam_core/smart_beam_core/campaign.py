@@ -500,8 +500,8 @@ def campaign(samples: int = 100, seed: int = 0, laws=None, *, tolerances_path=No
             new = json.loads(json.dumps(identity))
             diff = [_IDENTITY_NAMES.get(k, k) for k in dict.fromkeys([*new, *old])
                     if old.get(k) != new.get(k)]
-            raise ConfigError(f'--out {out}: holds a campaign with another '
-                              f'{", ".join(diff) or "format"}; choose another --out or '
+            raise ConfigError(f'out: {out} holds a campaign with another '
+                              f'{", ".join(diff) or "format"}; choose another directory or '
                               'remove it')
     else:
         _write_json(id_path, identity)

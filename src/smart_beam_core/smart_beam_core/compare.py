@@ -18,7 +18,8 @@ import json
 from pathlib import Path
 import sys
 
-from .cli_args import command_main, model_file_options, number_argument, workers_option
+from .cli_args import (command_main, model_file_options, number_argument, option_message,
+                       workers_option)
 from .compare_report import format_tables, heat_maps
 from .compare_runner import compare, DURATION, LAWS, limit_available
 from .config import ConfigError
@@ -85,7 +86,7 @@ def run(args) -> int:
                          progress=sys.stderr.isatty(), use_limit=not args.no_limit,
                          limit_cache_dir=cache, forced=args.forced, rig=rig)
     except ConfigError as exc:
-        print(f'smart-beam compare: error: {exc}', file=sys.stderr)
+        print(f'smart-beam compare: error: {option_message(exc, ("laws",))}', file=sys.stderr)
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -458,16 +458,16 @@ def resolve_laws(laws, ctrl_cfg) -> dict:
         elif entry == file_plugin:
             changes[entry] = {'law': ctrl_cfg.law}
         elif ':' not in entry and entry not in installed_laws():
-            raise ConfigError(f'--laws: {entry!r} is not a law; allowed: {", ".join(LAWS)}, '
+            raise ConfigError(f'laws: {entry!r} is not a law; allowed: {", ".join(LAWS)}, '
                               'package.module:ClassName or an installed plug-in law '
                               f'({", ".join(installed_laws()) or "none installed"})')
         else:
             try:
                 name = law_class(entry).name
             except ConfigError as exc:
-                raise ConfigError(f'--laws: {exc}') from None
+                raise ConfigError(f'laws: {exc}') from None
             if name in changes:
-                raise ConfigError(f'--laws: {entry!r} is the law {name!r} a second time')
+                raise ConfigError(f'laws: {entry!r} is the law {name!r} a second time')
             changes[name] = {'law': entry}
     return changes
 
