@@ -218,6 +218,9 @@ def _usage_error(*args):
     (['compare', '--jobs', '2'], 'unrecognized arguments: --jobs'),   # one name: --workers
     (['campaign', '--workers', '0'], 'argument --workers: 0; allowed >= 1'),
     (['limit', '--period', 'inf'], "argument --period: 'inf'; allowed a finite number"),
+    # The library names its parameter (laws: ...); the command says the option.
+    (['compare', '--laws', 'pid', '--no-limit'], "compare: error: --laws: 'pid' is not a law"),
+    (['bench', '--laws', 'pid', '--duration', '0.1'], "bench: error: --laws: 'pid' is not a law"),
 ])
 def test_a_bad_option_value_is_a_usage_error(args, text):
     assert text in _usage_error(*args)

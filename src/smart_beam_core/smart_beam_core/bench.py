@@ -27,13 +27,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .cli_args import UsageError
-from .config import default_config_path, load_controller_config, load_model_config
+from .cli_args import option_message, UsageError
+from .config import ConfigError, default_config_path, load_controller_config, load_model_config
 from .constants import PLANT_STEP_S
 from .controller import build_controller
 from .experiment import simulate
@@ -293,6 +294,11 @@ def run(args) -> int:
     if args.scalar_runs < 1:
         raise UsageError(f'--scalar-runs: {args.scalar_runs}; allowed >= 1')
     laws = None if args.laws is None else [n.strip() for n in args.laws.split(',') if n.strip()]
-    r = run_benchmark(args.duration, batch=args.batch, laws=laws, scalar_runs=args.scalar_runs)
+    try:
+        r = run_benchmark(args.duration, batch=args.batch, laws=laws,
+                          scalar_runs=args.scalar_runs)
+    except ConfigError as exc:
+        print(f'smart-beam bench: error: {option_message(exc, ("laws",))}', file=sys.stderr)
+        return 2
     print(json.dumps(r) if args.json else format_benchmark(r))
     return 0

@@ -6,7 +6,7 @@ import argparse
 from importlib import import_module
 import sys
 
-from .cli_args import option_message, PROG, run_command
+from .cli_args import PROG, run_command
 from .config import ConfigError
 
 #: The index of the subcommands, in the order ``smart-beam --help`` lists them:
@@ -139,9 +139,8 @@ def main(argv=None) -> int:
            else import_module(MODULES[args.command]).run)
     try:
         return run_command(parser, run, args)
-    except ConfigError as exc:   # a library's, naming its parameter: said as the option
-        print(f'smart-beam {args.command}: error: {option_message(exc, vars(args))}',
-              file=sys.stderr)
+    except ConfigError as exc:
+        print(f'smart-beam {args.command}: error: {exc}', file=sys.stderr)
         return 2
 
 
