@@ -2,7 +2,7 @@
 # Pass with: --ros-args --params-file config/smart_beam.yaml [-p name:=value ...]
 #
 # Generated from smart_beam/schema.py, where each parameter's meaning, unit and range are
-# declared: change the schema, then `python -m smart_beam.schema --write
+# declared: change the schema, then `smart-beam schema --write
 # config/smart_beam.yaml` (test_param_schema checks that this file is what it writes).
 # Every parameter's description: `ros2 param describe`.
 #

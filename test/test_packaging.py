@@ -101,13 +101,19 @@ def test_every_third_party_import_is_a_declared_dependency(package):
     assert not missing, f'{package} imports {sorted(missing)} without declaring them'
 
 
-def test_the_core_finds_smart_beam_run_through_an_entry_point(capsys):
+def test_the_core_finds_smart_beam_run_and_schema_through_entry_points(capsys):
     from smart_beam.bringup import main
-    from smart_beam_core.cli import cmd_registered, registered_commands
+    from smart_beam_core.cli import cmd_registered, main as smart_beam_main, registered_commands
     run = registered_commands()['run']
     assert run.value == 'smart_beam.bringup:main' and run.load() is main
     assert cmd_registered('nosuch', []) == 2
     assert 'no installed package provides this command' in capsys.readouterr().err
+    # `smart-beam schema` is the nodes' parameter file tool, typed as a user types it.
+    assert smart_beam_main(['schema', '--check', str(REPO / 'config' / 'smart_beam.yaml')]) == 0
+    with pytest.raises(SystemExit) as stop:  # its argparse ends the process, status 2
+        smart_beam_main(['schema', '--bogus'])
+    assert stop.value.code == 2
+    assert 'smart-beam schema: error: unrecognized arguments: --bogus' in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- launch

@@ -25,7 +25,7 @@ LAUNCH = REPO / 'src' / 'smart_beam' / 'launch' / 'smart_beam.launch.yaml'
 def test_the_shipped_parameter_file_is_the_one_the_schema_writes(tmp_path):
     from smart_beam.schema import main, parameter_file_text
     assert PARAMS_FILE.read_text() == parameter_file_text(), \
-        'run: python -m smart_beam.schema --write config/smart_beam.yaml'
+        'run: smart-beam schema --write config/smart_beam.yaml'
     assert main(['--check', str(PARAMS_FILE)]) == 0
     edited = tmp_path / 'smart_beam.yaml'
     edited.write_text(PARAMS_FILE.read_text().replace('max_lag: 1.0', 'max_lag: 2.0'))

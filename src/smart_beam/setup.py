@@ -105,7 +105,9 @@ setup(
     cmdclass={'install_scripts': InstallRosExecutables, 'develop': DevelopRosExecutables},
     entry_points={
         'console_scripts': CONSOLE_SCRIPTS,
-        # `smart-beam run`: the core's CLI finds the bringup here, without importing it.
-        'smart_beam_core.commands': ['run = smart_beam.bringup:main'],
+        # `smart-beam run` and `smart-beam schema`: the core's CLI finds them here, without
+        # importing them.
+        'smart_beam_core.commands': ['run = smart_beam.bringup:main',
+                                     'schema = smart_beam.schema:main'],
     },
 )

@@ -10,8 +10,8 @@ whether it is read-only, and its description. Everything else is made from these
   ``ParameterDescriptor`` holding the description and unit, the ``FloatingPointRange`` or
   ``IntegerRange`` and the read-only flag (:func:`smart_beam.params.descriptor_of`);
 * the shipped parameter file ``config/smart_beam.yaml`` is generated from them:
-  ``python -m smart_beam.schema --write config/smart_beam.yaml`` after a change here,
-  ``python -m smart_beam.schema --check config/smart_beam.yaml`` to compare (exit 1 when the
+  ``smart-beam schema --write config/smart_beam.yaml`` after a change here,
+  ``smart-beam schema --check config/smart_beam.yaml`` to compare (exit 1 when the
   file differs; ``test_param_schema.py`` does the same);
 * ``smart-beam run`` takes its options' defaults, choices and help from :data:`RUN_SETTINGS`,
   and refuses in ``--<node>-param`` the parameters they set; the launch file's arguments are
@@ -361,7 +361,7 @@ PARAMS_FILE_HEADER = """\
 # Pass with: --ros-args --params-file config/smart_beam.yaml [-p name:=value ...]
 #
 # Generated from smart_beam/schema.py, where each parameter's meaning, unit and range are
-# declared: change the schema, then `python -m smart_beam.schema --write
+# declared: change the schema, then `smart-beam schema --write
 # config/smart_beam.yaml` (test_param_schema checks that this file is what it writes).
 # Every parameter's description: `ros2 param describe`.
 #
@@ -461,12 +461,14 @@ def parameter_file_text() -> str:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """
-    Write or check the parameter file: ``python -m smart_beam.schema --write|--check FILE``.
+    Write or check the parameter file: ``smart-beam schema --write|--check FILE``.
+
+    Also ``python -m smart_beam.schema``.
 
     Without an option the text goes to stdout. ``--check`` exits 1 when ``FILE`` is not
     what the schema writes (a hand edit, or a schema change not written out).
     """
-    ap = argparse.ArgumentParser(prog='python -m smart_beam.schema',
+    ap = argparse.ArgumentParser(prog='smart-beam schema',
                                  description='The ROS parameter file generated from the '
                                              'parameter schema of the smart_beam nodes.')
     what = ap.add_mutually_exclusive_group()
@@ -479,7 +481,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         pathlib.Path(args.write).write_text(text)
     elif args.check:
         if pathlib.Path(args.check).read_text() != text:
-            print(f'{args.check}: not what the schema writes; run python -m smart_beam.schema '
+            print(f'{args.check}: not what the schema writes; run smart-beam schema '
                   f'--write {args.check}', file=sys.stderr)
             return 1
     else:

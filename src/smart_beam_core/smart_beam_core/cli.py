@@ -11,9 +11,9 @@ from .config import ConfigError
 
 #: The index of the subcommands, in the order ``smart-beam --help`` lists them:
 #: ``(name, module, one-line help)``. A module offers ``add_parser(subparsers)`` and
-#: ``run(args)`` (:mod:`.cli_args`); ``None`` marks ``run``, which another package registers
-#: (:data:`COMMAND_GROUP`) and which parses its own options. The help lines live here so that
-#: the list needs no command module.
+#: ``run(args)`` (:mod:`.cli_args`); ``None`` marks ``run`` and ``schema``, which another
+#: package registers (:data:`COMMAND_GROUP`) and which parse their own options. The help
+#: lines live here so that the list needs no command module.
 COMMANDS = (
     ('design', 'smart_beam_core.cli_design', "the paper's Tables 2-4 beside the model's values"),
     ('simulate', 'smart_beam_core.cli_simulate', 'offline release experiment, CSV and figures'),
@@ -31,6 +31,7 @@ COMMANDS = (
     ('forced-log', 'smart_beam_core.forced_log',
      "forced vibration over ROS 2: a benchmark's force schedule, a run's score"),
     ('run', None, 'the closed-loop experiment over ROS 2 (plant, controller, logger)'),
+    ('schema', None, "the nodes' ROS parameter file, from their parameter schema"),
 )
 
 
@@ -65,7 +66,7 @@ def cmd_registered(name: str, argv) -> int:
     ep = registered_commands().get(name)
     if ep is None:
         print(f'smart-beam {name}: no installed package provides this command (the ROS 2 '
-              f'package smart_beam provides run)', file=sys.stderr)
+              f'package smart_beam provides run and schema)', file=sys.stderr)
         return 2
     try:
         main = ep.load()
