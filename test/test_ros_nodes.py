@@ -278,14 +278,16 @@ def test_realtime_run_with_observer_feedback_suppresses_the_vibration(capsys, do
     from smart_beam.run_csv import read_csv
     from smart_beam.sample_timing import sim_wall_drift
     out = tmp_path / 'run'
-    code, summary = _bringup(capsys, '--duration', '3', '--feedback', 'observer',
+    # 10 s: the drift is read from the logger's receive times, whose least delay in a window
+    # (tens of ms when the VM stalls) is an absolute error; 1 % of a 3 s run did not cover it.
+    code, summary = _bringup(capsys, '--duration', '10', '--feedback', 'observer',
                              '--domain-id', str(domain_id), '--out', str(out))
     assert code == 0, summary
     assert summary['tip_peak_2p4_2p6_mm'] <= 0.3, summary
-    assert summary['samples']['tip_displacement'] == 6001 and summary['gaps'] == 0
+    assert summary['samples']['tip_displacement'] == 20001 and summary['gaps'] == 0
     tip = read_csv(out / 'log.csv')['tip_displacement']
     drift, elapsed = sim_wall_drift(tip['t'], tip['wall'])
-    assert elapsed > 2.0
+    assert elapsed > 8.0
     # Sim time follows the wall clock but for the slips the plant announced (sim time it
     # gave up rather than run the beam on old commands): they are the drift, to 1 %.
     slipped = summary['realtime']['slipped_s']

@@ -176,21 +176,26 @@ def test_a_release_asked_while_the_plant_drains_at_its_end_is_refused_not_lost(
     time gets the answer "not released: the run is over", not none (ros2cli would wait for
     good); then the plant exits 0.
     """
+    from geometry_msgs.msg import PointStamped
     from ros_harness import call_service
     from rosgraph_msgs.msg import Clock
     from smart_beam.interfaces import parse_run_event, run_event_qos
     from std_msgs.msg import String
     from std_srvs.srv import Trigger
 
-    run_s = 30.0
+    # Shorter than the open loop's wait for its readers (OPEN_LOOP_SYNC_PERIODS, 12.5 s of
+    # beam), so that nothing holds the run up before its end; the stopped logger's lease (3 s)
+    # outlasts the rest of it (a lock-step open loop runs 10 s of beam in well under 1 s).
+    run_s = 10.0
     logger = supervisor.start('logger', dict(LOCK, output_dir=str(tmp_path / 'log')))
     events = []
     probe.node.create_subscription(String, 'run_event',
                                    lambda m: events.append(parse_run_event(m.data)),
                                    run_event_qos())
     clocks = probe.subscribe('/clock', Clock)
-    # Long enough that the probe's /clock reader is matched before the end: a lock-step
-    # plant without a controller runs 1 s of beam in tens of ms.
+    # A data reader the plant waits for before it starts: the probe is matched from t = 0,
+    # so its first /clock is the run's first, and the logger is stopped mid-run.
+    probe.subscribe('/smart_beam/tip_displacement', PointStamped)
     plant = supervisor.start('plant', dict(LOCK, duration=run_s, wait_for_controller=False))
     assert probe.spin_until(lambda: clocks, 120.0), node_logs(supervisor)
     logger.send_signal(signal.SIGSTOP)
