@@ -219,6 +219,12 @@ def selected_nodes(text: str, open_loop: bool) -> List[str]:
     return [n for n in order if n in names]
 
 
+#: Wall time each node gets to exit after the SIGINT at a run's end, s (else 10 s): the
+#: logger takes its queue's tail first, and a controller's writers still deliver their last
+#: commands and s to a logger that lags behind a lock-step run.
+STOP_TIMEOUTS_S = {'logger': 90.0, 'controller': 30.0}
+
+
 def stop_together(sup: Supervisor, names: List[str], timeouts: Dict[str, float],
                   default_timeout: float = 10.0) -> Dict[str, int]:
     """
@@ -412,9 +418,9 @@ def supervise(args: argparse.Namespace, plan: RunPlan, lease,
                 status = 130
         names = [n for n in NODES + ('live',) if n in sup.procs]
         try:
-            codes = stop_together(sup, names, {'logger': 90.0})
+            codes = stop_together(sup, names, STOP_TIMEOUTS_S)
         except KeyboardInterrupt:  # the first signal came just now: stop them all the same
-            codes = stop_together(sup, names, {'logger': 90.0})
+            codes = stop_together(sup, names, STOP_TIMEOUTS_S)
         for name, code in codes.items():
             if code != 0:
                 say(f'smart-beam run: {name} exited with status {code}; its log: '

@@ -85,8 +85,13 @@ def data_qos(depth: int = DATA_DEPTH):
 
 
 def clock_qos():
-    """Return the QoS of ``/clock``: reliable, so it also matches best-effort readers."""
-    return data_qos(depth=100)
+    """
+    Return the QoS of ``/clock``: reliable, so it also matches best-effort readers.
+
+    1000 deep: a lock-step plant sends 100 a second of beam at tens of times real time, and a
+    reader a second behind (a probe, a viewer on a busy machine) must not lose any.
+    """
+    return data_qos(depth=1000)
 
 
 def diagnostics_qos():
