@@ -613,10 +613,10 @@ class PlantLoop:
         """
         Whether nothing can change the voltage or the load within the coming period.
 
-        A plant that steps a held period at once, no excitation, no schedule row still
-        to play, and a watchdog that cannot trip
-        before the period's end (checked a whole plant step beyond its last step, so that
-        no decision at the boundary differs from the step-by-step path's).
+        A plant that steps a held period at once, no excitation, no schedule row still to
+        play, and a watchdog that cannot trip before the period's end (checked a whole plant
+        step beyond its last step, so that no decision at the boundary differs from the
+        step-by-step path's).
         """
         if self.excitation is not None or not hasattr(self.plant, 'step_held'):
             return False
